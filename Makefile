@@ -1,0 +1,31 @@
+# aerojax: every target builds .venv on first use (and again only when pyproject.toml changes).
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+OUT    ?= runs
+SEEDS  ?= 3
+RUNS   ?= 100
+
+.PHONY: install test evaluate sweep bench reproduce clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	@touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+evaluate: $(STAMP)
+	$(PY) -m aerojax.evaluate --runs $(RUNS) --out $(OUT)/evaluate
+
+sweep: $(STAMP)
+	$(PY) -m aerojax.sweep --seeds $(SEEDS) --out $(OUT)/sweep
+
+clean:
+	rm -rf $(VENV) .pytest_cache

@@ -1,0 +1,112 @@
+"""The AERO pitch axis (paper Eq. 1), its RK4 integrator and the zero-order hold.
+
+    I_p alpha'' + M_b g D_m sin(alpha) = 2 K_v D_t V_m                  (Eq. 1)
+    alpha'' = f(alpha) + b V_m + d_ext(t),                              (Eq. 2)
+    f(alpha) = -M_b g D_m sin(alpha) / I_p,   b = 2 K_v D_t / I_p.
+
+Table 1 of the paper gives two parameter sets: the "dynamic model" (the true plant, simulated)
+and the "controller" model (what feedback linearisation believes, giving f_hat and b_hat).
+Table 1 lists D_m and D_t in mm and K_v in mN/V; `PlantParams` holds SI units throughout.
+
+The plant state is `x = [alpha, alpha_dot]` (rad, rad/s), a length-2 array. Everything here is a
+pure function of its arguments; `PlantParams` is a frozen pytree, so a batch of different plants
+is a batched `PlantParams` under `vmap`.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+G_EARTH = 9.81  # m/s^2, the paper's value
+
+
+@struct.dataclass
+class PlantParams:
+    """Physical parameters of the pitch axis, SI units.
+
+    I_p: moment of inertia (kg m^2); M_b: body mass (kg); D_m: pitch axis to centre of mass (m);
+    K_v: voltage-to-thrust constant (N/V); D_t: rotor centre to pitch axis (m); g (m/s^2).
+    """
+
+    I_p: jax.Array | float
+    M_b: jax.Array | float
+    D_m: jax.Array | float
+    K_v: jax.Array | float
+    D_t: jax.Array | float
+    g: jax.Array | float = G_EARTH
+
+
+def true_plant() -> PlantParams:
+    """Table 1, "Dynamic model" column: the plant that is simulated."""
+    return PlantParams(I_p=2.15e-2, M_b=1.075, D_m=7.95e-3, K_v=5e-3, D_t=158e-3)
+
+
+def nominal_plant() -> PlantParams:
+    """Table 1, "Controller" column: the model feedback linearisation is designed with."""
+    return PlantParams(I_p=1e-2, M_b=1.0, D_m=5e-3, K_v=3e-3, D_t=200e-3)
+
+
+def drift(params: PlantParams, alpha: jax.Array) -> jax.Array:
+    """f(alpha) = -M_b g D_m sin(alpha) / I_p (rad/s^2), Eq. 2."""
+    return -params.M_b * params.g * params.D_m * jnp.sin(alpha) / params.I_p
+
+
+def input_gain(params: PlantParams) -> jax.Array:
+    """b = 2 K_v D_t / I_p (rad/s^2 per V), Eq. 2."""
+    return 2.0 * params.K_v * params.D_t / params.I_p
+
+
+def vector_field(params: PlantParams, x: jax.Array, voltage: jax.Array, d_ext: jax.Array) -> jax.Array:
+    """dx/dt for x = [alpha, alpha_dot], motor voltage V_m (V) and an added acceleration d_ext (rad/s^2)."""
+    alpha, alpha_dot = x[0], x[1]
+    alpha_ddot = drift(params, alpha) + input_gain(params) * voltage + d_ext
+    return jnp.stack([alpha_dot, alpha_ddot])
+
+
+def energy(params: PlantParams, x: jax.Array) -> jax.Array:
+    """Mechanical energy per unit inertia of the unforced pendulum (J / (kg m^2) = rad^2/s^2).
+
+    E = alpha_dot^2 / 2 + (M_b g D_m / I_p)(1 - cos(alpha)); conserved when V_m = 0 and d_ext = 0.
+    """
+    omega0_sq = params.M_b * params.g * params.D_m / params.I_p
+    return 0.5 * x[1] ** 2 + omega0_sq * (1.0 - jnp.cos(x[0]))
+
+
+def rk4_step(fun: Callable[[jax.Array, jax.Array], jax.Array], t: jax.Array, x: jax.Array, dt: float) -> jax.Array:
+    """One classic fourth-order Runge-Kutta step of dx/dt = fun(t, x) from t to t + dt."""
+    k1 = fun(t, x)
+    k2 = fun(t + 0.5 * dt, x + 0.5 * dt * k1)
+    k3 = fun(t + 0.5 * dt, x + 0.5 * dt * k2)
+    k4 = fun(t + dt, x + dt * k3)
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def hold_step(
+    params: PlantParams,
+    x: jax.Array,
+    t: jax.Array,
+    voltage: jax.Array,
+    d_ext_fn: Callable[[jax.Array], jax.Array],
+    dt: float,
+    substeps: int,
+) -> tuple[jax.Array, jax.Array]:
+    """Integrate one control interval with the voltage held constant (zero-order hold).
+
+    Runs `substeps` RK4 steps of size `dt` (s) from time t (s); `d_ext_fn(t)` is the injected
+    disturbance acceleration (rad/s^2). Returns the state at the end of the interval and the
+    states after each substep, shape (substeps, 2). The substeps are a Python loop, unrolled
+    into the caller's scan body (cheaper here than an inner scan; see benchmarks/README.md).
+    """
+
+    def fun(tau, y):
+        return vector_field(params, y, voltage, d_ext_fn(tau))
+
+    states = []
+    for i in range(substeps):
+        x = rk4_step(fun, t + i * dt, x, dt)
+        states.append(x)
+    return x, jnp.stack(states)

@@ -1,0 +1,41 @@
+"""The desired pitch trajectory alpha_d(t) = A sin(omega t) and its randomisation.
+
+The paper's nominal reference is A = pi/4 rad, omega = pi/5 rad/s (section 4). During training
+"the desired trajectory's amplitude and frequency were randomized every 400 episodes around their
+nominal values"; the paper gives no range. aerojax draws each of A and omega uniformly within
++-`spread` (a fraction, default 0.2, i.e. +-20 %) of its nominal value: wide enough to make the
+task non-stationary, narrow enough that the largest reference (0.94 rad, 0.75 rad/s) stays well
+inside the pitch range of the real device (about +-1.1 rad).
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+NOMINAL_AMPLITUDE = math.pi / 4  # rad
+NOMINAL_OMEGA = math.pi / 5  # rad/s
+
+
+@struct.dataclass
+class Reference:
+    """alpha_d(t) = amplitude * sin(omega * t); amplitude in rad, omega in rad/s."""
+
+    amplitude: jax.Array | float = NOMINAL_AMPLITUDE
+    omega: jax.Array | float = NOMINAL_OMEGA
+
+
+def desired(ref: Reference, t: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """(alpha_d, alpha_d_dot, alpha_d_ddot) at time t (s): rad, rad/s, rad/s^2."""
+    s, c = jnp.sin(ref.omega * t), jnp.cos(ref.omega * t)
+    a, w = ref.amplitude, ref.omega
+    return a * s, a * w * c, -a * w * w * s
+
+
+def sample_reference(key: jax.Array, spread: float | jax.Array = 0.2) -> Reference:
+    """Draw A ~ U(A0 (1-spread), A0 (1+spread)) and omega likewise around the nominal values."""
+    u = jax.random.uniform(key, (2,), minval=1.0 - spread, maxval=1.0 + spread)
+    return Reference(amplitude=NOMINAL_AMPLITUDE * u[0], omega=NOMINAL_OMEGA * u[1])

@@ -1,0 +1,44 @@
+import json
+
+import numpy as np
+import pytest
+
+from aerojax import evaluate, metrics
+
+
+def test_metrics_on_a_known_signal():
+    t = np.linspace(0.0, 60.0, 6001)
+    e = 0.1 * np.sin(t)
+    v = np.full(600, 2.0)
+    m = {k: float(x) for k, x in metrics.episode_metrics(t, e, v).items()}
+    assert m["rmse"] == pytest.approx(0.1 / np.sqrt(2), rel=1e-2)
+    assert m["iae"] == pytest.approx(0.1 * np.sum(np.abs(np.sin(t[:-1]))) * 0.01, rel=1e-3)
+    assert m["max_abs_error_steady"] == pytest.approx(0.1, rel=1e-3)
+    assert m["rms_voltage"] == pytest.approx(2.0) and m["max_abs_voltage"] == pytest.approx(2.0)
+
+
+def test_ci95_uses_student_t():
+    m, s, lo, hi = metrics.mean_ci95(np.array([1.0, 2.0, 3.0, 4.0, 5.0]))
+    assert m == 3.0 and hi - m == pytest.approx(2.776 * np.std([1, 2, 3, 4, 5], ddof=1) / np.sqrt(5), rel=1e-3)
+
+
+def test_cli_writes_metrics_trajectories_and_figure(tmp_path):
+    out = tmp_path / "ev"
+    assert evaluate.main(["--out", str(out), "--runs", "4", "--seed", "3", "--alpha0", "0.9"]) == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    for k in metrics.METRIC_NAMES:
+        assert np.isfinite(doc["fl"][k]) and len(doc["fl"]["per_run"][k]) == 4
+    assert doc["fl"]["rmse_steady"] > 0.03  # FL alone with the paper's model mismatch
+    tr = np.load(out / "trajectories.npz")
+    assert tr["fl/alpha"].shape == (4, 6001) and np.all(tr["fl/alpha"][:, 0] == np.float32(0.9))
+    assert (out / "response.png").stat().st_size > 10_000
+
+
+def test_disturbance_changes_the_response_but_not_the_initial_conditions():
+    cfg = evaluate.EvalConfig(runs=3)
+    plain = evaluate.evaluate(cfg, {"fl": (evaluate.zero_compensator, None)})["fl"]
+    dist = evaluate.evaluate(evaluate.EvalConfig(runs=3, disturbance=True),
+                             {"fl": (evaluate.zero_compensator, None)})["fl"]
+    np.testing.assert_array_equal(plain["alpha"][:, 0], dist["alpha"][:, 0])
+    assert np.all(dist["rmse_steady"] > plain["rmse_steady"])
+    assert np.all(np.abs(dist["d_ext"]).max(axis=1) > 0.1)
