@@ -19,6 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from aerojax import checkpoint, networks
 from aerojax import disturbance as dist_mod
 from aerojax import metrics as met
 from aerojax import reference as ref_mod
@@ -137,6 +138,39 @@ def write_outputs(out_dir, results, cfg: EvalConfig, extra: dict | None = None) 
     return doc
 
 
+def learned_compensator(net: networks.NetConfig, actor_params, obs: jax.Array) -> jax.Array:
+    """d_hat = mu_theta(s) (Eq. 14), the deterministic deployed compensator."""
+    return networks.actor_apply(net, actor_params, obs)[0]
+
+
+def load_policy(train_dir, run: int | None = None) -> tuple[MeanFn, object, dict]:
+    """(mean_fn, actor params, run summary) of run `run` of a training output directory; by default
+    the REINFORCE-with-baseline run (else any run) with the best final mean return."""
+    import json
+    import pathlib
+
+    from aerojax import sweep
+
+    d = pathlib.Path(train_dir)
+    if not (d / "config.json").is_file() or not (d / "runs.json").is_file():
+        raise ValueError(f"{d} has no config.json/runs.json")
+    cfg, runs, _, _ = sweep.read_config(d)
+    summaries = json.loads((d / "runs.json").read_text())
+    if run is None:
+        scored = [s for s in summaries if s["final_mean_return"] is not None and not s["non_finite"]]
+        pool = [s for s in scored if s["algo"] == "baseline"] or scored
+        if not pool:
+            raise ValueError("no run with a finite return")
+        run = max(pool, key=lambda s: s["final_mean_return"])["index"]
+    if not 0 <= run < len(runs):
+        raise ValueError(f"--run {run} is out of range: the checkpoint has runs 0..{len(runs) - 1}")
+    one = networks.init_params(jax.random.PRNGKey(0), cfg.net)
+    template = jax.tree.map(lambda x: np.zeros((len(runs),) + x.shape, x.dtype), one)
+    params = checkpoint.load_tree(d / "params.npz", template)
+    actor = jax.tree.map(lambda x: jnp.asarray(x[run]), params["actor"])
+    return functools.partial(learned_compensator, cfg.net), actor, summaries[run]
+
+
 def main(argv: list[str] | None = None) -> int:
     from aerojax import cli
 
@@ -147,8 +181,10 @@ def main(argv: list[str] | None = None) -> int:
     controllers: dict[str, tuple[MeanFn, object]] = {"fl": (zero_compensator, None)}
     extra = {}
     if args.checkpoint is not None:
-        from aerojax import checkpoint
-        policy_fn, params, info = checkpoint.load_policy(args.checkpoint, args.run)
+        try:
+            policy_fn, params, info = load_policy(args.checkpoint, args.run)
+        except (checkpoint.CheckpointError, ValueError) as err:
+            cli.die(cli.UsageError("--checkpoint", args.checkpoint, f"a training output directory ({err})"))
         controllers["fl_rl"] = (policy_fn, params)
         extra = {"checkpoint": str(args.checkpoint), "checkpoint_run": info}
     results = evaluate(cfg, controllers)

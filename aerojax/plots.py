@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -42,6 +44,66 @@ def response(results: dict[str, dict[str, np.ndarray]], path, title: str = "") -
     axes[-1].set_xlabel("t (s)")
     if title:
         axes[0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def smooth(x: np.ndarray, width: int = 100) -> np.ndarray:
+    """Trailing moving average over `width` episodes, NaN-aware (NaN where the run had stopped)."""
+    x = np.asarray(x, dtype=np.float64)
+    ok = np.isfinite(x)
+    c = np.concatenate([[0.0], np.cumsum(np.where(ok, x, 0.0))])
+    n = np.concatenate([[0], np.cumsum(ok)])
+    idx = np.arange(1, x.size + 1)
+    lo = np.maximum(idx - width, 0)
+    cnt = n[idx] - n[lo]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = (c[idx] - c[lo]) / cnt
+    out[~ok] = np.nan
+    return out
+
+
+def returns_figure(returns: np.ndarray, runs: list[dict], path, width: int = 100, inset: int = 7500) -> None:
+    """The paper's Fig. 3: smoothed return per (algorithm, learning rate), mean over seeds with a
+    min-max band where there are several, and an inset of the first `inset` episodes."""
+    groups: dict[tuple, list[int]] = {}
+    for i, r in enumerate(runs):
+        groups.setdefault((r["algo"], r["lr"]), []).append(i)
+    fig, ax = plt.subplots(figsize=(9, 5))
+    n_ep = returns.shape[1]
+    last = 1
+    ins = ax.inset_axes([0.45, 0.08, 0.5, 0.45]) if n_ep > inset else None
+    styles = {"baseline": "-", "reinforce": "--"}
+    cmap = plt.get_cmap("viridis")
+    lrs = sorted({r["lr"] for r in runs}, reverse=True)
+    for (algo, lr), idx in sorted(groups.items()):
+        curves = np.stack([smooth(returns[i], width) for i in idx])
+        with warnings.catch_warnings():  # all-NaN columns after every seed has stopped
+            warnings.simplefilter("ignore", RuntimeWarning)
+            m = np.nanmean(curves, axis=0)
+            lo, hi = np.nanmin(curves, axis=0), np.nanmax(curves, axis=0)
+        t = np.arange(1, n_ep + 1)
+        colour = cmap(lrs.index(lr) / max(len(lrs) - 1, 1) * 0.85)
+        label = f"{'REINFORCE-with-baseline' if algo == 'baseline' else 'REINFORCE'}, lr {lr:g}"
+        if len(idx) > 1:
+            label += f" ({len(idx)} seeds)"
+        finite = np.isfinite(m)
+        if finite.any():
+            last = max(last, int(np.nonzero(finite)[0][-1]) + 1)
+        for a in (ax, ins) if ins is not None else (ax,):
+            a.plot(t, m, styles.get(algo, "-"), color=colour, lw=1.2, label=label if a is ax else None)
+            if len(idx) > 1:
+                a.fill_between(t, lo, hi, color=colour, alpha=0.15, lw=0)
+    ax.set_xlim(0, last)
+    ax.set_xlabel("episode")
+    ax.set_ylabel(rf"return $G_0$ (moving average of {width})")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    if ins is not None:
+        ins.set_xlim(0, inset)
+        ins.grid(alpha=0.3)
+        ins.tick_params(labelsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -1,0 +1,85 @@
+"""Flax actor and critic (paper section 4: fully connected 64 x 64 x 64).
+
+Choices the paper leaves open (each a field of `NetConfig`):
+- activation: tanh in every hidden layer (smooth, bounded, the usual choice for small
+  policy-gradient MLPs on continuous control);
+- input scaling: none by default (`obs_scale` all ones): the state s = (alpha, alpha_dot, alpha_d,
+  alpha_d_dot) is already O(1) in rad and rad/s;
+- initialisation: orthogonal, gain sqrt(2) for hidden layers; the actor's last layer has gain
+  0.01 so that the initial mean compensator is ~0 (the untrained controller is FL plus
+  exploration noise); the critic's last layer gain 1;
+- bounded mean: mu = bound * tanh(raw / bound) with bound = 10 rad/s^2 (the paper's [-10, 10]),
+  unit slope at zero;
+- log sigma: one learnable scalar initialised to 0 (the paper), so sigma = 1 rad/s^2 at first;
+- critic output: V = value_scale * raw with value_scale = 100 (returns are O(-100) to O(-1000);
+  an O(1) network output then reaches them within a few hundred Adam steps).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+
+@dataclasses.dataclass(frozen=True)
+class NetConfig:
+    """Architecture of actor and critic (static, hashable)."""
+
+    hidden: tuple[int, ...] = (64, 64, 64)
+    mean_bound: float = 10.0
+    log_std_init: float = 0.0
+    value_scale: float = 100.0
+    obs_scale: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    actor_out_gain: float = 0.01
+
+
+def _torso(x: jax.Array, hidden: tuple[int, ...]) -> jax.Array:
+    for width in hidden:
+        x = jnp.tanh(nn.Dense(width, kernel_init=nn.initializers.orthogonal(jnp.sqrt(2.0)))(x))
+    return x
+
+
+class Actor(nn.Module):
+    """mu_theta(s) in [-bound, bound] (rad/s^2) and the learnable scalar log sigma."""
+
+    cfg: NetConfig = NetConfig()
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        x = _torso(obs / jnp.asarray(self.cfg.obs_scale, obs.dtype), self.cfg.hidden)
+        raw = nn.Dense(1, kernel_init=nn.initializers.orthogonal(self.cfg.actor_out_gain))(x)[..., 0]
+        mu = self.cfg.mean_bound * jnp.tanh(raw / self.cfg.mean_bound)
+        log_std = self.param("log_std", nn.initializers.constant(self.cfg.log_std_init), ())
+        return mu, log_std
+
+
+class Critic(nn.Module):
+    """V(s), the state-value baseline (units of return)."""
+
+    cfg: NetConfig = NetConfig()
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> jax.Array:
+        x = _torso(obs / jnp.asarray(self.cfg.obs_scale, obs.dtype), self.cfg.hidden)
+        raw = nn.Dense(1, kernel_init=nn.initializers.orthogonal(1.0))(x)[..., 0]
+        return self.cfg.value_scale * raw
+
+
+def init_params(key: jax.Array, cfg: NetConfig) -> dict:
+    """{'actor': ..., 'critic': ...} parameter pytrees for one agent."""
+    k_a, k_c = jax.random.split(key)
+    obs = jnp.zeros((4,), jnp.float32)
+    return {"actor": Actor(cfg).init(k_a, obs)["params"], "critic": Critic(cfg).init(k_c, obs)["params"]}
+
+
+def actor_apply(cfg: NetConfig, actor_params, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(mu, log_std) for obs of shape (..., 4)."""
+    return Actor(cfg).apply({"params": actor_params}, obs)
+
+
+def critic_apply(cfg: NetConfig, critic_params, obs: jax.Array) -> jax.Array:
+    """V(s) for obs of shape (..., 4)."""
+    return Critic(cfg).apply({"params": critic_params}, obs)

@@ -1,0 +1,47 @@
+"""A one-line progress display for the host loop (stderr; redrawn in place on a terminal,
+otherwise one line at most every `every_s` seconds)."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+
+def _fmt_time(s: float) -> str:
+    s = int(max(s, 0))
+    return f"{s // 3600}h{s // 60 % 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+
+
+class Progress:
+    """Shows episodes done, episodes/s (all runs), active runs, best recent mean return, ETA."""
+
+    def __init__(self, total_episodes: int, runs: int, label: str = "train", every_s: float = 10.0,
+                 stream=None, enabled: bool = True):
+        self.total, self.runs, self.label = total_episodes, runs, label
+        self.stream = stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.every_s, self.enabled = every_s, enabled
+        self.t0 = time.perf_counter()
+        self.last = -1e9
+        self.first = None
+
+    def update(self, episode: int, active: int, run_episodes: int, best_return: float, final: bool = False) -> str:
+        """episode: episodes done by the longest-running run; run_episodes: episodes simulated in
+        total by runs that were active; best_return: best mean return of the last 100 episodes."""
+        now = time.perf_counter()
+        if self.first is None:  # the first chunk includes compilation: rates start after it
+            self.first = (now, run_episodes)
+        dt = now - self.t0
+        t1, e1 = self.first
+        rate = (run_episodes - e1) / (now - t1) if now > t1 and run_episodes > e1 else run_episodes / max(dt, 1e-9)
+        remaining = (self.total - episode) * active
+        eta = remaining / rate if rate > 0 else float("inf")
+        best = "n/a" if best_return != best_return else f"{best_return:.1f}"
+        line = (f"[{self.label}] episode {episode}/{self.total} | active runs {active}/{self.runs} | "
+                f"{rate:.0f} episodes/s | best mean return {best} | "
+                f"{'done in ' + _fmt_time(dt) if final else 'ETA <= ' + _fmt_time(eta)}")
+        if self.enabled and (final or self.tty or now - self.last >= self.every_s):
+            end = "\n" if final or not self.tty else ""
+            print(("\r" if self.tty else "") + line, end=end, file=self.stream, flush=True)
+            self.last = now
+        return line

@@ -1,0 +1,77 @@
+"""Wasserstein early stopping (paper section 4), as a pure per-episode update usable inside jit.
+
+The paper: "early stopping was implemented based on the Wasserstein distance between return
+distributions over sliding windows of 400 episodes, with a patience of 400 episodes and a minimum
+improvement threshold delta_mean = 500". aerojax reads this as follows (window W, patience P,
+threshold delta; n = number of episodes done so far, R_i the return of episode i):
+
+1. The current window is the empirical distribution of the last W returns, C_n = {R_{n-W..n-1}}.
+2. When n = W, C_W becomes the reference ("best") window B and n_best = W.
+3. For every later episode (n > W) the current window improves on B when
+       mean(C_n) > mean(B)   and   W1(C_n, B) >= delta,
+   where W1 is the 1-Wasserstein distance of the two empirical distributions (for equal sizes
+   mean |sort(C_n) - sort(B)|). Then B <- C_n and n_best <- n.
+4. Otherwise, when n - n_best >= P, the run stops at episode n.
+
+So a run stops once its return distribution has not moved upwards by at least delta (in W1) for
+P consecutive episodes; the earliest possible stop is at n = W + P. Improvement is one-sided: a
+window that moves by delta *downwards* is not an improvement. W1 >= |difference of means|, so
+delta bounds from below how far the whole distribution, not only its mean, must have moved.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+
+@dataclasses.dataclass(frozen=True)
+class StopRule:
+    """Window W (episodes), patience P (episodes), threshold delta (units of return)."""
+
+    window: int = 400
+    patience: int = 400
+    delta: float = 500.0
+
+
+@struct.dataclass
+class StopState:
+    """ring: last W returns (slot i % W holds episode i); best: sorted reference window;
+    n: episodes seen; n_best: n at the last improvement; stopped; stop_episode (-1 while running)."""
+
+    ring: jax.Array
+    best: jax.Array
+    n: jax.Array
+    n_best: jax.Array
+    stopped: jax.Array
+    stop_episode: jax.Array
+
+
+def init(rule: StopRule) -> StopState:
+    """Empty state for one run."""
+    z = jnp.zeros((rule.window,), jnp.float32)
+    i = jnp.zeros((), jnp.int32)
+    return StopState(ring=z, best=z, n=i, n_best=i, stopped=jnp.zeros((), bool), stop_episode=i - 1)
+
+
+def wasserstein1(sorted_a: jax.Array, sorted_b: jax.Array) -> jax.Array:
+    """1-Wasserstein distance of two equal-size empirical distributions given sorted samples."""
+    return jnp.mean(jnp.abs(sorted_a - sorted_b))
+
+
+def update(rule: StopRule, s: StopState, ret: jax.Array) -> StopState:
+    """Account for the return of one more episode; sets `stopped` when the rule fires."""
+    ring = s.ring.at[s.n % rule.window].set(ret.astype(jnp.float32))
+    n = s.n + 1
+    cur = jnp.sort(ring)
+    first = n == rule.window
+    improved = (n > rule.window) & (jnp.mean(cur) > jnp.mean(s.best)) & (wasserstein1(cur, s.best) >= rule.delta)
+    take = first | improved
+    best = jnp.where(take, cur, s.best)
+    n_best = jnp.where(take, n, s.n_best)
+    fire = (n > rule.window) & ~take & (n - n_best >= rule.patience) & ~s.stopped
+    return StopState(ring=ring, best=best, n=n, n_best=n_best, stopped=s.stopped | fire,
+                     stop_episode=jnp.where(fire, n, s.stop_episode))

@@ -1,0 +1,57 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.stats import norm
+
+from aerojax import losses, networks
+
+
+def test_gaussian_log_prob_closed_form():
+    a, mu, log_std = np.array([0.3, -2.0, 5.0]), np.array([0.0, -1.0, 4.0]), np.array([0.0, 0.5, -1.0])
+    got = losses.gaussian_log_prob(jnp.asarray(a), jnp.asarray(mu), jnp.asarray(log_std))
+    np.testing.assert_allclose(got, norm.logpdf(a, loc=mu, scale=np.exp(log_std)), rtol=1e-5)
+
+
+def test_actor_mean_never_leaves_its_bound():
+    cfg = networks.NetConfig()
+    params = networks.init_params(jax.random.PRNGKey(0), cfg)["actor"]
+    # blow the output layer up so the raw output is huge
+    params = jax.tree.map(lambda x: x * 1e4, params)
+    obs = jax.random.normal(jax.random.PRNGKey(1), (1000, 4)) * 100.0
+    mu, log_std = networks.actor_apply(cfg, params, obs)
+    assert float(jnp.max(jnp.abs(mu))) <= 10.0
+    assert float(jnp.max(jnp.abs(mu))) > 9.9  # the bound is reached, not a much smaller one
+
+
+def test_initial_policy_is_fl_plus_unit_noise():
+    cfg = networks.NetConfig()
+    params = networks.init_params(jax.random.PRNGKey(0), cfg)["actor"]
+    mu, log_std = networks.actor_apply(cfg, params, jax.random.normal(jax.random.PRNGKey(1), (100, 4)))
+    assert float(log_std) == 0.0 and float(jnp.max(jnp.abs(mu))) < 0.1
+
+
+def _episode(seed=0):
+    rng = np.random.default_rng(seed)
+    return jnp.asarray(rng.normal(size=60)) - 1.0, jnp.asarray(rng.normal(size=60))
+
+
+def test_reinforce_weights_are_normalised_returns_and_baseline_weights_normalised_gae():
+    from aerojax import returns as ret
+    r, v = _episode()
+    w0, g = losses.policy_weights(r, v, 0.0, 0.99, 0.95)
+    w1, _ = losses.policy_weights(r, v, 1.0, 0.99, 0.95)
+    np.testing.assert_allclose(w0, ret.normalise(ret.discounted_returns(r, 0.99)), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(w1, ret.normalise(ret.gae(r, v, 0.99, 0.95)), rtol=1e-5, atol=1e-5)
+
+
+def test_policy_gradient_pushes_up_actions_with_positive_weight():
+    """d/dmu of -sum w ln pi = -sum w (a - mu) / sigma^2: descending it moves mu towards a where w > 0."""
+    a = jnp.array([1.0, -1.0])
+    w = jnp.array([1.0, -1.0])
+    grad = jax.grad(lambda mu: losses.actor_loss(losses.gaussian_log_prob(a, mu, jnp.zeros(())), w))(jnp.zeros(2))
+    np.testing.assert_allclose(grad, [-1.0, -1.0])
+
+
+def test_critic_loss_is_scaled_mse():
+    assert float(losses.critic_loss(jnp.array([0.0, 100.0]), jnp.array([100.0, 100.0]), 100.0)) == pytest.approx(0.5)

@@ -1,0 +1,76 @@
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.stats import wasserstein_distance
+
+from aerojax import stopping
+
+
+def _reference_rule(returns, window, patience, delta):
+    """Plain-Python reading of the rule in stopping.py, with scipy's W1. Returns the stop episode
+    (number of episodes done when it fires) or None."""
+    best, n_best = None, None
+    for n in range(1, len(returns) + 1):
+        if n < window:
+            continue
+        cur = returns[n - window:n]
+        if n == window:
+            best, n_best = cur, n
+            continue
+        if np.mean(cur) > np.mean(best) and wasserstein_distance(cur, best) >= delta:
+            best, n_best = cur, n
+        elif n - n_best >= patience:
+            return n
+    return None
+
+
+def _jax_rule(returns, rule):
+    def body(s, r):
+        s = stopping.update(rule, s, r)
+        return s, s.stopped
+
+    s, stopped = jax.lax.scan(body, stopping.init(rule), jnp.asarray(returns, jnp.float32))
+    return (int(s.stop_episode) if bool(s.stopped) else None), np.asarray(stopped)
+
+
+def test_wasserstein_matches_scipy():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=400), rng.normal(2.0, 3.0, size=400)
+    got = stopping.wasserstein1(jnp.sort(jnp.asarray(a)), jnp.sort(jnp.asarray(b)))
+    assert float(got) == pytest.approx(wasserstein_distance(a, b), rel=1e-5)
+
+
+def test_stops_on_a_plateau_not_while_improving():
+    rule = stopping.StopRule(window=50, patience=50, delta=5.0)
+    rng = np.random.default_rng(1)
+    n = np.arange(1500)
+    rising = -500.0 + 0.5 * n + rng.normal(0, 3, n.size)  # +25 per window: improves every few episodes
+    assert _jax_rule(rising, rule)[0] is None
+    plateau = np.where(n < 600, -500.0 + 0.5 * n, -200.0) + rng.normal(0, 3, n.size)
+    stop, flags = _jax_rule(plateau, rule)
+    assert stop is not None and 600 < stop <= 600 + rule.window + rule.patience
+    assert not flags[: stop - 1].any() and flags[stop - 1:].all()  # fires once, then stays stopped
+
+
+def test_earliest_stop_is_window_plus_patience():
+    rule = stopping.StopRule(window=40, patience=30, delta=500.0)
+    flat = np.full(200, -100.0)
+    assert _jax_rule(flat, rule)[0] == 70
+
+
+def test_a_drop_is_not_an_improvement():
+    rule = stopping.StopRule(window=20, patience=20, delta=5.0)
+    falling = -100.0 - 2.0 * np.arange(300)
+    assert _jax_rule(falling, rule)[0] == 40
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_agrees_with_the_plain_reference(seed):
+    rng = np.random.default_rng(seed)
+    window, patience, delta = 30, 25, float(rng.uniform(1, 6))
+    drift = rng.uniform(0, 0.3)
+    r = np.cumsum(rng.normal(drift, 2.0, 800)) - 300
+    r = r.astype(np.float32).astype(np.float64)
+    got, _ = _jax_rule(r, stopping.StopRule(window, patience, delta))
+    assert got == _reference_rule(r, window, patience, delta)
