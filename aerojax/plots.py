@@ -72,8 +72,9 @@ def returns_figure(returns: np.ndarray, runs: list[dict], path, width: int = 100
         groups.setdefault((r["algo"], r["lr"]), []).append(i)
     fig, ax = plt.subplots(figsize=(9, 5))
     n_ep = returns.shape[1]
-    last = 1
-    ins = ax.inset_axes([0.45, 0.08, 0.5, 0.45]) if n_ep > inset else None
+    trained = np.nonzero(np.isfinite(returns).any(axis=0))[0]
+    last = int(trained[-1]) + 1 if trained.size else 1  # the x range ends where the last run stopped
+    ins = ax.inset_axes([0.45, 0.08, 0.5, 0.45]) if last > 1.5 * inset else None
     styles = {"baseline": "-", "reinforce": "--"}
     cmap = plt.get_cmap("viridis")
     lrs = sorted({r["lr"] for r in runs}, reverse=True)
@@ -88,9 +89,6 @@ def returns_figure(returns: np.ndarray, runs: list[dict], path, width: int = 100
         label = f"{'REINFORCE-with-baseline' if algo == 'baseline' else 'REINFORCE'}, lr {lr:g}"
         if len(idx) > 1:
             label += f" ({len(idx)} seeds)"
-        finite = np.isfinite(m)
-        if finite.any():
-            last = max(last, int(np.nonzero(finite)[0][-1]) + 1)
         for a in (ax, ins) if ins is not None else (ax,):
             a.plot(t, m, styles.get(algo, "-"), color=colour, lw=1.2, label=label if a is ax else None)
             if len(idx) > 1:
