@@ -17,6 +17,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from aerojax import trig
+
 
 @struct.dataclass
 class Disturbance:
@@ -38,7 +40,7 @@ class DisturbanceRange:
 
 def disturbance(dist: Disturbance, t: jax.Array) -> jax.Array:
     """d(t) in rad/s^2 at time t (s)."""
-    s, c = jnp.sin(dist.w_d * t), jnp.cos(dist.w_d * t)
+    s, c = trig.sin(dist.w_d * t), trig.cos(dist.w_d * t)
     return dist.A_d * (s + c + 0.2 * s * c)
 
 

@@ -8,9 +8,11 @@ Table 1 of the paper gives two parameter sets: the "dynamic model" (the true pla
 and the "controller" model (what feedback linearisation believes, giving f_hat and b_hat).
 Table 1 lists D_m and D_t in mm and K_v in mN/V; `PlantParams` holds SI units throughout.
 
-The plant state is `x = [alpha, alpha_dot]` (rad, rad/s), a length-2 array. Everything here is a
-pure function of its arguments; `PlantParams` is a frozen pytree, so a batch of different plants
-is a batched `PlantParams` under `vmap`.
+The plant state is `x = (alpha, alpha_dot)` (rad, rad/s): a length-2 array or, on the hot path, a
+tuple of two scalars (a stacked state would make XLA:CPU compute both components of every RK4
+stage in one non-vectorised kernel; see benchmarks/README.md). Everything here is a pure function
+of its arguments; `PlantParams` is a frozen pytree, so a batch of different plants is a batched
+`PlantParams` under `vmap`.
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 from flax import struct
+
+from aerojax import trig
 
 G_EARTH = 9.81  # m/s^2, the paper's value
 
@@ -52,7 +56,7 @@ def nominal_plant() -> PlantParams:
 
 def drift(params: PlantParams, alpha: jax.Array) -> jax.Array:
     """f(alpha) = -M_b g D_m sin(alpha) / I_p (rad/s^2), Eq. 2."""
-    return -params.M_b * params.g * params.D_m * jnp.sin(alpha) / params.I_p
+    return -params.M_b * params.g * params.D_m * trig.sin(alpha) / params.I_p
 
 
 def input_gain(params: PlantParams) -> jax.Array:
@@ -60,11 +64,12 @@ def input_gain(params: PlantParams) -> jax.Array:
     return 2.0 * params.K_v * params.D_t / params.I_p
 
 
-def vector_field(params: PlantParams, x: jax.Array, voltage: jax.Array, d_ext: jax.Array) -> jax.Array:
-    """dx/dt for x = [alpha, alpha_dot], motor voltage V_m (V) and an added acceleration d_ext (rad/s^2)."""
+def vector_field(params: PlantParams, x, voltage: jax.Array, d_ext: jax.Array):
+    """dx/dt for x = (alpha, alpha_dot), motor voltage V_m (V) and an added acceleration d_ext
+    (rad/s^2); returned in the container type of x (array or tuple)."""
     alpha, alpha_dot = x[0], x[1]
     alpha_ddot = drift(params, alpha) + input_gain(params) * voltage + d_ext
-    return jnp.stack([alpha_dot, alpha_ddot])
+    return (alpha_dot, alpha_ddot) if isinstance(x, tuple) else jnp.stack([alpha_dot, alpha_ddot])
 
 
 def energy(params: PlantParams, x: jax.Array) -> jax.Array:
@@ -76,37 +81,44 @@ def energy(params: PlantParams, x: jax.Array) -> jax.Array:
     return 0.5 * x[1] ** 2 + omega0_sq * (1.0 - jnp.cos(x[0]))
 
 
-def rk4_step(fun: Callable[[jax.Array, jax.Array], jax.Array], t: jax.Array, x: jax.Array, dt: float) -> jax.Array:
-    """One classic fourth-order Runge-Kutta step of dx/dt = fun(t, x) from t to t + dt."""
+def rk4_step(fun: Callable, t: jax.Array, x, dt: float):
+    """One classic fourth-order Runge-Kutta step of dx/dt = fun(t, x) from t to t + dt; x is any
+    pytree of arrays and fun returns the same structure."""
+
+    def axpy(a, y, k):
+        return jax.tree.map(lambda yi, ki: yi + a * ki, y, k)
+
     k1 = fun(t, x)
-    k2 = fun(t + 0.5 * dt, x + 0.5 * dt * k1)
-    k3 = fun(t + 0.5 * dt, x + 0.5 * dt * k2)
-    k4 = fun(t + dt, x + dt * k3)
-    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    k2 = fun(t + 0.5 * dt, axpy(0.5 * dt, x, k1))
+    k3 = fun(t + 0.5 * dt, axpy(0.5 * dt, x, k2))
+    k4 = fun(t + dt, axpy(dt, x, k3))
+    return jax.tree.map(lambda y, a, b, c, d: y + (dt / 6.0) * (a + 2.0 * b + 2.0 * c + d), x, k1, k2, k3, k4)
 
 
 def hold_step(
     params: PlantParams,
-    x: jax.Array,
+    x: tuple[jax.Array, jax.Array],
     t: jax.Array,
     voltage: jax.Array,
     d_ext_fn: Callable[[jax.Array], jax.Array],
     dt: float,
     substeps: int,
-) -> tuple[jax.Array, jax.Array]:
+    record: bool = False,
+) -> tuple[tuple[jax.Array, jax.Array], jax.Array | None]:
     """Integrate one control interval with the voltage held constant (zero-order hold).
 
-    Runs `substeps` RK4 steps of size `dt` (s) from time t (s); `d_ext_fn(t)` is the injected
-    disturbance acceleration (rad/s^2). Returns the state at the end of the interval and the
-    states after each substep, shape (substeps, 2). The substeps are a Python loop, unrolled
-    into the caller's scan body (cheaper here than an inner scan; see benchmarks/README.md).
+    Runs `substeps` RK4 steps of size `dt` (s) from time t (s) on x = (alpha, alpha_dot);
+    `d_ext_fn(t)` is the injected disturbance acceleration (rad/s^2). Returns the state at the end
+    of the interval and, with `record`, the states after each substep, shape (substeps, 2). The
+    substeps are a Python loop, unrolled into the caller's scan body.
     """
 
     def fun(tau, y):
         return vector_field(params, y, voltage, d_ext_fn(tau))
 
+    x = (x[0], x[1])
     states = []
     for i in range(substeps):
         x = rk4_step(fun, t + i * dt, x, dt)
-        states.append(x)
-    return x, jnp.stack(states)
+        states.append(jnp.stack(x) if record else None)
+    return x, (jnp.stack(states) if record else None)

@@ -16,6 +16,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from aerojax import trig
+
 NOMINAL_AMPLITUDE = math.pi / 4  # rad
 NOMINAL_OMEGA = math.pi / 5  # rad/s
 
@@ -30,7 +32,7 @@ class Reference:
 
 def desired(ref: Reference, t: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
     """(alpha_d, alpha_d_dot, alpha_d_ddot) at time t (s): rad, rad/s, rad/s^2."""
-    s, c = jnp.sin(ref.omega * t), jnp.cos(ref.omega * t)
+    s, c = trig.sin(ref.omega * t), trig.cos(ref.omega * t)
     a, w = ref.amplitude, ref.omega
     return a * s, a * w * c, -a * w * w * s
 

@@ -128,19 +128,20 @@ def episode(
         t, xi_k = inp
         des = ref_mod.desired(ref, t)
         obs = jnp.stack([x[0], x[1], des[0], des[1]])
-        d_hat = jnp.asarray(d_hat_fn(obs, xi_k), x.dtype)
+        d_hat = jnp.asarray(d_hat_fn(obs, xi_k), x0.dtype)
         v = ctl.voltage(ctrl, x, des, d_hat)
-        x_next, sub = plant.hold_step(scn.plant, x, t, v, d_ext, spec.plant_dt, spec.substeps)
+        x_next, sub = plant.hold_step(scn.plant, x, t, v, d_ext, spec.plant_dt, spec.substeps, record_substeps)
         des_next = ref_mod.desired(ref, t + spec.control_dt)
         e, e_dot = ctl.tracking_error(x_next, des_next[0], des_next[1])
         eta_next = ctl.combined_error(ctrl.lam, e, e_dot)
         packed = jnp.concatenate([obs, jnp.stack([d_hat, v, eta_next])])
         return x_next, (packed, sub) if record_substeps else packed
 
-    final, out = jax.lax.scan(step, x0, (times, xi))
+    # the carry is a tuple of two scalars, not a stacked array (see plant.py)
+    final, out = jax.lax.scan(step, (x0[0], x0[1]), (times, xi))
     packed, sub = out if record_substeps else (out, None)
     return Trajectory(obs=packed[:, :4], d_hat=packed[:, 4], voltage=packed[:, 5],
-                      eta_next=packed[:, 6], final=final, substates=sub)
+                      eta_next=packed[:, 6], final=jnp.stack(final), substates=sub)
 
 
 def initial_state(key: jax.Array, alpha_range=(jnp.pi / 6, jnp.pi / 3), rate_range=(-0.1, 0.1)) -> jax.Array:

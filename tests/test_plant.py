@@ -57,10 +57,11 @@ def _free_pendulum(x0, dt, t_end, p):
     n = int(round(t_end / (dt * substeps)))
 
     def body(x, k):
-        x_next, sub = plant.hold_step(p, x, k * dt * substeps, 0.0, lambda t: 0.0, dt, substeps)
+        x_next, sub = plant.hold_step(p, x, k * dt * substeps, 0.0, lambda t: 0.0, dt, substeps, record=True)
         return x_next, sub
 
-    _, subs = jax.lax.scan(body, jnp.asarray(x0), jnp.arange(n))
+    x0 = jnp.asarray(x0)
+    _, subs = jax.lax.scan(body, (x0[0], x0[1]), jnp.arange(n))
     return np.concatenate([np.asarray(x0)[None], np.asarray(subs).reshape(-1, 2)])
 
 
