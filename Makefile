@@ -27,5 +27,8 @@ evaluate: $(STAMP)
 sweep: $(STAMP)
 	$(PY) -m aerojax.sweep --seeds $(SEEDS) --out $(OUT)/sweep
 
+bench: $(STAMP)
+	$(PY) benchmarks/throughput.py
+
 clean:
 	rm -rf $(VENV) .pytest_cache

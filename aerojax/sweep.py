@@ -20,7 +20,7 @@ import json
 import math
 import pathlib
 import signal
-import time
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -198,7 +198,14 @@ def run(cfg: train.TrainConfig, runs: list[dict], devices: int, out_dir=None, *,
     ckpt_chunks = max(1, math.ceil(checkpoint_every / cfg.chunk)) if checkpoint_every else 0
     bar = Progress(cfg.episodes, len(runs), label=label, enabled=progress)
     interrupted = []
-    old_handler = signal.signal(signal.SIGINT, lambda *a: interrupted.append(True))
+
+    def on_sigint(signum, frame):  # first Ctrl-C: finish the chunk, save, stop; second: stop now
+        if interrupted:
+            raise KeyboardInterrupt
+        interrupted.append(True)
+        print(f"\n[{label}] Ctrl-C: saving after this chunk (again to abort without saving)", file=sys.stderr)
+
+    old_handler = signal.signal(signal.SIGINT, on_sigint)
     run_eps = 0
     try:
         chunks_done = 0

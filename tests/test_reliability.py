@@ -1,0 +1,193 @@
+"""Bad input, divergence, interruption and determinism (the reliability issue)."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import jax
+import numpy as np
+import pytest
+
+from aerojax import evaluate, rollout, stopping, sweep, train
+
+PY = [sys.executable, "-m"]
+ENV = dict(os.environ, PYTHONUNBUFFERED="1")
+SMALL = ["--episodes", "20", "--window", "10", "--patience", "10", "--chunk", "10", "--no-progress"]
+
+
+def _cli(module, args, capsys):
+    mod = {"train": train, "sweep": sweep, "evaluate": evaluate}[module]
+    with pytest.raises(SystemExit) as exc:
+        mod.main(args)
+    err = capsys.readouterr().err.strip().splitlines()
+    return exc.value.code, err
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("trained")
+    assert train.main(["--lr", "1e-4", "--seeds", "2", "--out", str(out), *SMALL]) == 0
+    return out
+
+
+@pytest.mark.parametrize("args,field", [
+    (["--lr", "0"], "--lr"), (["--lr", "-1e-4"], "--lr"), (["--lr", "nan"], "--lr"), (["--lr", "abc"], "--lr"),
+    (["--episodes", "0"], "--episodes"), (["--seeds", "-2"], "--seeds"), (["--algo", "ppo"], "--algo"),
+    (["--gamma", "1.5"], "--gamma"), (["--gae-beta", "-0.1"], "--gae-beta"),
+    (["--episodes", "300"], "--window"), (["--episodes", "300", "--window", "100"], "--patience"),
+    (["--devices", "64"], "--devices"), (["--chunk", "0"], "--chunk"),
+])
+def test_bad_training_flags_exit_2_with_one_line(args, field, capsys, tmp_path):
+    code, err = _cli("train", [*args, "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and len(err) == 1 and field in err[0] and "expected" in err[0] or "choose" in err[0], err
+
+
+def test_sweep_validates_too(capsys, tmp_path):
+    code, err = _cli("sweep", ["--lrs", "1e-3", "0", "--out", str(tmp_path)], capsys)
+    assert code == 2 and len(err) == 1 and "--lrs" in err[0]
+
+
+def test_unwritable_output_directory(capsys, tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    code, err = _cli("train", ["--out", str(blocker / "sub"), *SMALL], capsys)
+    assert code == 2 and len(err) == 1 and "--out" in err[0] and "writable" in err[0]
+
+
+def test_resume_errors(capsys, tmp_path, trained):
+    code, err = _cli("train", ["--resume", str(tmp_path / "missing")], capsys)
+    assert code == 2 and len(err) == 1 and "--resume" in err[0]
+    corrupt = tmp_path / "corrupt"
+    shutil.copytree(trained, corrupt)
+    (corrupt / "state.npz").write_bytes(b"not a zip file")
+    code, err = _cli("train", ["--resume", str(corrupt)], capsys)
+    assert code == 2 and len(err) == 1 and "corrupt" in err[0]
+    other = tmp_path / "other"  # a state written by a configuration with another number of runs
+    shutil.copytree(trained, other)
+    cfg = json.loads((other / "config.json").read_text())
+    cfg["runs"] = cfg["runs"][:1]
+    (other / "config.json").write_text(json.dumps(cfg))
+    code, err = _cli("train", ["--resume", str(other)], capsys)
+    assert code == 2 and len(err) == 1 and "another configuration" in err[0] or "needs" in err[0], err
+
+
+def test_evaluate_errors(capsys, tmp_path, trained):
+    code, err = _cli("evaluate", ["--runs", "0", "--out", str(tmp_path)], capsys)
+    assert code == 2 and len(err) == 1 and "--runs" in err[0]
+    code, err = _cli("evaluate", ["--checkpoint", str(tmp_path / "none"), "--out", str(tmp_path)], capsys)
+    assert code == 2 and len(err) == 1 and "--checkpoint" in err[0]
+    code, err = _cli("evaluate", ["--checkpoint", str(trained), "--run", "7", "--out", str(tmp_path)], capsys)
+    assert code == 2 and len(err) == 1 and "out of range" in err[0]
+
+
+def test_errors_come_before_any_compilation_and_without_traceback(tmp_path):
+    t0 = time.perf_counter()
+    res = subprocess.run([*PY, "aerojax.train", "--lr", "fast", "--out", str(tmp_path)], capture_output=True,
+                         text=True, env=ENV)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert res.stderr.strip().count("\n") == 0 and "--lr" in res.stderr
+    assert time.perf_counter() - t0 < 30  # generous: an import of jax, no compilation
+
+
+SPEC = rollout.EpisodeSpec(duration=20.0)
+CFG = train.TrainConfig(episodes=30, chunk=10, spec=SPEC, stop=stopping.StopRule(10, 10, 5.0))
+
+
+def test_a_diverging_run_is_frozen_and_leaves_the_others_bit_identical():
+    bad = [{"algo": "baseline", "lr": 1e-3, "seed": 0}, {"algo": "baseline", "lr": 1e4, "seed": 1},
+           {"algo": "reinforce", "lr": 1e-4, "seed": 2}]
+    good = [bad[0], {"algo": "baseline", "lr": 1e-4, "seed": 1}, bad[2]]
+    st_b, prog_b, summ_b = sweep.run(CFG, bad, devices=1, progress=False)
+    st_g, prog_g, summ_g = sweep.run(CFG, good, devices=1, progress=False)
+    assert summ_b[1]["non_finite"] and summ_b[1]["stop_reason"] == "diverged"
+    stop = summ_b[1]["stop_episode"]
+    assert np.all(np.isnan(prog_b.history[1, stop:, 0]))
+    finite = all(np.all(np.isfinite(np.asarray(x)[1])) for x in jax.tree.leaves(st_b.params))
+    assert finite  # frozen with its last finite parameters
+    for i in (0, 2):
+        assert not summ_b[i]["non_finite"]
+        np.testing.assert_array_equal(prog_b.history[i], prog_g.history[i])
+        for x, y in zip(jax.tree.leaves(st_b.params), jax.tree.leaves(st_g.params)):
+            np.testing.assert_array_equal(np.asarray(x)[i], np.asarray(y)[i])
+
+
+def test_a_pitch_beyond_its_bound_counts_as_divergence():
+    cfg = train.TrainConfig(**{**CFG.__dict__, "alpha_limit": 0.3})  # alpha(0) >= pi/6 > 0.3
+    _, prog, summ = sweep.run(cfg, sweep.grid(["baseline"], [1e-4], 2), devices=2, progress=False)
+    assert all(s["stop_reason"] == "diverged" and s["stop_episode"] == 1 for s in summ)
+
+
+TRAIN = ["--lr", "1e-4", "3e-4", "--episodes", "400", "--window", "100", "--patience", "100", "--delta", "1",
+         "--chunk", "10", "--checkpoint-every", "10", "--no-progress"]
+
+
+def _train_proc(out, extra=()):
+    return subprocess.Popen([*PY, "aerojax.train", *TRAIN, "--out", str(out), *extra], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=ENV)
+
+
+def _outputs(d):
+    with np.load(d / "params.npz") as p:
+        params = {k: p[k] for k in p.files}
+    return np.load(d / "returns.npy"), params, json.loads((d / "runs.json").read_text())
+
+
+def _wait_for_checkpoint(proc, d, chunks=3, timeout=240):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        if (d / "state.npz").exists():
+            try:
+                with np.load(d / "state.npz") as z:
+                    if int(z["['next_chunk']"]) >= chunks:
+                        return
+            except Exception:
+                pass
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    raise AssertionError("no checkpoint appeared")
+
+
+@pytest.fixture(scope="module")
+def reference_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reference")
+    proc = _train_proc(out)
+    assert proc.wait() == 0, proc.communicate()
+    return out
+
+
+@pytest.mark.slow
+def test_same_configuration_same_results_in_another_process(reference_run, tmp_path):
+    proc = _train_proc(tmp_path)
+    assert proc.wait() == 0
+    a, b = _outputs(reference_run), _outputs(tmp_path)
+    np.testing.assert_array_equal(a[0], b[0])
+    for k in a[1]:
+        np.testing.assert_array_equal(a[1][k], b[1][k])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
+def test_interrupted_and_resumed_equals_uninterrupted(sig, reference_run, tmp_path):
+    proc = _train_proc(tmp_path)
+    _wait_for_checkpoint(proc, tmp_path)
+    proc.send_signal(sig)
+    code = proc.wait(timeout=120)
+    _, err = proc.communicate()
+    if sig == signal.SIGINT:
+        assert code == 130 and "Traceback" not in err and "--resume" in err, err
+    else:
+        assert code == -signal.SIGKILL
+    with np.load(tmp_path / "state.npz") as z:
+        assert 0 < int(z["['next_chunk']"]) < 40  # it really stopped in the middle
+    res = subprocess.run([*PY, "aerojax.train", "--resume", str(tmp_path), "--no-progress"], capture_output=True,
+                         text=True, env=ENV)
+    assert res.returncode == 0, res.stderr
+    ref, got = _outputs(reference_run), _outputs(tmp_path)
+    np.testing.assert_array_equal(ref[0], got[0])
+    for k in ref[1]:
+        np.testing.assert_array_equal(ref[1][k], got[1][k])
+    assert ref[2] == got[2]
