@@ -36,10 +36,13 @@ def save_tree(path: str | os.PathLike, tree) -> None:
 
 
 def load_tree(path: str | os.PathLike, template):
-    """Load `path` into the structure of `template`; every leaf's path, shape and dtype must match."""
+    """Load `path` into the structure of `template` (arrays or jax.ShapeDtypeStruct leaves);
+    every leaf's path, shape and dtype must match."""
     path = pathlib.Path(path)
     if not path.is_file():
         raise CheckpointError(f"{path}: no such checkpoint file")
+    if not zipfile.is_zipfile(path):
+        raise CheckpointError(f"{path}: corrupt checkpoint (not an .npz archive)")
     try:
         with np.load(path, allow_pickle=False) as data:
             stored = {k: data[k] for k in data.files}
@@ -51,10 +54,10 @@ def load_tree(path: str | os.PathLike, template):
         k = jax.tree_util.keystr(p)
         if k not in stored:
             raise CheckpointError(f"{path}: lacks {k}; it was written by another configuration")
-        a, ref = stored[k], np.asarray(leaf)
-        if a.shape != ref.shape or a.dtype != ref.dtype:
+        a, shape, dtype = stored[k], tuple(np.shape(leaf)), np.dtype(leaf.dtype)
+        if a.shape != shape or a.dtype != dtype:
             raise CheckpointError(f"{path}: {k} is {a.dtype}{list(a.shape)}, this configuration needs "
-                                  f"{ref.dtype}{list(ref.shape)}")
+                                  f"{dtype}{list(shape)}: it was written by another configuration")
         out.append(a)
     if len(stored) != len(leaves):
         raise CheckpointError(f"{path}: holds {len(stored)} arrays, this configuration has {len(leaves)}")

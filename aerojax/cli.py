@@ -188,12 +188,18 @@ def run_training(args: argparse.Namespace, runs: list[dict] | None, label: str) 
             if devices > (os.cpu_count() or 1):
                 raise UsageError("--resume", args.resume, f"a run saved with at most {os.cpu_count()} devices")
             writable_dir(out, "--resume")
+            setup_jax(devices=max(devices, os.cpu_count() or 1))
+            try:  # the whole checkpoint is read and checked now, before any compilation
+                checkpoint.load_tree(out / "state.npz", sweep.state_template(cfg, runs, devices))
+            except checkpoint.CheckpointError as err:
+                raise UsageError("--resume", args.resume, f"a valid checkpoint ({err})") from None
         else:
             out, cfg, every = pathlib.Path(args.out), training_config(args), args.checkpoint_every
             devices = args.devices or min(os.cpu_count() or 1, len(runs))
     except UsageError as err:
         die(err)
-    setup_jax(devices=max(devices, os.cpu_count() or 1))
+    if args.resume is None:
+        setup_jax(devices=max(devices, os.cpu_count() or 1))
     print(f"[{label}] {len(runs)} runs on {devices} CPU device(s), up to {cfg.episodes} episodes -> {out}",
           file=sys.stderr)
     try:

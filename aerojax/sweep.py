@@ -152,13 +152,19 @@ def save_state(out: pathlib.Path, state, prog: Progressed) -> None:
                                              "next_chunk": np.asarray(prog.next_chunk)})
 
 
+def state_template(cfg, runs, devices) -> dict:
+    """Shapes and dtypes of what `save_state` writes, from tracing alone (no compilation)."""
+    n = math.ceil(len(runs) / devices) * devices
+    spec, _ = run_specs(runs, n)
+    state = jax.eval_shape(jax.vmap(functools.partial(train.init_state, cfg)), spec)
+    return {"state": state,
+            "history": jax.ShapeDtypeStruct((len(runs), cfg.episodes, len(train.OUTPUTS)), np.float32),
+            "next_chunk": jax.ShapeDtypeStruct((), np.asarray(0).dtype)}
+
+
 def load_state(out: pathlib.Path, cfg, runs, devices):
     """(state, Progressed) from out/state.npz, checked against the configuration."""
-    state, _ = init_states(cfg, runs, devices)
-    template = {"state": jax.tree.map(np.asarray, state),
-                "history": np.zeros((len(runs), cfg.episodes, len(train.OUTPUTS)), np.float32),
-                "next_chunk": np.asarray(0)}
-    data = checkpoint.load_tree(out / "state.npz", template)
+    data = checkpoint.load_tree(out / "state.npz", state_template(cfg, runs, devices))
     _, mesh = chunk_program(cfg, devices)
     st = jax.device_put(data["state"], NamedSharding(mesh, P("runs")))
     return st, Progressed(history=data["history"], next_chunk=int(data["next_chunk"]))

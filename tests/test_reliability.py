@@ -43,7 +43,8 @@ def trained(tmp_path_factory):
 ])
 def test_bad_training_flags_exit_2_with_one_line(args, field, capsys, tmp_path):
     code, err = _cli("train", [*args, "--out", str(tmp_path / "o")], capsys)
-    assert code == 2 and len(err) == 1 and field in err[0] and "expected" in err[0] or "choose" in err[0], err
+    assert code == 2 and len(err) == 1 and field in err[0], err
+    assert "expected" in err[0] or "choose from" in err[0], err  # says what is allowed
 
 
 def test_sweep_validates_too(capsys, tmp_path):
@@ -72,7 +73,7 @@ def test_resume_errors(capsys, tmp_path, trained):
     cfg["runs"] = cfg["runs"][:1]
     (other / "config.json").write_text(json.dumps(cfg))
     code, err = _cli("train", ["--resume", str(other)], capsys)
-    assert code == 2 and len(err) == 1 and "another configuration" in err[0] or "needs" in err[0], err
+    assert code == 2 and len(err) == 1 and "another configuration" in err[0], err
 
 
 def test_evaluate_errors(capsys, tmp_path, trained):
