@@ -27,6 +27,9 @@ evaluate: $(STAMP)
 sweep: $(STAMP)
 	$(PY) -m aerojax.sweep --seeds $(SEEDS) --out $(OUT)/sweep
 
+reproduce: $(STAMP)
+	$(PY) experiments/reproduce.py
+
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py
 

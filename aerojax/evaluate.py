@@ -143,6 +143,13 @@ def learned_compensator(net: networks.NetConfig, actor_params, obs: jax.Array) -
     return networks.actor_apply(net, actor_params, obs)[0]
 
 
+@functools.lru_cache(maxsize=16)
+def learned_mean_fn(net: networks.NetConfig) -> MeanFn:
+    """The deployed compensator for one architecture, one object per NetConfig (so `simulate`
+    compiles once for every policy of that architecture)."""
+    return functools.partial(learned_compensator, net)
+
+
 def load_policy(train_dir, run: int | None = None) -> tuple[MeanFn, object, dict]:
     """(mean_fn, actor params, run summary) of run `run` of a training output directory; by default
     the REINFORCE-with-baseline run (else any run) with the best final mean return."""
@@ -168,7 +175,7 @@ def load_policy(train_dir, run: int | None = None) -> tuple[MeanFn, object, dict
     template = jax.tree.map(lambda x: np.zeros((len(runs),) + x.shape, x.dtype), one)
     params = checkpoint.load_tree(d / "params.npz", template)
     actor = jax.tree.map(lambda x: jnp.asarray(x[run]), params["actor"])
-    return functools.partial(learned_compensator, cfg.net), actor, summaries[run]
+    return learned_mean_fn(cfg.net), actor, summaries[run]
 
 
 def main(argv: list[str] | None = None) -> int:

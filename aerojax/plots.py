@@ -10,6 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from aerojax.curves import smooth  # noqa: E402
+
 LABELS = {"fl": "FL", "fl_rl": "FL + RL compensator"}
 COLOURS = {"fl": "tab:blue", "fl_rl": "tab:red"}
 
@@ -47,21 +49,6 @@ def response(results: dict[str, dict[str, np.ndarray]], path, title: str = "") -
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
-
-
-def smooth(x: np.ndarray, width: int = 100) -> np.ndarray:
-    """Trailing moving average over `width` episodes, NaN-aware (NaN where the run had stopped)."""
-    x = np.asarray(x, dtype=np.float64)
-    ok = np.isfinite(x)
-    c = np.concatenate([[0.0], np.cumsum(np.where(ok, x, 0.0))])
-    n = np.concatenate([[0], np.cumsum(ok)])
-    idx = np.arange(1, x.size + 1)
-    lo = np.maximum(idx - width, 0)
-    cnt = n[idx] - n[lo]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out = (c[idx] - c[lo]) / cnt
-    out[~ok] = np.nan
-    return out
 
 
 def returns_figure(returns: np.ndarray, runs: list[dict], path, width: int = 100, inset: int = 7500) -> None:

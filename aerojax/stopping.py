@@ -22,6 +22,7 @@ delta bounds from below how far the whole distribution, not only its mean, must 
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -75,3 +76,19 @@ def update(rule: StopRule, s: StopState, ret: jax.Array) -> StopState:
     fire = (n > rule.window) & ~take & (n - n_best >= rule.patience) & ~s.stopped
     return StopState(ring=ring, best=best, n=n, n_best=n_best, stopped=s.stopped | fire,
                      stop_episode=jnp.where(fire, n, s.stop_episode))
+
+
+def stop_episode(returns, rule: StopRule) -> int | None:
+    """Where the rule fires on a given return sequence (episodes done), or None.
+
+    Because a run is identical up to its stop, applying this to the returns of a run trained
+    without early stopping gives the episode at which the same run would have stopped."""
+    import numpy as np
+
+    s = _scan_rule(rule, jnp.asarray(np.asarray(returns), jnp.float32))
+    return int(s.stop_episode) if bool(s.stopped) else None
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _scan_rule(rule: StopRule, returns: jax.Array) -> StopState:
+    return jax.lax.scan(lambda s, r: (update(rule, s, r), None), init(rule), returns)[0]
