@@ -12,7 +12,6 @@ the real amplifier's range).
 from __future__ import annotations
 
 import jax
-import jax.numpy as jnp
 from flax import struct
 
 from aerojax import plant

@@ -14,7 +14,6 @@ about three times faster, still well below the 10 Hz control rate. `A_d = 0` is 
 from __future__ import annotations
 
 import jax
-import jax.numpy as jnp
 from flax import struct
 
 from aerojax import trig

@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aerojax import networks, rollout, train
+from aerojax import rollout, train
 
 
 def _median_ms(f, *args, reps=7):
