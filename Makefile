@@ -1,4 +1,5 @@
 # aerojax: every target builds .venv on first use (and again only when pyproject.toml changes).
+# make install: the package with the test tools and the light optional extras (gym, tensorboard).
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -15,7 +16,7 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet -e '.[dev,gym,tensorboard]'
 	@touch $(STAMP)
 
 test: $(STAMP)

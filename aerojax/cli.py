@@ -1,17 +1,30 @@
-"""Command-line plumbing shared by the entry points: argument parsing with up-front validation,
-and the JAX set-up (CPU device count, compilation cache) that only entry points may do.
+"""The command lines of aerojax: flags derived from the config dataclasses, up-front validation,
+the JAX set-up that only entry points may do, and the three entry points' bodies.
 
-Every bad value ends the program before any compilation with exit status 2 and one line on
-stderr: `error: --FLAG: got VALUE; expected WHAT`.
+`python -m aerojax.train`, `python -m aerojax.sweep` and `python -m aerojax.evaluate` are the
+`__main__` modules of those packages, each one line that calls `train_main`, `sweep_main` or
+`evaluate_main` here. Library modules never import this one.
+
+One source for every default: a flag's default, help text and valid domain are those of its
+config field (aerojax.fields.param): `TrainConfig` and its nested `StopRule`/`NetConfig`/
+`EpisodeSpec`, `sweep.HostConfig`, `evaluate.EvalConfig`. Nested fields are flattened by their own
+name (`stop.window` is `--window`). Every bad value ends the program before any compilation with
+exit status 2 and one line on stderr: `error: --FLAG: got VALUE; expected WHAT`.
 """
 
 from __future__ import annotations
 
 import argparse
-import math
+import dataclasses
 import os
 import pathlib
 import sys
+
+import jax
+
+from aerojax import checkpoint, evaluate, fields, rundir, sweep, train
+
+ALGO_HELP = "baseline = REINFORCE-with-baseline, reinforce = vanilla REINFORCE"
 
 
 class UsageError(Exception):
@@ -32,35 +45,68 @@ class Parser(argparse.ArgumentParser):
     """argparse with one-line errors (status 2) instead of usage dumps."""
 
     def error(self, message: str) -> None:  # noqa: D102
-        die(f"{message} (see --help)")
+        message = message.removeprefix("argument ")
+        die(message if ": got " in message else f"{message} (see --help)")
 
 
-def _number(kind, name: str, lo=None, hi=None, lo_open=False):
-    """An argparse type that parses `kind` and checks lo <= x <= hi (lo < x when lo_open)."""
+def value_type(domain: fields.Domain | None, kind: type = str):
+    """An argparse type: parses `domain.kind` and checks the domain, with the one-line message."""
+    kind = domain.kind if domain is not None else kind
 
     def parse(text: str):
         try:
             x = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"got {text!r}; expected a {kind.__name__}") from None
-        bad = isinstance(x, float) and not math.isfinite(x)
-        bad = bad or (lo is not None and (x <= lo if lo_open else x < lo)) or (hi is not None and x > hi)
-        if bad:
-            lo_txt = "" if lo is None else (f"> {lo}" if lo_open else f">= {lo}")
-            hi_txt = "" if hi is None else f"<= {hi}"
-            allowed = " and ".join(t for t in (lo_txt, hi_txt) if t) or "a finite number"
-            raise argparse.ArgumentTypeError(f"got {text!r}; expected a finite {kind.__name__} {allowed}")
+            x = None
+        if x is None or (domain is not None and not domain.contains(x)):
+            raise argparse.ArgumentTypeError(f"got {text!r}; expected {domain.describe() if domain else kind.__name__}")
         return x
 
-    parse.__name__ = name
+    parse.__name__ = domain.describe() if domain else kind.__name__
     return parse
 
 
-positive_int = _number(int, "positive int", lo=1)
-nonneg_int = _number(int, "non-negative int", lo=0)
-positive_float = _number(float, "positive float", lo=0.0, lo_open=True)
-unit_float = _number(float, "float in [0, 1]", lo=0.0, hi=1.0)
-finite_float = _number(float, "finite float")
+def _flag(path: str, f: dataclasses.Field) -> str:
+    return f.metadata.get("flag") or "--" + path.rsplit(".", 1)[-1].replace("_", "-")
+
+
+def add_config_flags(p: argparse.ArgumentParser, cls, dest: str) -> None:
+    """One flag per documented field of config class `cls` (fields.documented), stored as
+    `dest`__path; defaults, help texts and domains come from the fields."""
+    for path, f in fields.documented(cls):
+        name, meta, default = _flag(path, f), f.metadata, f.default
+        key = f"{dest}__{path.replace('.', '__')}"
+        if isinstance(default, bool):
+            if default:
+                p.add_argument("--no-" + name[2:], dest=key, action="store_false", default=True,
+                               help=f"do not {meta['help'][0].lower()}{meta['help'][1:]}")
+            else:
+                p.add_argument(name, dest=key, action="store_true", default=False, help=meta["help"])
+            continue
+        kw = {"nargs": meta["nargs"]} if "nargs" in meta else {}
+        if "metavar" in meta:
+            kw["metavar"] = meta["metavar"]
+        dom = meta.get("domain")
+        kind = type(default[0] if isinstance(default, tuple) else default) if default is not None else str
+        p.add_argument(name, dest=key, type=value_type(dom, kind), default=default,
+                       help=f"{meta['help']}" + ("" if default is None or "default" in meta["help"]
+                                                  or "paper" in meta["help"] else f" (default {default})"), **kw)
+
+
+def config_from_args(cls, args: argparse.Namespace, dest: str):
+    """Rebuild a `cls` instance from the flags of `add_config_flags(p, cls, dest)`."""
+    def build(c, prefix: str):
+        kw = {}
+        for f in dataclasses.fields(c):
+            key = f"{prefix}__{f.name}"
+            if dataclasses.is_dataclass(f.default) and not isinstance(f.default, type):
+                kw[f.name] = build(type(f.default), key)
+            elif hasattr(args, key):
+                v = getattr(args, key)
+                kw[f.name] = tuple(v) if isinstance(v, list) else v
+        return c(**kw)
+
+    return build(cls, dest)
 
 
 def writable_dir(path: str | os.PathLike, field: str = "--out") -> pathlib.Path:
@@ -80,8 +126,6 @@ def setup_jax(devices: int | None = None, cache_dir: str | None = None) -> None:
     """Entry-point-only JAX set-up: expose `devices` CPU devices (default: the number of cores)
     and turn on the persistent compilation cache in `cache_dir` (default
     $AEROJAX_CACHE or ~/.cache/aerojax/jax; "" disables it). Must run before any JAX work."""
-    import jax
-
     n = devices or os.cpu_count() or 1
     try:
         jax.config.update("jax_num_cpu_devices", n)
@@ -95,116 +139,80 @@ def setup_jax(devices: int | None = None, cache_dir: str | None = None) -> None:
         jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
-def parse_evaluate(argv: list[str] | None) -> argparse.Namespace:
-    """Flags of `python -m aerojax.evaluate`."""
-    p = Parser(prog="python -m aerojax.evaluate", description=__doc__)
-    p.add_argument("--out", default="runs/evaluate", help="output directory (default runs/evaluate)")
-    p.add_argument("--runs", type=positive_int, default=100, help="number of simulations (default 100)")
-    p.add_argument("--seed", type=nonneg_int, default=0, help="seed of the initial conditions (default 0)")
-    p.add_argument("--alpha0", type=finite_float, default=None, help="pin alpha(0) (rad) for every run")
-    p.add_argument("--omega0", type=finite_float, default=None, help="pin alpha_dot(0) (rad/s) for every run")
-    p.add_argument("--disturbance", action="store_true", help="inject a random d(t) per run")
-    p.add_argument("--checkpoint", default=None, help="training output directory: add the learned controller")
-    p.add_argument("--run", type=nonneg_int, default=None,
-                   help="which run of the checkpoint (default: best final return)")
-    args = p.parse_args(argv)
-    try:
-        writable_dir(args.out)
-    except UsageError as err:
-        die(err)
-    return args
+# ---------------------------------------------------------------- training (train and sweep)
 
-
-def add_training_flags(p: argparse.ArgumentParser, default_out: str) -> None:
-    """Flags shared by train and sweep; defaults are the paper's values."""
+def training_parser(prog: str, description: str, default_out: str) -> Parser:
+    """Flags shared by train and sweep: output, resume, first seed, every TrainConfig field and
+    every HostConfig field."""
+    p = Parser(prog=prog, description=description)
     p.add_argument("--out", default=default_out, help=f"output directory (default {default_out})")
     p.add_argument("--resume", default=None, metavar="DIR",
                    help="continue the training saved in DIR with its saved configuration (other flags ignored)")
-    p.add_argument("--episodes", type=positive_int, default=20_000,
-                   help="episode budget = horizon of the linear learning-rate decay (paper: 20000)")
-    p.add_argument("--seed", type=nonneg_int, default=0, help="first seed (default 0)")
-    p.add_argument("--gamma", type=unit_float, default=0.999, help="discount factor (paper: 0.999)")
-    p.add_argument("--gae-beta", type=unit_float, default=0.98, help="GAE smoothing beta (paper: 0.98)")
-    p.add_argument("--lam", type=positive_float, default=3.0, help="controller gain lambda, 1/s (paper: 3)")
-    p.add_argument("--max-grad-norm", type=positive_float, default=0.5, help="global-norm clipping (paper: 0.5)")
-    p.add_argument("--window", type=positive_int, default=400, help="early-stopping window, episodes (paper: 400)")
-    p.add_argument("--patience", type=positive_int, default=400, help="early-stopping patience, episodes (paper: 400)")
-    p.add_argument("--delta", type=_number(float, "float >= 0", lo=0.0), default=500.0,
-                   help="minimum Wasserstein improvement, units of return (paper: 500)")
-    p.add_argument("--ref-every", type=positive_int, default=400,
-                   help="episodes between reference re-draws (paper: 400)")
-    p.add_argument("--ref-spread", type=_number(float, "float in [0, 1)", lo=0.0, hi=0.99), default=0.2,
-                   help="reference amplitude/frequency drawn within +-spread of nominal (default 0.2)")
-    p.add_argument("--reward-time-unit", type=positive_float, default=1.0,
-                   help="r = -|eta| ln(1 + t / unit), unit in s (paper: t in seconds)")
-    p.add_argument("--value-scale", type=positive_float, default=100.0, help="critic output scale (default 100)")
-    p.add_argument("--chunk", type=positive_int, default=100, help="episodes per jitted call (default 100)")
-    p.add_argument("--devices", type=positive_int, default=None,
-                   help="CPU devices to shard runs over (default: number of cores)")
-    p.add_argument("--checkpoint-every", type=nonneg_int, default=1000,
-                   help="save the full training state every N episodes (0: only at the end; default 1000)")
-    p.add_argument("--no-progress", action="store_true", help="no progress line")
+    p.add_argument("--seed", type=value_type(fields.NONNEG_INT), default=0, help="first seed (default 0)")
+    add_config_flags(p, train.TrainConfig, "train")
+    add_config_flags(p, sweep.HostConfig, "host")
+    return p
 
 
-def training_config(args: argparse.Namespace):
-    """TrainConfig from validated flags."""
-    from aerojax import networks, stopping, train
-
-    return train.TrainConfig(
-        episodes=args.episodes, chunk=min(args.chunk, args.episodes), gamma=args.gamma, gae_beta=args.gae_beta,
-        lam=args.lam, max_grad_norm=args.max_grad_norm,
-        stop=stopping.StopRule(window=args.window, patience=args.patience, delta=args.delta),
-        ref_every=args.ref_every, ref_spread=args.ref_spread, reward_time_unit=args.reward_time_unit,
-        net=networks.NetConfig(value_scale=args.value_scale))
+def training_config(args: argparse.Namespace) -> train.TrainConfig:
+    """TrainConfig from validated flags (the chunk is at most the budget)."""
+    cfg = config_from_args(train.TrainConfig, args, "train")
+    return dataclasses.replace(cfg, chunk=min(cfg.chunk, cfg.episodes))
 
 
-def check_training(args: argparse.Namespace) -> None:
+def check_training(args: argparse.Namespace, host: sweep.HostConfig) -> None:
     """Cross-field checks that argparse cannot do; raises UsageError."""
     cores = os.cpu_count() or 1
-    if args.devices is not None and args.devices > cores:
-        raise UsageError("--devices", args.devices, f"at most {cores} (the CPU cores of this machine)")
-    if args.window > args.episodes:
-        raise UsageError("--window", args.window, f"at most --episodes ({args.episodes})")
-    if args.patience > args.episodes:
-        raise UsageError("--patience", args.patience, f"at most --episodes ({args.episodes})")
+    if host.devices is not None and host.devices > cores:
+        raise UsageError("--devices", host.devices, f"at most {cores} (the CPU cores of this machine)")
     if args.resume is None:
         writable_dir(args.out)
+    if host.tensorboard is not None:
+        writable_dir(host.tensorboard, "--tensorboard")
 
 
-def run_training(args: argparse.Namespace, runs: list[dict] | None, label: str) -> int:
-    """Shared body of `aerojax.train` and `aerojax.sweep` after parsing."""
-    from aerojax import checkpoint, sweep
-
+def _resume_setup(args: argparse.Namespace):
+    out = pathlib.Path(args.resume)
+    if not (out / "config.json").is_file():
+        raise UsageError("--resume", args.resume, "a training output directory with config.json")
     try:
-        check_training(args)
+        cfg, runs, devices, every = rundir.read_config(out)
+    except (ValueError, KeyError, TypeError) as exc:
+        raise UsageError("--resume", args.resume, f"a readable config.json ({exc})") from None
+    if devices > (os.cpu_count() or 1):
+        raise UsageError("--resume", args.resume, f"a run saved with at most {os.cpu_count()} devices")
+    writable_dir(out, "--resume")
+    setup_jax(devices=max(devices, os.cpu_count() or 1))
+    try:  # the whole checkpoint is read and checked now, before any compilation
+        checkpoint.load_tree(out / "state.npz", rundir.state_template(cfg, runs, devices))
+    except checkpoint.CheckpointError as err:
+        raise UsageError("--resume", args.resume, f"a valid checkpoint ({err})") from None
+    return out, cfg, runs, devices, every
+
+
+def run_training(args: argparse.Namespace, runs: list[dict], label: str) -> int:
+    """Shared body of `aerojax.train` and `aerojax.sweep` after parsing."""
+    host = config_from_args(sweep.HostConfig, args, "host")
+    try:
+        check_training(args, host)
         if args.resume is not None:
-            out = pathlib.Path(args.resume)
-            if not (out / "config.json").is_file():
-                raise UsageError("--resume", args.resume, "a training output directory with config.json")
-            try:
-                cfg, runs, devices, every = sweep.read_config(out)
-            except (ValueError, KeyError, TypeError) as exc:
-                raise UsageError("--resume", args.resume, f"a readable config.json ({exc})") from None
-            if devices > (os.cpu_count() or 1):
-                raise UsageError("--resume", args.resume, f"a run saved with at most {os.cpu_count()} devices")
-            writable_dir(out, "--resume")
-            setup_jax(devices=max(devices, os.cpu_count() or 1))
-            try:  # the whole checkpoint is read and checked now, before any compilation
-                checkpoint.load_tree(out / "state.npz", sweep.state_template(cfg, runs, devices))
-            except checkpoint.CheckpointError as err:
-                raise UsageError("--resume", args.resume, f"a valid checkpoint ({err})") from None
+            out, cfg, runs, devices, every = _resume_setup(args)
         else:
-            out, cfg, every = pathlib.Path(args.out), training_config(args), args.checkpoint_every
-            devices = args.devices or min(os.cpu_count() or 1, len(runs))
+            out, cfg, every = pathlib.Path(args.out), training_config(args), host.checkpoint_every
+            devices = host.devices or min(os.cpu_count() or 1, len(runs))
+            setup_jax(devices=max(devices, os.cpu_count() or 1))
     except UsageError as err:
         die(err)
-    if args.resume is None:
-        setup_jax(devices=max(devices, os.cpu_count() or 1))
+    host = dataclasses.replace(host, devices=devices, checkpoint_every=every)
     print(f"[{label}] {len(runs)} runs on {devices} CPU device(s), up to {cfg.episodes} episodes -> {out}",
           file=sys.stderr)
+    if not cfg.stop.can_fire(cfg.episodes):
+        print(f"[{label}] early stopping cannot fire: the budget of {cfg.episodes} episodes is shorter than "
+              f"window + patience = {cfg.stop.window + cfg.stop.patience}; every run trains the whole budget",
+              file=sys.stderr)
     try:
-        _, _, summaries = sweep.run(cfg, runs, devices, out, resume=args.resume is not None,
-                                    checkpoint_every=every, progress=not args.no_progress, label=label)
+        _, _, summaries = sweep.run(cfg, runs, devices, out, resume=args.resume is not None, host=host,
+                                    label=label)
     except checkpoint.CheckpointError as err:
         die(UsageError("--resume", args.resume, f"a valid checkpoint ({err})"))
     except KeyboardInterrupt:
@@ -214,5 +222,65 @@ def run_training(args: argparse.Namespace, runs: list[dict] | None, label: str) 
         fr = "n/a" if s["final_mean_return"] is None else f"{s['final_mean_return']:.1f}"
         print(f"run {s['index']:3d} {s['algo']:9s} lr {s['lr']:.0e} seed {s['seed']:3d}: "
               f"{s['stop_reason']} at {s['episodes']} episodes, final mean return {fr}")
-    print(f"wrote {out}/config.json, returns.npy, runs.json, params.npz, state.npz, returns.png")
+    print(f"wrote {out}/config.json, metrics.csv, returns.npy, runs.json, params.npz, state.npz, returns.png")
+    return 0
+
+
+def train_main(argv: list[str] | None = None) -> int:
+    """`python -m aerojax.train --algo baseline --lr 1e-4 --seeds 1 --episodes 600 --out DIR`."""
+    p = training_parser("python -m aerojax.train", "Train runs of one algorithm in parallel.", "runs/train")
+    p.add_argument("--algo", choices=sorted(train.ALGOS), default="baseline", help=f"{ALGO_HELP} (default baseline)")
+    p.add_argument("--lr", type=value_type(fields.POSITIVE), nargs="+", default=[1e-4],
+                   help="initial learning rate(s) kappa (default 1e-4)")
+    p.add_argument("--seeds", type=value_type(fields.POSITIVE_INT), default=1, help="seeds per learning rate (default 1)")
+    args = p.parse_args(argv)
+    return run_training(args, sweep.grid([args.algo], args.lr, args.seeds, args.seed), "train")
+
+
+def sweep_main(argv: list[str] | None = None) -> int:
+    """`python -m aerojax.sweep`: the paper's protocol (both algorithms x 3 learning rates x seeds)."""
+    p = training_parser("python -m aerojax.sweep", "The paper's learning-rate sweep as one program.", "runs/sweep")
+    p.add_argument("--algos", choices=sorted(train.ALGOS), nargs="+", default=["baseline", "reinforce"],
+                   help=f"{ALGO_HELP} (default both)")
+    p.add_argument("--lrs", type=value_type(fields.POSITIVE), nargs="+", default=list(sweep.PAPER_LRS),
+                   help="initial learning rates (default 1e-3 1e-4 1e-5)")
+    p.add_argument("--seeds", type=value_type(fields.POSITIVE_INT), default=3, help="seeds per setting (default 3)")
+    args = p.parse_args(argv)
+    return run_training(args, sweep.grid(args.algos, args.lrs, args.seeds, args.seed), "sweep")
+
+
+# ---------------------------------------------------------------- evaluation
+
+def evaluate_main(argv: list[str] | None = None) -> int:
+    """`python -m aerojax.evaluate [--checkpoint DIR [--run I]] [--runs N] [--disturbance] ...`."""
+    p = Parser(prog="python -m aerojax.evaluate", description=evaluate.__doc__.split("\n\n")[0])
+    p.add_argument("--out", default="runs/evaluate", help="output directory (default runs/evaluate)")
+    p.add_argument("--checkpoint", default=None, help="training output directory: add the learned controller")
+    p.add_argument("--run", type=value_type(fields.NONNEG_INT), default=None,
+                   help="which run of the checkpoint (default: the baseline run with the best final return)")
+    add_config_flags(p, evaluate.EvalConfig, "eval")
+    args = p.parse_args(argv)
+    try:
+        writable_dir(args.out)
+    except UsageError as err:
+        die(err)
+    cfg = config_from_args(evaluate.EvalConfig, args, "eval")
+    setup_jax(devices=1)
+    controllers: dict[str, tuple[evaluate.MeanFn, object]] = {"fl": (evaluate.zero_compensator, None)}
+    extra = {}
+    if args.checkpoint is not None:
+        try:
+            policy_fn, params, info = evaluate.load_policy(args.checkpoint, args.run)
+        except (checkpoint.CheckpointError, ValueError) as err:
+            die(UsageError("--checkpoint", args.checkpoint, f"a training output directory ({err})"))
+        controllers["fl_rl"] = (policy_fn, params)
+        extra = {"checkpoint": str(args.checkpoint), "checkpoint_run": info}
+    results = evaluate.evaluate(cfg, controllers)
+    doc = evaluate.write_outputs(args.out, results, cfg, extra)
+    for name in controllers:
+        m = doc[name]
+        print(f"{name:6s} rmse {m['rmse']:.4f} rad  rmse_steady {m['rmse_steady']:.4f} rad  "
+              f"iae {m['iae']:.3f} rad s  max|e|_steady {m['max_abs_error_steady']:.4f} rad  "
+              f"rms V {m['rms_voltage']:.2f} V  max|V| {m['max_abs_voltage']:.2f} V")
+    print(f"wrote {args.out}/metrics.json, trajectories.npz, response.png")
     return 0

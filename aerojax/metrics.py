@@ -10,20 +10,29 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+STEADY_AFTER = 10.0
+"""Start of the steady window (s) of every steady-state metric: the one definition of its default."""
+
 METRIC_NAMES = ("rmse", "rmse_steady", "iae", "max_abs_error_steady", "rms_voltage", "max_abs_voltage")
 
 
+def steady_rmse(time: jnp.ndarray, error: jnp.ndarray, steady_after: float = STEADY_AFTER) -> jnp.ndarray:
+    """RMS of `error` (rad) over the samples with time >= steady_after (s); 0 if there are none."""
+    steady = time >= steady_after
+    n_steady = jnp.maximum(jnp.sum(steady), 1)
+    return jnp.sqrt(jnp.sum(jnp.where(steady, error * error, 0.0)) / n_steady)
+
+
 def episode_metrics(time: jnp.ndarray, error: jnp.ndarray, voltage: jnp.ndarray,
-                    steady_after: float = 10.0) -> dict[str, jnp.ndarray]:
+                    steady_after: float = STEADY_AFTER) -> dict[str, jnp.ndarray]:
     """Metrics of one episode from the fine time grid `time` (s, shape (M,)), the tracking error on
     it (rad, (M,)) and the held voltages (V, (T,)). `steady_after` (s) starts the steady window."""
     steady = time >= steady_after
     abs_e = jnp.abs(error)
-    n_steady = jnp.maximum(jnp.sum(steady), 1)
     dt = jnp.diff(time)
     return {
         "rmse": jnp.sqrt(jnp.mean(error ** 2)),
-        "rmse_steady": jnp.sqrt(jnp.sum(jnp.where(steady, error ** 2, 0.0)) / n_steady),
+        "rmse_steady": steady_rmse(time, error, steady_after),
         "iae": jnp.sum(0.5 * (abs_e[1:] + abs_e[:-1]) * dt),
         "max_abs_error_steady": jnp.max(jnp.where(steady, abs_e, 0.0)),
         "rms_voltage": jnp.sqrt(jnp.mean(voltage ** 2)),

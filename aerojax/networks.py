@@ -23,17 +23,22 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from aerojax.fields import FINITE, POSITIVE, POSITIVE_INT, param
+
 
 @dataclasses.dataclass(frozen=True)
 class NetConfig:
     """Architecture of actor and critic (static, hashable)."""
 
-    hidden: tuple[int, ...] = (64, 64, 64)
-    mean_bound: float = 10.0
-    log_std_init: float = 0.0
-    value_scale: float = 100.0
-    obs_scale: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
-    actor_out_gain: float = 0.01
+    hidden: tuple[int, ...] = param((64, 64, 64), "hidden layer widths of actor and critic (paper: 64 64 64)",
+                                    POSITIVE_INT, nargs="+")
+    mean_bound: float = param(10.0, "bound of the actor's mean d_hat, rad/s^2 (paper: 10)", POSITIVE)
+    log_std_init: float = param(0.0, "initial log sigma of the policy (paper: 0)", FINITE)
+    value_scale: float = param(100.0, "critic output scale, units of return (default 100)", POSITIVE)
+    obs_scale: tuple[float, float, float, float] = param(
+        (1.0, 1.0, 1.0, 1.0), "divisors of the 4 state components before the networks (default 1 1 1 1)",
+        POSITIVE, nargs=4)
+    actor_out_gain: float = param(0.01, "orthogonal-init gain of the actor's last layer (default 0.01)", POSITIVE)
 
 
 def _torso(x: jax.Array, hidden: tuple[int, ...]) -> jax.Array:
@@ -78,6 +83,17 @@ def init_params(key: jax.Array, cfg: NetConfig) -> dict:
 def actor_apply(cfg: NetConfig, actor_params, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
     """(mu, log_std) for obs of shape (..., 4)."""
     return Actor(cfg).apply({"params": actor_params}, obs)
+
+
+def d_hat_train(cfg: NetConfig, actor_params, obs: jax.Array, xi: jax.Array) -> jax.Array:
+    """Eq. (13): d_hat ~ N(mu_theta(s), sigma^2), sampled as mu + sigma xi with xi ~ N(0, 1) (rad/s^2)."""
+    mu, log_std = actor_apply(cfg, actor_params, obs)
+    return mu + jnp.exp(log_std) * xi
+
+
+def d_hat_deploy(cfg: NetConfig, actor_params, obs: jax.Array) -> jax.Array:
+    """Eq. (14): the deployed, deterministic compensator d_hat = mu_theta(s) (rad/s^2)."""
+    return actor_apply(cfg, actor_params, obs)[0]
 
 
 def critic_apply(cfg: NetConfig, critic_params, obs: jax.Array) -> jax.Array:

@@ -56,7 +56,7 @@ def nominal_plant() -> PlantParams:
 
 def drift(params: PlantParams, alpha: jax.Array) -> jax.Array:
     """f(alpha) = -M_b g D_m sin(alpha) / I_p (rad/s^2), Eq. 2."""
-    return -params.M_b * params.g * params.D_m * trig.sin(alpha) / params.I_p
+    return -(params.M_b * params.g * params.D_m / params.I_p) * trig.sin(alpha)
 
 
 def input_gain(params: PlantParams) -> jax.Array:

@@ -16,28 +16,28 @@ LABELS = {"fl": "FL", "fl_rl": "FL + RL compensator"}
 COLOURS = {"fl": "tab:blue", "fl_rl": "tab:red"}
 
 
-def _band(ax, t, runs, colour, label):
-    """Mean over runs (axis 0) with a +-1 std band."""
-    m, s = runs.mean(axis=0), runs.std(axis=0)
+def _band(ax, t, m, s, colour, label):
+    """A mean curve with a +-1 std band."""
     ax.plot(t, m, color=colour, lw=1.2, label=label)
     ax.fill_between(t, m - s, m + s, color=colour, alpha=0.2, lw=0)
 
 
 def response(results: dict[str, dict[str, np.ndarray]], path, title: str = "") -> None:
     """The paper's four-panel figure (Figs. 4-5): (a) alpha vs alpha_d, (b) tracking error,
-    (c) voltage, (d) d_hat; mean over runs with a +-1 std band, one colour per controller."""
+    (c) voltage, (d) d_hat; mean over runs with a +-1 std band, one colour per controller.
+    `results[name]` holds `mean/<trace>` and `std/<trace>` (evaluate.evaluate), `time` and
+    `time_control`."""
     fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
     first = next(iter(results.values()))
     t, tc = first["time"], first["time_control"]
-    axes[0].plot(t, first["alpha_d"].mean(axis=0), "k--", lw=1.0, label=r"$\alpha_d$")
+    axes[0].plot(t, first["mean/alpha_d"], "k--", lw=1.0, label=r"$\alpha_d$")
     for name, r in results.items():
         c, lab = COLOURS.get(name, None), LABELS.get(name, name)
-        _band(axes[0], t, r["alpha"], c, lab)
-        _band(axes[1], t, r["error"], c, lab)
-        _band(axes[2], tc, r["voltage"], c, lab)
-        _band(axes[3], tc, r["d_hat"], c, lab)
-    if np.any(first["d_ext"] != 0):
-        _band(axes[3], t, first["d_ext"], "0.5", "injected d(t)")
+        for ax, tt, k in ((axes[0], t, "alpha"), (axes[1], t, "error"), (axes[2], tc, "voltage"),
+                          (axes[3], tc, "d_hat")):
+            _band(ax, tt, r[f"mean/{k}"], r[f"std/{k}"], c, lab)
+    if np.any(first["mean/d_ext"] != 0) or np.any(first["std/d_ext"] != 0):
+        _band(axes[3], t, first["mean/d_ext"], first["std/d_ext"], "0.5", "injected d(t)")
     ylabels = [r"(a) $\alpha$ (rad)", r"(b) $\tilde\alpha$ (rad)", r"(c) $V_m$ (V)", r"(d) $\hat d$ (rad/s$^2$)"]
     for ax, yl in zip(axes, ylabels):
         ax.set_ylabel(yl)

@@ -36,7 +36,7 @@ def desired(ref: Reference, t: jax.Array) -> tuple[jax.Array, jax.Array, jax.Arr
     return a * s, a * w * c, -a * w * w * s
 
 
-def sample_reference(key: jax.Array, spread: float | jax.Array = 0.2) -> Reference:
-    """Draw A ~ U(A0 (1-spread), A0 (1+spread)) and omega likewise around the nominal values."""
+def sample_reference(key: jax.Array, spread: float | jax.Array = 0.2, nominal: Reference = Reference()) -> Reference:
+    """Draw A ~ U(A0 (1-spread), A0 (1+spread)) and omega likewise around `nominal` (A0, omega0)."""
     u = jax.random.uniform(key, (2,), minval=1.0 - spread, maxval=1.0 + spread)
-    return Reference(amplitude=NOMINAL_AMPLITUDE * u[0], omega=NOMINAL_OMEGA * u[1])
+    return Reference(amplitude=nominal.amplitude * u[0], omega=nominal.omega * u[1])

@@ -26,16 +26,23 @@ import functools
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
+
+from aerojax.fields import NONNEG, POSITIVE_INT, param
 
 
 @dataclasses.dataclass(frozen=True)
 class StopRule:
     """Window W (episodes), patience P (episodes), threshold delta (units of return)."""
 
-    window: int = 400
-    patience: int = 400
-    delta: float = 500.0
+    window: int = param(400, "early-stopping window W, episodes (paper: 400)", POSITIVE_INT)
+    patience: int = param(400, "early-stopping patience P, episodes (paper: 400)", POSITIVE_INT)
+    delta: float = param(500.0, "minimum Wasserstein improvement delta, units of return (paper: 500)", NONNEG)
+
+    def can_fire(self, episodes: int) -> bool:
+        """Whether the rule can stop a run within a budget of `episodes` (earliest stop: W + P)."""
+        return self.window + self.patience <= episodes
 
 
 @struct.dataclass
@@ -83,8 +90,6 @@ def stop_episode(returns, rule: StopRule) -> int | None:
 
     Because a run is identical up to its stop, applying this to the returns of a run trained
     without early stopping gives the episode at which the same run would have stopped."""
-    import numpy as np
-
     s = _scan_rule(rule, jnp.asarray(np.asarray(returns), jnp.float32))
     return int(s.stop_episode) if bool(s.stopped) else None
 

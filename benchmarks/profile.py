@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aerojax import rollout, train
+from aerojax import env, rollout, train
 
 
 def _median_ms(f, *args, reps=7):
@@ -40,19 +40,20 @@ def main(argv=None) -> int:
     cfg = train.TrainConfig()
     one = train.init_state(cfg, train.RunSpec(jnp.float32(1e-4), jnp.float32(1.0), jnp.uint32(0)))
     st = jax.tree.map(lambda x: jnp.stack([x] * r), one)
-    scn = rollout.paper_scenario()
+    params = train.env_params(cfg)
     x0 = jnp.tile(jnp.array([[0.8, 0.0]]), (r, 1))
-    traj, rew = jax.jit(jax.vmap(lambda s: train.collect(cfg, s.params["actor"], s.key, s.episode)))(st)
+    traj = jax.jit(jax.vmap(lambda s: train.collect(cfg, s.params["actor"], s.key, s.episode)))(st)
 
     def plant_only(x0):
-        return rollout.episode(scn, x0, lambda obs, xi: 0.0 * xi, jnp.zeros(cfg.spec.steps)).eta_next
+        return rollout.episode(params, env.init_state(params, x0), lambda obs, xi: 0.0 * xi,
+                               jnp.zeros(cfg.spec.steps)).eta_next
 
     rows = {
         "plant only": _median_ms(jax.vmap(plant_only), x0),
-        "rollout": _median_ms(jax.vmap(lambda s: train.collect(cfg, s.params["actor"], s.key, s.episode)[1]), st),
-        "loss forward": _median_ms(jax.vmap(lambda s, t, w: train.loss_fn(cfg, s.params, 1.0, t, w)[0]), st, traj, rew),
-        "loss gradient": _median_ms(jax.vmap(lambda s, t, w: jax.grad(
-            lambda q: train.loss_fn(cfg, q, 1.0, t, w), has_aux=True)(s.params)[0]), st, traj, rew),
+        "rollout": _median_ms(jax.vmap(lambda s: train.collect(cfg, s.params["actor"], s.key, s.episode).reward), st),
+        "loss forward": _median_ms(jax.vmap(lambda s, t: train.loss_fn(cfg, s.params, 1.0, t)[0]), st, traj),
+        "loss gradient": _median_ms(jax.vmap(lambda s, t: jax.grad(
+            lambda q: train.loss_fn(cfg, q, 1.0, t), has_aux=True)(s.params)[0]), st, traj),
         "train episode": _median_ms(jax.vmap(lambda s: train.train_episode(cfg, s)[1]), st),
     }
     for k, v in rows.items():

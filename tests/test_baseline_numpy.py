@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from aerojax import networks, reference, rollout, train
+from aerojax import env, networks, reference, rollout, train
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import baseline_numpy as bn  # noqa: E402
@@ -51,10 +51,10 @@ def test_numpy_baseline_matches_the_jax_trainer(x64):
     d_hat, rew = 4.0 * rng.standard_normal(n), -rng.uniform(0.0, 3.0, n)
     la, lc, ga, gc, g0 = bn.losses_and_grads(actor, critic, obs, d_hat, rew)
     traj = rollout.Trajectory(obs=jnp.asarray(obs), d_hat=jnp.asarray(d_hat), voltage=jnp.zeros(n),
-                              eta_next=jnp.zeros(n), final=jnp.zeros(2))
+                              eta_next=jnp.zeros(n), reward=jnp.asarray(rew), final=jnp.zeros(2))
     params = {"actor": _to_flax(actor), "critic": _to_flax(critic)}
     (loss, g0_jax), grads = jax.jit(jax.value_and_grad(
-        lambda p: train.loss_fn(cfg, p, jnp.asarray(1.0), traj, jnp.asarray(rew)), has_aux=True))(params)
+        lambda p: train.loss_fn(cfg, p, jnp.asarray(1.0), traj), has_aux=True))(params)
     assert grads["actor"]["Dense_0"]["kernel"].dtype == jnp.float64
     np.testing.assert_allclose(la + lc, loss, rtol=1e-10)
     np.testing.assert_allclose(g0, g0_jax, rtol=1e-12)
@@ -84,12 +84,10 @@ def test_numpy_baseline_matches_the_jax_trainer(x64):
     obs_np, d_np, eta_np, final_np = bn.episode(actor, x0, xi, ref.amplitude, ref.omega, steps)
 
     def d_hat_fn(o, xi_k):
-        mu, log_std = networks.actor_apply(cfg.net, params["actor"], o)
-        return mu + jnp.exp(log_std) * xi_k
+        return networks.d_hat_train(cfg.net, params["actor"], o, xi_k)
 
-    tr = rollout.episode(rollout.paper_scenario(ref), jnp.asarray(x0), d_hat_fn, jnp.asarray(xi),
-                         rollout.EpisodeSpec(duration=steps * bn.CONTROL_DT))
-    # rollout.control_times is float32 even under x64, hence the looser tolerance
-    t_next = np.arange(1, steps + 1) * bn.CONTROL_DT
+    p = env.paper_params(timing=env.EpisodeSpec(duration=steps * bn.CONTROL_DT), reference=ref)
+    tr = rollout.episode(p, env.init_state(p, jnp.asarray(x0)), d_hat_fn, jnp.asarray(xi))
+    # env.time_of is float32 even under x64, hence the looser tolerance
     _close([obs_np, d_np, eta_np, np.array(final_np), bn.rewards_of(eta_np)],
-           [tr.obs, tr.d_hat, tr.eta_next, tr.final, rollout.reward(tr.eta_next, t_next)], rtol=1e-6)
+           [tr.obs, tr.d_hat, tr.eta_next, tr.final, tr.reward], rtol=1e-6)

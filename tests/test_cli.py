@@ -2,12 +2,12 @@ import json
 
 import numpy as np
 
-from aerojax import evaluate, sweep, train
+from aerojax import cli, evaluate, sweep, train
 
 
 def test_train_then_evaluate_the_checkpoint(tmp_path):
     out = tmp_path / "tr"
-    rc = train.main(["--lr", "1e-3", "1e-4", "--episodes", "20", "--window", "10", "--patience", "10", "--chunk", "10", "--out", str(out), "--no-progress"])
+    rc = cli.train_main(["--lr", "1e-3", "1e-4", "--episodes", "20", "--window", "10", "--patience", "10", "--chunk", "10", "--out", str(out), "--no-progress"])
     assert rc == 0
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["devices"] == 2 and cfg["train"]["gamma"] == 0.999 and cfg["train"]["stop"]["delta"] == 500.0
@@ -19,7 +19,7 @@ def test_train_then_evaluate_the_checkpoint(tmp_path):
     assert (out / "returns.png").stat().st_size > 10_000
 
     ev = tmp_path / "ev"
-    assert evaluate.main(["--checkpoint", str(out), "--run", "1", "--runs", "3", "--out", str(ev)]) == 0
+    assert cli.evaluate_main(["--checkpoint", str(out), "--run", "1", "--runs", "3", "--out", str(ev)]) == 0
     doc = json.loads((ev / "metrics.json").read_text())
     assert set(doc["fl_rl"]["per_run"]) == set(doc["fl"]["per_run"])
     assert doc["config"]["checkpoint_run"]["index"] == 1

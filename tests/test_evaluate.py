@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from aerojax import evaluate, metrics
+from aerojax import cli, evaluate, metrics
 
 
 def test_metrics_on_a_known_signal():
@@ -24,7 +24,7 @@ def test_ci95_uses_student_t():
 
 def test_cli_writes_metrics_trajectories_and_figure(tmp_path):
     out = tmp_path / "ev"
-    assert evaluate.main(["--out", str(out), "--runs", "4", "--seed", "3", "--alpha0", "0.9"]) == 0
+    assert cli.evaluate_main(["--out", str(out), "--runs", "4", "--seed", "3", "--alpha0", "0.9"]) == 0
     doc = json.loads((out / "metrics.json").read_text())
     for k in metrics.METRIC_NAMES:
         assert np.isfinite(doc["fl"][k]) and len(doc["fl"]["per_run"][k]) == 4

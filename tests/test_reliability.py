@@ -12,7 +12,9 @@ import jax
 import numpy as np
 import pytest
 
-from aerojax import evaluate, rollout, stopping, sweep, train
+from aerojax import cli, env, evaluate, networks, rollout, stopping, sweep, train
+
+QUIET = sweep.HostConfig(progress=False)
 
 PY = [sys.executable, "-m"]
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -20,9 +22,9 @@ SMALL = ["--episodes", "20", "--window", "10", "--patience", "10", "--chunk", "1
 
 
 def _cli(module, args, capsys):
-    mod = {"train": train, "sweep": sweep, "evaluate": evaluate}[module]
+    main = {"train": cli.train_main, "sweep": cli.sweep_main, "evaluate": cli.evaluate_main}[module]
     with pytest.raises(SystemExit) as exc:
-        mod.main(args)
+        main(args)
     err = capsys.readouterr().err.strip().splitlines()
     return exc.value.code, err
 
@@ -30,7 +32,7 @@ def _cli(module, args, capsys):
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     out = tmp_path_factory.mktemp("trained")
-    assert train.main(["--lr", "1e-4", "--seeds", "2", "--out", str(out), *SMALL]) == 0
+    assert cli.train_main(["--lr", "1e-4", "--seeds", "2", "--out", str(out), *SMALL]) == 0
     return out
 
 
@@ -38,7 +40,7 @@ def trained(tmp_path_factory):
     (["--lr", "0"], "--lr"), (["--lr", "-1e-4"], "--lr"), (["--lr", "nan"], "--lr"), (["--lr", "abc"], "--lr"),
     (["--episodes", "0"], "--episodes"), (["--seeds", "-2"], "--seeds"), (["--algo", "ppo"], "--algo"),
     (["--gamma", "1.5"], "--gamma"), (["--gae-beta", "-0.1"], "--gae-beta"),
-    (["--episodes", "300"], "--window"), (["--episodes", "300", "--window", "100"], "--patience"),
+    (["--window", "0"], "--window"), (["--delta", "-1"], "--delta"), (["--hidden", "64", "x"], "--hidden"),
     (["--devices", "64"], "--devices"), (["--chunk", "0"], "--chunk"),
 ])
 def test_bad_training_flags_exit_2_with_one_line(args, field, capsys, tmp_path):
@@ -94,7 +96,7 @@ def test_errors_come_before_any_compilation_and_without_traceback(tmp_path):
     assert time.perf_counter() - t0 < 30  # generous: an import of jax, no compilation
 
 
-SPEC = rollout.EpisodeSpec(duration=20.0)
+SPEC = env.EpisodeSpec(duration=20.0)
 CFG = train.TrainConfig(episodes=30, chunk=10, spec=SPEC, stop=stopping.StopRule(10, 10, 5.0))
 
 
@@ -102,8 +104,8 @@ def test_a_diverging_run_is_frozen_and_leaves_the_others_bit_identical():
     bad = [{"algo": "baseline", "lr": 1e-3, "seed": 0}, {"algo": "baseline", "lr": 1e4, "seed": 1},
            {"algo": "reinforce", "lr": 1e-4, "seed": 2}]
     good = [bad[0], {"algo": "baseline", "lr": 1e-4, "seed": 1}, bad[2]]
-    st_b, prog_b, summ_b = sweep.run(CFG, bad, devices=1, progress=False)
-    st_g, prog_g, summ_g = sweep.run(CFG, good, devices=1, progress=False)
+    st_b, prog_b, summ_b = sweep.run(CFG, bad, devices=1, host=QUIET)
+    st_g, prog_g, summ_g = sweep.run(CFG, good, devices=1, host=QUIET)
     assert summ_b[1]["non_finite"] and summ_b[1]["stop_reason"] == "diverged"
     stop = summ_b[1]["stop_episode"]
     assert np.all(np.isnan(prog_b.history[1, stop:, 0]))
@@ -118,7 +120,7 @@ def test_a_diverging_run_is_frozen_and_leaves_the_others_bit_identical():
 
 def test_a_pitch_beyond_its_bound_counts_as_divergence():
     cfg = train.TrainConfig(**{**CFG.__dict__, "alpha_limit": 0.3})  # alpha(0) >= pi/6 > 0.3
-    _, prog, summ = sweep.run(cfg, sweep.grid(["baseline"], [1e-4], 2), devices=2, progress=False)
+    _, prog, summ = sweep.run(cfg, sweep.grid(["baseline"], [1e-4], 2), devices=2, host=QUIET)
     assert all(s["stop_reason"] == "diverged" and s["stop_episode"] == 1 for s in summ)
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from aerojax import disturbance as dist_mod
-from aerojax import evaluate, rollout
+from aerojax import env, evaluate, rollout
 from aerojax import reference as ref_mod
 
 
@@ -37,29 +37,30 @@ def test_disturbance_formula_and_ranges():
 
 
 def test_reward_is_eq17_at_the_next_instant():
-    r = rollout.reward(jnp.array([-2.0, 0.5]), jnp.array([0.1, 59.0]))
+    r = env.reward(jnp.array([-2.0, 0.5]), jnp.array([0.1, 59.0]))
     np.testing.assert_allclose(r, [-2.0 * np.log(1.1), -0.5 * np.log(60.0)], rtol=1e-6)
 
 
 def test_episode_has_600_steps_and_records_substeps():
-    spec = rollout.EpisodeSpec()
+    spec = env.EpisodeSpec()
     assert spec.steps == 600 and spec.plant_dt == pytest.approx(0.01)
-    tr = rollout.episode(rollout.paper_scenario(), jnp.array([0.7, 0.0]), lambda o, xi: 0.0,
-                         jnp.zeros(600), spec, record_substeps=True)
+    p = env.paper_params()
+    tr = rollout.episode(p, env.init_state(p, jnp.array([0.7, 0.0])), lambda o, xi: 0.0, jnp.zeros(600),
+                         record_substeps=True)
     assert tr.obs.shape == (600, 4) and tr.substates.shape == (600, 10, 2)
     np.testing.assert_allclose(tr.substates[-1, -1], tr.final)
     np.testing.assert_allclose(tr.obs[1:, :2], tr.substates[:-1, -1], rtol=1e-6)
 
 
 def test_vmapped_episodes_equal_episodes_one_by_one():
-    spec = rollout.EpisodeSpec(duration=20.0)
-    scn = rollout.paper_scenario()
+    spec = env.EpisodeSpec(duration=20.0)
+    scn = env.paper_params(timing=spec)
     keys = jax.random.split(jax.random.PRNGKey(3), 5)
-    x0s = jax.vmap(rollout.initial_state)(keys)
+    x0s = jax.vmap(env.initial_state)(keys)
     noise = jax.random.normal(jax.random.PRNGKey(4), (5, spec.steps))
 
     def run(x0, xi):
-        return rollout.episode(scn, x0, lambda obs, z: 0.3 * jnp.tanh(obs[0]) + z, xi, spec)
+        return rollout.episode(scn, env.init_state(scn, x0), lambda obs, z: 0.3 * jnp.tanh(obs[0]) + z, xi)
 
     batched = jax.jit(jax.vmap(run))(x0s, noise)
     single = jax.jit(run)
@@ -71,12 +72,12 @@ def test_vmapped_episodes_equal_episodes_one_by_one():
 
 def test_simulate_compiles_once_for_new_inputs():
     cfg = evaluate.EvalConfig(runs=7)  # a batch size no other test uses
-    scn = rollout.paper_scenario()
+    scn = env.paper_params()
     before = evaluate.simulate._cache_size()
     outs = []
     for seed in (0, 1, 2):
         x0s, _ = evaluate.draw_conditions(evaluate.EvalConfig(runs=7, seed=seed))
-        outs.append(evaluate.simulate(scn, x0s, None, None, evaluate.zero_compensator, cfg.spec, 10.0))
+        outs.append(evaluate.simulate(scn, x0s, None, None, evaluate.zero_compensator, 10.0))
     assert evaluate.simulate._cache_size() == before + 1
     assert outs[0]["alpha"].shape == (7, 6001)
     assert not np.allclose(outs[0]["alpha"][:, 0], outs[1]["alpha"][:, 0])

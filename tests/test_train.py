@@ -2,9 +2,11 @@ import jax
 import numpy as np
 import pytest
 
-from aerojax import evaluate, rollout, stopping, sweep, train
+from aerojax import env, evaluate, networks, rollout, stopping, sweep, train
 
-SHORT = rollout.EpisodeSpec(duration=20.0)
+QUIET = sweep.HostConfig(progress=False)
+
+SHORT = env.EpisodeSpec(duration=20.0)
 CFG = train.TrainConfig(episodes=40, chunk=10, spec=SHORT, stop=stopping.StopRule(window=10, patience=10, delta=5.0))
 RUNS = sweep.grid(["baseline", "reinforce"], [1e-3, 1e-4], 1)
 
@@ -19,9 +21,9 @@ def _assert_trees_close(a, b, **kw):
 
 
 def test_a_sweep_equals_its_runs_trained_one_by_one():
-    st, prog, summ = sweep.run(CFG, RUNS, devices=2, progress=False)
+    st, prog, summ = sweep.run(CFG, RUNS, devices=2, host=QUIET)
     for i, r in enumerate(RUNS):
-        st1, prog1, summ1 = sweep.run(CFG, [r], devices=1, progress=False)
+        st1, prog1, summ1 = sweep.run(CFG, [r], devices=1, host=QUIET)
         # identical programs up to the batch size: equal to float32 rounding (see README, determinism)
         np.testing.assert_allclose(prog.history[i], prog1.history[0], rtol=2e-5, atol=1e-4)
         _assert_trees_close(_params(st, i), _params(st1, 0), rtol=1e-4, atol=1e-5)
@@ -29,14 +31,14 @@ def test_a_sweep_equals_its_runs_trained_one_by_one():
 
 
 def test_chunk_size_does_not_change_results():
-    _, a, _ = sweep.run(CFG, RUNS[:2], devices=2, progress=False)
-    _, b, _ = sweep.run(train.TrainConfig(**{**CFG.__dict__, "chunk": 20}), RUNS[:2], devices=2, progress=False)
+    _, a, _ = sweep.run(CFG, RUNS[:2], devices=2, host=QUIET)
+    _, b, _ = sweep.run(train.TrainConfig(**{**CFG.__dict__, "chunk": 20}), RUNS[:2], devices=2, host=QUIET)
     np.testing.assert_array_equal(a.history, b.history)
 
 
 def test_runs_that_differ_only_in_learning_rate_differ():
     runs = sweep.grid(["baseline"], [1e-3, 1e-5], 1)
-    st, prog, _ = sweep.run(CFG, runs, devices=2, progress=False)
+    st, prog, _ = sweep.run(CFG, runs, devices=2, host=QUIET)
     ret = prog.history[:, :, 0]
     assert ret[0, 0] == ret[1, 0]  # same seed: same networks, same first episode
     assert not np.allclose(ret[0, 5:20], ret[1, 5:20])
@@ -65,7 +67,7 @@ def test_a_stopped_run_is_frozen_while_the_others_go_on():
 
 def test_early_stopping_ends_runs_and_the_program():
     cfg = train.TrainConfig(**{**CFG.__dict__, "episodes": 200, "stop": stopping.StopRule(10, 10, 1e9)})
-    st, prog, summ = sweep.run(cfg, RUNS, devices=2, progress=False)
+    st, prog, summ = sweep.run(cfg, RUNS, devices=2, host=QUIET)
     assert all(s["stop_reason"] == "early_stop" and s["stop_episode"] == 20 for s in summ)
     assert prog.next_chunk == 2  # the host loop ended once every run had stopped
     assert np.all(np.isfinite(prog.history[:, :20, 0])) and np.all(np.isnan(prog.history[:, 20:, 0]))
@@ -85,12 +87,12 @@ def test_the_chunk_compiles_once():
 def test_baseline_learns_to_cut_the_fl_steady_error():
     """300 episodes of REINFORCE-with-baseline at lr 1e-4 on the paper's task."""
     cfg = train.TrainConfig(chunk=100)  # paper horizon and stopping; three chunks only
-    st, prog, _ = sweep.run(cfg, sweep.grid(["baseline"], [1e-4], 1), devices=1, progress=False, max_chunks=3)
+    st, prog, _ = sweep.run(cfg, sweep.grid(["baseline"], [1e-4], 1), devices=1, host=QUIET, max_chunks=3)
     ret = prog.history[0, :300, 0]
     assert ret[-50:].mean() > ret[:50].mean() + 20.0, (ret[:50].mean(), ret[-50:].mean())
     actor = jax.tree.map(lambda x: np.asarray(x)[0], st.params["actor"])
     ev = evaluate.evaluate(evaluate.EvalConfig(runs=10), {
         "fl": (evaluate.zero_compensator, None),
-        "fl_rl": (lambda p, obs: evaluate.learned_compensator(cfg.net, p, obs), actor)})
+        "fl_rl": (lambda p, obs: networks.d_hat_deploy(cfg.net, p, obs), actor)})
     fl, rl = ev["fl"]["rmse_steady"].mean(), ev["fl_rl"]["rmse_steady"].mean()
     assert rl < 0.7 * fl, (rl, fl)

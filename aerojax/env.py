@@ -1,0 +1,193 @@
+"""The closed-loop AERO pitch axis as a functional environment (gymnax style): the one step.
+
+One step is one control period (0.1 s by default): at t_k the controller observes
+s_k = (alpha, alpha_dot, alpha_d, alpha_d_dot), the action is the compensator d_hat_k (rad/s^2),
+the feedback-linearisation law (4) gives V_m,k, the voltage is held (zero-order hold) while RK4
+integrates the plant (1) over `substeps` steps to t_{k+1}, and the reward (15) is measured where
+the action has acted, r_k = -|eta(t_{k+1})| ln(1 + t_{k+1} / reward_time_unit).
+
+    obs, state = reset(key, params)
+    obs, state, reward, done, info = step(key, state, d_hat, params)
+
+`EnvParams` (what is fixed for an episode: plant, controller, nominal reference and its
+randomisation, disturbance range, rho_0, timing) and `EnvState` (what changes: alpha, alpha_dot,
+step index k and time t, the reference and disturbance drawn at reset) are frozen pytrees, so a
+batch of different plants or states is just a batched pytree under `vmap`. `rollout.episode`
+scans this same `step`, so Gymnasium users (aerojax.gym_env), the trainer and the evaluation all
+share one implementation of the closed loop.
+
+Time is kept as the integer step k, and t_k = k * control_dt is computed in float32 from it
+(no drift from repeated addition); eta and the reward are evaluated at t_{k+1} = (k+1) control_dt,
+the same instant (and the same reference values) as the next observation.
+
+Bit-for-bit: XLA rounds a computation differently depending on what it is fused with (a step
+inside `lax.scan` next to a policy network, or a step on its own), so `step` puts an
+`optimization_barrier` around its inputs and outputs: the step compiles to the same arithmetic in
+every context, and stepping the environment in a Python loop reproduces `rollout.episode` bit for
+bit (tests/test_env.py).
+`done` is true at the time limit (`truncated`, T = duration / control_dt steps) or when the pitch
+leaves +-alpha_limit or stops being finite (`diverged`). The plant is deterministic: `key` is not
+used by the step today; it is the place for sensor noise.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from aerojax import controller as ctl
+from aerojax import disturbance as dist_mod
+from aerojax import plant
+from aerojax import reference as ref_mod
+
+
+@dataclasses.dataclass(frozen=True)
+class EpisodeSpec:
+    """Static timing of an episode: duration (s), control period (s), RK4 substeps per period."""
+
+    duration: float = dataclasses.field(default=60.0, metadata={"help": "episode length, s (paper: 60)"})
+    control_dt: float = dataclasses.field(default=0.1, metadata={"help": "control period, s (paper: 0.1, 10 Hz)"})
+    substeps: int = dataclasses.field(default=10, metadata={"help": "RK4 steps per control period (paper: 10, 100 Hz)"})
+
+    @property
+    def steps(self) -> int:
+        """Number of control steps T."""
+        return int(round(self.duration / self.control_dt))
+
+    @property
+    def plant_dt(self) -> float:
+        """RK4 step (s)."""
+        return self.control_dt / self.substeps
+
+
+@struct.dataclass
+class EnvParams:
+    """Everything fixed during an episode; any array leaf may be batched under vmap.
+
+    plant: the simulated plant (Table 1 "dynamic model"); controller: FL's nominal model and lam;
+    reference: the nominal alpha_d; ref_spread: `reset` draws A and omega within +-ref_spread
+    (fraction) of it (0: nominal); disturbance: `reset` draws one d(t) per episode from this range,
+    None: no injected disturbance; alpha0_range (rad) / rate0_range (rad/s): rho_0;
+    reward_time_unit (s) in (15); alpha_limit (rad): divergence bound; timing: static EpisodeSpec.
+    """
+
+    plant: plant.PlantParams
+    controller: ctl.Controller
+    reference: ref_mod.Reference = ref_mod.Reference()
+    ref_spread: jax.Array | float = 0.0
+    disturbance: dist_mod.DisturbanceRange | None = None
+    alpha0_range: tuple = (math.pi / 6, math.pi / 3)
+    rate0_range: tuple = (-0.1, 0.1)
+    reward_time_unit: jax.Array | float = 1.0
+    alpha_limit: jax.Array | float = math.pi
+    timing: EpisodeSpec = struct.field(pytree_node=False, default=EpisodeSpec())
+
+
+@struct.dataclass
+class EnvState:
+    """alpha (rad), alpha_dot (rad/s), k (control steps done), t = k control_dt (s, float32), and
+    the episode's reference and injected disturbance (None: none)."""
+
+    alpha: jax.Array
+    alpha_dot: jax.Array
+    k: jax.Array
+    t: jax.Array
+    reference: ref_mod.Reference
+    disturbance: dist_mod.Disturbance | None = None
+
+
+def paper_params(timing: EpisodeSpec = EpisodeSpec(), **overrides) -> EnvParams:
+    """The paper's set-up: Table 1 plant and controller, lam = 3 1/s, nominal reference
+    alpha_d = pi/4 sin(pi t / 5), no injected disturbance; `overrides` replace fields."""
+    p = EnvParams(plant=plant.true_plant(), controller=ctl.default_controller(), timing=timing)
+    return p.replace(**overrides)
+
+
+def time_of(k: jax.Array, timing: EpisodeSpec) -> jax.Array:
+    """t_k = k * control_dt (s, float32)."""
+    return jnp.asarray(k).astype(jnp.float32) * timing.control_dt
+
+
+def init_state(params: EnvParams, x0: jax.Array, reference: ref_mod.Reference | None = None,
+               disturbance: dist_mod.Disturbance | None = None, k: jax.Array | int = 0) -> EnvState:
+    """State at step k (default 0) from x0 = [alpha, alpha_dot]; the reference defaults to the
+    nominal one of `params`."""
+    k = jnp.asarray(k, jnp.int32)
+    return EnvState(alpha=x0[0], alpha_dot=x0[1], k=k, t=time_of(k, params.timing),
+                    reference=params.reference if reference is None else reference, disturbance=disturbance)
+
+
+def observe(state: EnvState) -> jax.Array:
+    """s = (alpha, alpha_dot, alpha_d, alpha_d_dot) at t (rad, rad/s), shape (4,)."""
+    des = ref_mod.desired(state.reference, state.t)
+    return jnp.stack([state.alpha, state.alpha_dot, des[0], des[1]])
+
+
+def initial_state(key: jax.Array, alpha_range=(math.pi / 6, math.pi / 3), rate_range=(-0.1, 0.1)) -> jax.Array:
+    """Draw x0 from the paper's rho_0: alpha(0) ~ U(pi/6, pi/3) rad, alpha_dot(0) ~ U(-0.1, 0.1) rad/s."""
+    k1, k2 = jax.random.split(key)
+    alpha = jax.random.uniform(k1, (), minval=alpha_range[0], maxval=alpha_range[1])
+    rate = jax.random.uniform(k2, (), minval=rate_range[0], maxval=rate_range[1])
+    return jnp.stack([alpha, rate])
+
+
+def reset(key: jax.Array, params: EnvParams) -> tuple[jax.Array, EnvState]:
+    """A new episode: x0 ~ rho_0, a reference within +-ref_spread of nominal and, when
+    params.disturbance is a range, one injected disturbance; returns (s_0, state)."""
+    k_x0, k_ref, k_d = jax.random.split(key, 3)
+    x0 = initial_state(k_x0, params.alpha0_range, params.rate0_range)
+    ref = ref_mod.sample_reference(k_ref, params.ref_spread, params.reference)
+    dist = None if params.disturbance is None else dist_mod.sample_disturbance(k_d, params.disturbance)
+    state = init_state(params, x0, ref, dist)
+    return observe(state), state
+
+
+def reward(eta_next: jax.Array, t_next: jax.Array, time_unit: float | jax.Array = 1.0) -> jax.Array:
+    """r = -|eta| ln(1 + t / time_unit), Eq. (15); eta in rad/s, t in s."""
+    return -jnp.abs(eta_next) * jnp.log1p(t_next / time_unit)
+
+
+def step(key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams,
+         record_substeps: bool = False) -> tuple[jax.Array, EnvState, jax.Array, jax.Array, dict]:
+    """One control period with d_hat = action (rad/s^2): returns (s_{k+1}, state, r_k, done, info).
+
+    info: `voltage` V_m,k (V), `eta` eta(t_{k+1}) (rad/s), `t` t_{k+1} (s), `d_hat`, `truncated`
+    (time limit), `diverged` (|alpha| > alpha_limit or non-finite) and, with `record_substeps`,
+    `substates`: the plant state after each RK4 step, (substeps, 2).
+    """
+    del key  # deterministic plant and sensors
+    timing = params.timing
+    state, action, params = jax.lax.optimization_barrier((state, action, params))
+    d_hat = jnp.asarray(action, state.alpha.dtype)
+    x = (state.alpha, state.alpha_dot)
+    des = ref_mod.desired(state.reference, state.t)
+    voltage = ctl.voltage(params.controller, x, des, d_hat)
+
+    if state.disturbance is None:
+        def d_ext(tau):
+            return jnp.zeros((), state.alpha.dtype)
+    else:
+        def d_ext(tau):
+            return dist_mod.disturbance(state.disturbance, tau)
+
+    x_next, sub = plant.hold_step(params.plant, x, state.t, voltage, d_ext, timing.plant_dt, timing.substeps,
+                                  record_substeps)
+    k = state.k + 1
+    t_next = time_of(k, timing)
+    des_next = ref_mod.desired(state.reference, t_next)
+    e, e_dot = ctl.tracking_error(x_next, des_next[0], des_next[1])
+    eta_next = ctl.combined_error(params.controller.lam, e, e_dot)
+    r = reward(eta_next, t_next, params.reward_time_unit)
+    new = state.replace(alpha=x_next[0], alpha_dot=x_next[1], k=k, t=t_next)
+    diverged = ~(jnp.abs(x_next[0]) <= params.alpha_limit) | ~jnp.isfinite(x_next[1])
+    truncated = k >= timing.steps
+    info = {"voltage": voltage, "eta": eta_next, "t": t_next, "d_hat": d_hat,
+            "truncated": truncated, "diverged": diverged}
+    if record_substeps:
+        info["substates"] = sub
+    obs_next = jnp.stack([x_next[0], x_next[1], des_next[0], des_next[1]])  # = observe(new)
+    return jax.lax.optimization_barrier((obs_next, new, r, truncated | diverged, info))

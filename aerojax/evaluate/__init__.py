@@ -1,0 +1,219 @@
+"""Deterministic evaluation over many initial conditions; `python -m aerojax.evaluate`.
+
+Feedback linearisation alone ("fl", d_hat = 0) and, given a checkpoint, FL plus the learned
+compensator ("fl_rl", d_hat = mu_theta(s), Eq. 14) are simulated from the same initial conditions
+(and the same injected disturbances with `--disturbance`) as one vmapped program each. Initial
+conditions come from the paper's rho_0 with a fixed seed, unless pinned by --alpha0 / --omega0.
+The reference is the paper's nominal alpha_d = pi/4 sin(pi t / 5).
+
+Memory is bounded for any number of runs: runs are simulated in batches of `batch` (the last one
+padded, so one program serves all), every run's metrics are kept, the figure's mean and std bands
+are accumulated over all runs batch by batch, and full trajectories are kept for the first
+`keep_traces` runs only. Writes DIR/metrics.json, DIR/trajectories.npz and DIR/response.png
+(see `write_outputs`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import pathlib
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from aerojax import disturbance as dist_mod
+from aerojax import env, metrics, networks, plots, rundir, rollout
+from aerojax import reference as ref_mod
+from aerojax.fields import FINITE, NONNEG, NONNEG_INT, POSITIVE_INT, param
+
+MeanFn = Callable[[object, jax.Array], jax.Array]
+TRACES = ("alpha", "alpha_d", "error", "voltage", "d_hat", "d_ext")
+"""Per-run traces: on the fine grid `time` except voltage and d_hat (control instants)."""
+
+
+def zero_compensator(params, obs: jax.Array) -> jax.Array:
+    """d_hat = 0: feedback linearisation alone."""
+    return jnp.zeros((), obs.dtype)
+
+
+@dataclasses.dataclass(frozen=True)
+class EvalConfig:
+    """What to evaluate and how; every field with a help text is a flag of the evaluate CLI."""
+
+    runs: int = param(100, "number of simulations (paper: 100)", POSITIVE_INT)
+    seed: int = param(0, "seed of the initial conditions and disturbances (default 0)", NONNEG_INT)
+    alpha0: float | None = param(None, "pin alpha(0) (rad) for every run (default: drawn from rho_0)", FINITE)
+    omega0: float | None = param(None, "pin alpha_dot(0) (rad/s) for every run (default: drawn from rho_0)", FINITE)
+    disturbance: bool = param(False, "inject a random d(t) per run")
+    disturbance_range: dist_mod.DisturbanceRange = dataclasses.field(default=dist_mod.DisturbanceRange())
+    steady_after: float = param(metrics.STEADY_AFTER, "start of the steady window of the metrics, s (default 10)",
+                                NONNEG)
+    batch: int = param(500, "simulations per vmapped batch: bounds the memory (default 500)", POSITIVE_INT)
+    keep_traces: int = param(1000, "runs whose full trajectories go into trajectories.npz (default 1000)",
+                             NONNEG_INT)
+    spec: env.EpisodeSpec = dataclasses.field(default=env.EpisodeSpec())
+
+
+def draw_conditions(cfg: EvalConfig) -> tuple[jax.Array, dist_mod.Disturbance | None]:
+    """Initial states (runs, 2) and, with cfg.disturbance, a batched Disturbance (runs,)."""
+    k_x0, k_d = jax.random.split(jax.random.PRNGKey(cfg.seed))
+    x0s = jax.vmap(env.initial_state)(jax.random.split(k_x0, cfg.runs))
+    if cfg.alpha0 is not None:
+        x0s = x0s.at[:, 0].set(cfg.alpha0)
+    if cfg.omega0 is not None:
+        x0s = x0s.at[:, 1].set(cfg.omega0)
+    dists = None
+    if cfg.disturbance:
+        sample = functools.partial(dist_mod.sample_disturbance, rng=cfg.disturbance_range)
+        dists = jax.vmap(sample)(jax.random.split(k_d, cfg.runs))
+    return x0s, dists
+
+
+@functools.partial(jax.jit, static_argnames=("mean_fn", "steady_after"))
+def simulate(params: env.EnvParams, x0s: jax.Array, dists, policy_params, mean_fn: MeanFn,
+             steady_after: float = metrics.STEADY_AFTER) -> dict[str, jax.Array]:
+    """Run len(x0s) deterministic episodes of `params` (one per initial state and disturbance)
+    with d_hat = mean_fn(policy_params, obs). Returns arrays with a leading run axis: `alpha`,
+    `alpha_d`, `error` on the fine grid `time` (100 Hz incl. t = 0), `voltage` and `d_hat` at the
+    control instants `time_control`, the injected `d_ext` on the fine grid, and every metric."""
+    spec = params.timing
+    dt, n = spec.plant_dt, spec.steps * spec.substeps
+    time = jnp.arange(n + 1, dtype=jnp.float32) * dt
+
+    def one(x0, dist):
+        state0 = env.init_state(params, x0, disturbance=dist)
+        traj = rollout.episode(params, state0, lambda obs, xi: mean_fn(policy_params, obs), jnp.zeros(spec.steps),
+                               record_substeps=True)
+        states = jnp.concatenate([x0[None], traj.substates.reshape(n, 2)])
+        alpha_d = ref_mod.desired(state0.reference, time)[0]
+        error = states[:, 0] - alpha_d
+        d_ext = jnp.zeros_like(time) if dist is None else dist_mod.disturbance(dist, time)
+        out = {"alpha": states[:, 0], "alpha_dot": states[:, 1], "alpha_d": alpha_d, "error": error,
+               "voltage": traj.voltage, "d_hat": traj.d_hat, "d_ext": d_ext}
+        out.update(metrics.episode_metrics(time, error, traj.voltage, steady_after))
+        return out
+
+    out = jax.vmap(one)(x0s, dists)
+    out["time"] = time
+    out["time_control"] = rollout.control_times(spec)
+    return out
+
+
+class _Moments:
+    """Running mean and (population) std over runs of arrays (runs, T), in float64."""
+
+    def __init__(self):
+        self.n, self.s1, self.s2 = 0, None, None
+
+    def add(self, x: np.ndarray) -> None:
+        x = np.asarray(x, np.float64)
+        s1, s2 = x.sum(axis=0), (x * x).sum(axis=0)
+        self.s1 = s1 if self.s1 is None else self.s1 + s1
+        self.s2 = s2 if self.s2 is None else self.s2 + s2
+        self.n += x.shape[0]
+
+    def result(self) -> tuple[np.ndarray, np.ndarray]:
+        m = self.s1 / self.n
+        return m, np.sqrt(np.maximum(self.s2 / self.n - m * m, 0.0))
+
+
+def _batches(cfg: EvalConfig, x0s: jax.Array, dists):
+    """(start, count, x0 batch, disturbance batch), each batch padded to min(batch, runs) runs."""
+    size = min(cfg.batch, cfg.runs)
+    for start in range(0, cfg.runs, size):
+        idx = np.minimum(np.arange(start, start + size), cfg.runs - 1)
+        yield start, min(size, cfg.runs - start), x0s[idx], (None if dists is None else
+                                                             jax.tree.map(lambda a: a[idx], dists))
+
+
+def evaluate(cfg: EvalConfig, controllers: dict[str, tuple[MeanFn, object]],
+             params: env.EnvParams | None = None) -> dict[str, dict[str, np.ndarray]]:
+    """Simulate every named controller (name -> (mean_fn, policy params)) on the same conditions.
+
+    Per controller: every metric of METRIC_NAMES per run (runs,); the traces of TRACES for the
+    first min(runs, keep_traces) runs (kept, T); `mean/<trace>` and `std/<trace>` over all runs;
+    `time` and `time_control`."""
+    params = env.paper_params(timing=cfg.spec) if params is None else params
+    x0s, dists = draw_conditions(cfg)
+    kept = min(cfg.runs, cfg.keep_traces)
+    results = {}
+    for name, (mean_fn, policy_params) in controllers.items():
+        per_run = {m: [] for m in metrics.METRIC_NAMES}
+        traces = {k: [] for k in TRACES}
+        moments = {k: _Moments() for k in TRACES}
+        for start, count, x0b, db in _batches(cfg, x0s, dists):
+            out = simulate(params, x0b, db, policy_params, mean_fn, cfg.steady_after)
+            for m in metrics.METRIC_NAMES:
+                per_run[m].append(np.asarray(out[m])[:count])
+            for k in TRACES:
+                a = np.asarray(out[k])[:count]
+                moments[k].add(a)
+                if start < kept:
+                    traces[k].append(a[: kept - start])
+        r = {m: np.concatenate(v) for m, v in per_run.items()}
+        r.update({k: np.concatenate(v) if v else np.zeros((0,)) for k, v in traces.items()})
+        for k, mo in moments.items():
+            r[f"mean/{k}"], r[f"std/{k}"] = mo.result()
+        r["time"], r["time_control"] = np.asarray(out["time"]), np.asarray(out["time_control"])
+        results[name] = r
+    return results
+
+
+def metrics_json(results: dict[str, dict[str, np.ndarray]], cfg: EvalConfig) -> dict:
+    """metrics.json content: per controller the run-averaged metrics with std, ci95, per_run."""
+    doc = {name: metrics.summarise({m: r[m] for m in metrics.METRIC_NAMES}) for name, r in results.items()}
+    doc["config"] = dataclasses.asdict(cfg)
+    return doc
+
+
+def write_outputs(out_dir, results, cfg: EvalConfig, extra: dict | None = None) -> dict:
+    """Write metrics.json, trajectories.npz (keys '<controller>/<field>' for the kept runs plus
+    'time' and 'time_control') and response.png (bands over all runs) into out_dir; returns the
+    metrics document."""
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    doc = metrics_json(results, cfg)
+    if extra:
+        doc["config"].update(extra)
+    (out / "metrics.json").write_text(json.dumps(doc, indent=2))
+    first = next(iter(results.values()))
+    arrays = {"time": first["time"], "time_control": first["time_control"]}
+    for name, r in results.items():
+        for k in TRACES:
+            arrays[f"{name}/{k}"] = r[k]
+    np.savez_compressed(out / "trajectories.npz", **arrays)
+    title = "with injected disturbance" if cfg.disturbance else "random initial conditions"
+    plots.response(results, out / "response.png", title=f"{cfg.runs} runs, {title}")
+    return doc
+
+
+@functools.lru_cache(maxsize=16)
+def learned_mean_fn(net: networks.NetConfig) -> MeanFn:
+    """The deployed compensator d_hat_deploy (Eq. 14) for one architecture, one object per NetConfig
+    (so `simulate` compiles once for every policy of that architecture)."""
+    return functools.partial(networks.d_hat_deploy, net)
+
+
+def load_policy(train_dir, run: int | None = None) -> tuple[MeanFn, object, dict]:
+    """(mean_fn, actor params, run summary) of run `run` of a training output directory; by default
+    the REINFORCE-with-baseline run (else any run) with the best final mean return."""
+    d = pathlib.Path(train_dir)
+    if not (d / "config.json").is_file() or not (d / "runs.json").is_file():
+        raise ValueError(f"{d} has no config.json/runs.json")
+    cfg, runs, _, _ = rundir.read_config(d)
+    summaries = rundir.read_summaries(d)
+    if run is None:
+        scored = [s for s in summaries if s["final_mean_return"] is not None and not s["non_finite"]]
+        pool = [s for s in scored if s["algo"] == "baseline"] or scored
+        if not pool:
+            raise ValueError("no run with a finite return")
+        run = max(pool, key=lambda s: s["final_mean_return"])["index"]
+    if not 0 <= run < len(runs):
+        raise ValueError(f"--run {run} is out of range: the checkpoint has runs 0..{len(runs) - 1}")
+    params = rundir.load_params(d, cfg, len(runs))
+    actor = jax.tree.map(lambda x: jnp.asarray(x[run]), params["actor"])
+    return learned_mean_fn(cfg.net), actor, summaries[run]

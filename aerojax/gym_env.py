@@ -1,0 +1,105 @@
+"""A Gymnasium interface to the AERO pitch environment (optional extra: pip install -e '.[gym]').
+
+`AeroPitchEnv` wraps the same pure `env.reset` / `env.step` that aerojax's trainer scans, jitted
+once per process, so a Stable-Baselines3 (or any Gymnasium) agent sees exactly the closed loop
+of the paper: feedback linearisation (4) with the agent's action as the compensator d_hat.
+
+- Action: Box([-1, 1], shape (1,)), scaled to d_hat = action * action_bound (rad/s^2), with
+  action_bound = 10 as the paper's actor; actions outside [-1, 1] are clipped.
+- Observation: (alpha, alpha_dot, alpha_d, alpha_d_dot, t), float32, in rad, rad/s and s. The
+  time is included because the reward (15), r = -|eta| ln(1 + t), depends on it explicitly: without
+  t the same state is worth a different reward at different times, so the problem would not be
+  Markov in the observation (the paper's state omits it; aerojax's own trainer follows the paper).
+  Bounds: |alpha| <= pi (beyond is divergence), |alpha_dot| <= 100 rad/s (clipped, far beyond
+  anything the closed loop reaches), |alpha_d| and |alpha_d_dot| from the largest reference the
+  parameters can draw (+1 % for float32 rounding), 0 <= t <= duration.
+- reset(seed=..., options=...): x0 ~ rho_0, the reference and the injected disturbance drawn by
+  `env.reset` from a JAX key taken from `self.np_random`; options may pin "alpha0" (rad) and
+  "alpha_dot0" (rad/s).
+- The 60 s limit is `truncated`; |alpha| > alpha_limit (pi) or a non-finite state is `terminated`.
+- info: "voltage" (V), "eta" (rad/s, at t_{k+1}), "t" (s), "d_hat" (rad/s^2).
+
+Stepping this environment gives, bit for bit, the trajectory `rollout.episode` computes for the
+same initial state and actions (tests/test_gym_env.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import jax
+import jax.numpy as jnp
+import numpy as np
+from gymnasium import spaces
+
+from aerojax import env
+
+ALPHA_DOT_BOUND = 100.0  # rad/s
+_reset = jax.jit(env.reset)
+_step = jax.jit(env.step)
+
+
+def observation_bounds(params: env.EnvParams) -> np.ndarray:
+    """Upper bounds of |obs| for `params` (the lower bounds are their negatives, t >= 0)."""
+    spread = float(params.ref_spread)
+    amp = abs(float(params.reference.amplitude)) * (1.0 + spread)
+    omega = abs(float(params.reference.omega)) * (1.0 + spread)
+    return np.array([math.pi, ALPHA_DOT_BOUND, 1.01 * amp, 1.01 * amp * omega, params.timing.duration],
+                    np.float32)
+
+
+class AeroPitchEnv(gym.Env):
+    """The paper's closed loop as a Gymnasium environment; `params` default to env.paper_params()
+    (nominal reference, no injected disturbance): pass e.g. env.paper_params(ref_spread=0.2,
+    disturbance=DisturbanceRange()) for randomised references and disturbances."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, params: env.EnvParams | None = None, action_bound: float = 10.0):
+        self.params = env.paper_params() if params is None else params
+        self.action_bound = float(action_bound)
+        high = observation_bounds(self.params)
+        low = -high.copy()
+        low[4] = 0.0
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        self._high, self._low = high, low
+        self._state = None
+
+    def _obs(self, obs4, t) -> np.ndarray:
+        o = np.concatenate([np.asarray(obs4, np.float32), np.asarray([t], np.float32)])
+        return np.clip(o, self._low, self._high)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        key = jax.random.PRNGKey(int(self.np_random.integers(0, 2**31 - 1)))
+        obs, state = _reset(key, self.params)
+        options = options or {}
+        if "alpha0" in options or "alpha_dot0" in options:
+            x0 = jnp.stack([jnp.float32(options.get("alpha0", state.alpha)),
+                            jnp.float32(options.get("alpha_dot0", state.alpha_dot))])
+            state = env.init_state(self.params, x0, state.reference, state.disturbance)
+            obs = env.observe(state)
+        self._state = state
+        return self._obs(obs, 0.0), {"t": 0.0}
+
+    def step(self, action):
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        a = float(np.clip(np.asarray(action, np.float32).reshape(-1)[0], -1.0, 1.0))
+        d_hat = jnp.float32(a * self.action_bound)
+        obs, self._state, r, _, info = _step(jax.random.PRNGKey(0), self._state, d_hat, self.params)
+        terminated = bool(info["diverged"])
+        truncated = bool(info["truncated"]) and not terminated
+        t = float(info["t"])
+        out_info = {"voltage": float(info["voltage"]), "eta": float(info["eta"]), "t": t,
+                    "d_hat": float(info["d_hat"])}
+        return self._obs(obs, t), float(r), terminated, truncated, out_info
+
+
+def register(env_id: str = "aerojax/AeroPitch-v0") -> str:
+    """Register AeroPitchEnv with Gymnasium's registry (call it yourself: importing aerojax
+    changes no global state), so `gymnasium.make(env_id)` works; returns the id."""
+    gym.register(id=env_id, entry_point="aerojax.gym_env:AeroPitchEnv")
+    return env_id

@@ -1,0 +1,157 @@
+"""The training output directory: the one module that knows its files and their formats.
+
+| file | written | content |
+|---|---|---|
+| config.json | at the start | TrainConfig, the runs ({algo, lr, seed}), devices, checkpoint_every, jax version |
+| state.npz | every checkpoint, at the end | complete training state + history + next chunk (--resume) |
+| metrics.csv | after every chunk (appended) | run, algo, lr, seed, episode, return, steady_rmse, log_std |
+| returns.npy, history.npz | at the end | per-episode outputs (runs, episodes), NaN after a run stopped |
+| runs.json | at the end | one summary per run (`summaries`) |
+| params.npz | at the end | every run's final actor and critic parameters |
+| returns.png | at the end | the Fig. 3 analogue |
+
+The training loop (aerojax.sweep) and the entry points (aerojax.cli) write and read a directory
+only through these functions; aerojax.evaluate reads a trained policy with `load_params`.
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import json
+import pathlib
+
+import jax
+import numpy as np
+
+from aerojax import checkpoint, configio, networks, plots, train
+
+CSV_COLUMNS = ("run", "algo", "lr", "seed", "episode") + train.OUTPUTS
+
+
+def write_config(out: pathlib.Path, cfg: train.TrainConfig, runs: list[dict], devices: int,
+                 checkpoint_every: int) -> None:
+    """config.json: everything needed to resume or reproduce the training."""
+    doc = {"train": configio.to_dict(cfg), "runs": runs, "devices": devices,
+           "checkpoint_every": checkpoint_every, "jax": jax.__version__}
+    (out / "config.json").write_text(json.dumps(doc, indent=2))
+
+
+def read_config(out: pathlib.Path) -> tuple[train.TrainConfig, list[dict], int, int]:
+    """(cfg, runs, devices, checkpoint_every) from out/config.json; ValueError/KeyError/TypeError
+    on an unreadable file."""
+    doc = json.loads((pathlib.Path(out) / "config.json").read_text())
+    return configio.from_dict(train.TrainConfig, doc["train"]), doc["runs"], doc["devices"], doc["checkpoint_every"]
+
+
+def state_template(cfg: train.TrainConfig, runs: list[dict], devices: int) -> dict:
+    """Shapes and dtypes of what `save_state` writes, from tracing alone (no compilation)."""
+    spec, _ = train.run_specs(runs, train.padded_size(len(runs), devices))
+    state = jax.eval_shape(jax.vmap(functools.partial(train.init_state, cfg)), spec)
+    return {"state": state,
+            "history": jax.ShapeDtypeStruct((len(runs), cfg.episodes, len(train.OUTPUTS)), np.float32),
+            "next_chunk": jax.ShapeDtypeStruct((), np.asarray(0).dtype)}
+
+
+def save_state(out: pathlib.Path, state: train.TrainState, history: np.ndarray, next_chunk: int) -> None:
+    """The complete training state, for --resume (atomic: see checkpoint.save_tree)."""
+    checkpoint.save_tree(out / "state.npz", {"state": state, "history": history,
+                                             "next_chunk": np.asarray(next_chunk)})
+
+
+def load_state(out: pathlib.Path, cfg: train.TrainConfig, runs: list[dict],
+               devices: int) -> tuple[train.TrainState, np.ndarray, int]:
+    """(state as numpy arrays, history, next chunk) from out/state.npz, checked leaf by leaf
+    against the configuration (checkpoint.CheckpointError otherwise)."""
+    data = checkpoint.load_tree(pathlib.Path(out) / "state.npz", state_template(cfg, runs, devices))
+    return data["state"], data["history"], int(data["next_chunk"])
+
+
+def summaries(runs: list[dict], state: train.TrainState, history: np.ndarray) -> list[dict]:
+    """runs.json: per run its settings, episodes done, stop episode and reason, the mean return
+    and steady RMSE of its last 100 trained episodes (None if it trained none), `non_finite`."""
+    reason = np.asarray(state.reason)[: len(runs)]
+    stop_ep = np.asarray(state.stop.stop_episode)[: len(runs)]
+    done = np.asarray(state.stop.n)[: len(runs)]
+    out = []
+    for i, r in enumerate(runs):
+        ret = history[i, :, 0]
+        ok = np.isfinite(ret)
+        last = ret[ok][-100:]
+        out.append({
+            "index": i, "algo": r["algo"], "lr": r["lr"], "seed": r["seed"],
+            "episodes": int(done[i]),
+            "stop_episode": int(stop_ep[i]) if reason[i] != train.RUNNING else None,
+            "stop_reason": train.REASONS[int(reason[i])],
+            "final_mean_return": float(last.mean()) if last.size else None,
+            "final_steady_rmse": float(np.nanmean(history[i, :, 1][ok][-100:])) if last.size else None,
+            "non_finite": bool(reason[i] == train.DIVERGED),
+        })
+    return out
+
+
+def write_outputs(out: pathlib.Path, runs: list[dict], state: train.TrainState, history: np.ndarray,
+                  figure: bool = True) -> list[dict]:
+    """returns.npy, history.npz, runs.json, params.npz and (optionally) returns.png; returns the
+    run summaries."""
+    np.save(out / "returns.npy", history[:, :, 0])
+    np.savez(out / "history.npz", **{k: history[:, :, i] for i, k in enumerate(train.OUTPUTS)})
+    summ = summaries(runs, state, history)
+    (out / "runs.json").write_text(json.dumps(summ, indent=2))
+    params = jax.tree.map(lambda x: np.asarray(x)[: len(runs)], state.params)
+    checkpoint.save_tree(out / "params.npz", params)
+    if figure:
+        plots.returns_figure(history[:, :, 0], runs, out / "returns.png")
+    return summ
+
+
+def _csv_rows(runs: list[dict], e0: int, outs: np.ndarray):
+    for i, r in enumerate(runs):
+        for j in range(outs.shape[1]):
+            if np.isfinite(outs[i, j, 0]):
+                yield [i, r["algo"], repr(r["lr"]), r["seed"], e0 + j + 1, *(repr(float(v)) for v in outs[i, j])]
+
+
+def append_metrics_csv(out: pathlib.Path, runs: list[dict], e0: int, outs: np.ndarray) -> None:
+    """Append the trained episodes of one chunk, outs (runs, chunk, len(OUTPUTS)) starting after
+    episode e0, to metrics.csv (header written with the first rows); episodes count from 1."""
+    path = out / "metrics.csv"
+    new = not path.exists()
+    with open(path, "a", newline="") as fh:
+        w = csv.writer(fh)
+        if new:
+            w.writerow(CSV_COLUMNS)
+        w.writerows(_csv_rows(runs, e0, outs))
+
+
+def rewrite_metrics_csv(out: pathlib.Path, runs: list[dict], history: np.ndarray, episodes: int) -> None:
+    """metrics.csv anew from the history of the first `episodes` episodes (on --resume, so rows
+    written after the last checkpoint by an interrupted process are not duplicated)."""
+    path = out / "metrics.csv"
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_COLUMNS)
+        w.writerows(_csv_rows(runs, 0, history[:, :episodes]))
+    tmp.replace(path)
+
+
+def read_metrics_csv(out: pathlib.Path) -> dict[str, np.ndarray]:
+    """metrics.csv as columns (numpy arrays)."""
+    with open(pathlib.Path(out) / "metrics.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    cols = list(zip(*rows[1:])) if len(rows) > 1 else [()] * len(rows[0])
+    conv = {"run": int, "seed": int, "episode": int, "algo": str}
+    return {name: np.asarray([conv.get(name, float)(v) for v in col]) for name, col in zip(rows[0], cols)}
+
+
+def load_params(out: pathlib.Path, cfg: train.TrainConfig, n_runs: int) -> dict:
+    """params.npz: every run's final {'actor', 'critic'} parameters, leading axis n_runs."""
+    one = jax.eval_shape(lambda key: networks.init_params(key, cfg.net), jax.random.PRNGKey(0))
+    template = jax.tree.map(lambda x: jax.ShapeDtypeStruct((n_runs,) + x.shape, x.dtype), one)
+    return checkpoint.load_tree(pathlib.Path(out) / "params.npz", template)
+
+
+def read_summaries(out: pathlib.Path) -> list[dict]:
+    """runs.json."""
+    return json.loads((pathlib.Path(out) / "runs.json").read_text())

@@ -1,0 +1,253 @@
+"""Many training runs as one sharded program, and the host loop around it.
+
+Runs (algorithm x learning rate x seed) are stacked on a leading run axis; one jitted call
+advances all of them by `cfg.chunk` episodes: `vmap` over the runs of a device, `shard_map` over
+a 1-D mesh of CPU devices (the run axis is padded with frozen dummy runs to a multiple of the
+device count). Seeds are shared across settings (seed s of REINFORCE at 1e-3 starts from the same
+networks and sees the same initial conditions as seed s of the baseline at 1e-5): a paired
+comparison.
+
+The host loop (`run`) is three pieces, brax style: the loop itself calls the jitted chunk until
+every run has stopped; `InterruptGuard` turns the first Ctrl-C into "finish this chunk, save,
+stop" (a second one aborts); a `Recorder` gets every chunk's outputs (history, progress line,
+metrics.csv, TensorBoard, checkpoints). The loop knows nothing of files: the recorder writes the
+run directory through aerojax.rundir. `python -m aerojax.sweep` is the paper's protocol
+(aerojax/sweep/__main__.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import pathlib
+import signal
+import sys
+from typing import Callable
+
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
+
+from aerojax import rundir, train
+from aerojax.fields import NONNEG_INT, POSITIVE_INT, param
+from aerojax.progress import Progress
+
+PAPER_LRS = (1e-3, 1e-4, 1e-5)
+
+
+@dataclasses.dataclass(frozen=True)
+class HostConfig:
+    """How the host loop runs a training; none of it changes the results."""
+
+    devices: int | None = param(None, "CPU devices to shard runs over (default: the number of cores, at most "
+                                      "the number of runs)", POSITIVE_INT)
+    checkpoint_every: int = param(1000, "save the full training state every N episodes, rounded up to whole "
+                                        "chunks (0: only at the end; default 1000)", NONNEG_INT)
+    progress: bool = param(True, "show the progress line")
+    tensorboard: str | None = param(None, "also write TensorBoard event files (return, steady RMSE, log sigma "
+                                          "of every run) into DIR", metavar="DIR")
+
+
+def grid(algos, lrs, seeds: int, seed0: int = 0) -> list[dict]:
+    """One dict {algo, lr, seed} per run, algorithm-major then learning rate then seed."""
+    return [{"algo": a, "lr": float(lr), "seed": seed0 + s} for a in algos for lr in lrs for s in range(seeds)]
+
+
+def make_mesh(devices: int) -> Mesh:
+    """1-D mesh 'runs' over the first `devices` devices."""
+    avail = jax.devices()
+    if devices > len(avail):
+        raise ValueError(f"{devices} devices requested, {len(avail)} available")
+    return Mesh(np.array(avail[:devices]), ("runs",))
+
+
+@functools.lru_cache(maxsize=8)
+def chunk_program(cfg: train.TrainConfig, devices: int):
+    """The jitted chunk over all runs: state -> (state, outputs (runs, chunk, len(OUTPUTS)))."""
+    mesh = make_mesh(devices)
+    body = jax.vmap(functools.partial(train.run_chunk, cfg))
+    sharded = jax.shard_map(body, mesh=mesh, in_specs=P("runs"), out_specs=P("runs"), check_vma=False)
+    return jax.jit(sharded, donate_argnums=0), mesh
+
+
+@functools.lru_cache(maxsize=8)
+def _init_program(cfg: train.TrainConfig):
+    return jax.jit(functools.partial(train.init_state, cfg))
+
+
+def shard(state: train.TrainState, cfg: train.TrainConfig, devices: int) -> train.TrainState:
+    """Place a (host) batched state on the mesh of the chunk program, run axis sharded."""
+    _, mesh = chunk_program(cfg, devices)
+    return jax.device_put(state, NamedSharding(mesh, P("runs")))
+
+
+def init_states(cfg: train.TrainConfig, runs: list[dict], devices: int) -> tuple[train.TrainState, int]:
+    """Initial batched state (padded runs frozen), sharded over the mesh; returns (state, padded size)."""
+    n = train.padded_size(len(runs), devices)
+    spec, pad = train.run_specs(runs, n)
+    # One jitted init per run, stacked on the host: a vmapped init hangs in XLA:CPU (jax 0.10.2)
+    # when a program holds eight or more batched QR decompositions (the orthogonal initialisers).
+    init_one = _init_program(cfg)
+    states = [init_one(jax.tree.map(lambda x: x[i], spec)) for i in range(n)]
+    state = jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *states)
+    state = state.replace(reason=np.where(pad, train.BUDGET, state.reason).astype(np.int32))
+    return shard(state, cfg, devices), n
+
+
+@dataclasses.dataclass
+class Progressed:
+    """Host-side record of a sweep: per-episode outputs (runs, episodes, len(OUTPUTS)), NaN where
+    a run did not train, and the index of the next chunk."""
+
+    history: np.ndarray
+    next_chunk: int = 0
+
+
+def active_runs(state: train.TrainState, n_runs: int) -> int:
+    """How many of the first n_runs runs are still training."""
+    return int((np.asarray(state.reason)[:n_runs] == train.RUNNING).sum())
+
+
+def _best_recent_mean(recent: np.ndarray) -> float:
+    """Best over runs of the mean of the finite returns in `recent` (runs, episodes); NaN if none."""
+    ok = np.isfinite(recent)
+    cnt = ok.sum(axis=1)
+    if not cnt.any():
+        return float("nan")
+    means = np.where(ok, recent, 0.0).sum(axis=1) / np.maximum(cnt, 1)
+    return float(means[cnt > 0].max())
+
+
+def _last_finite(x: np.ndarray, n: int) -> np.ndarray:
+    """The last n finite values of x, NaN-padded in front to length n."""
+    v = x[np.isfinite(x)][-n:]
+    return np.concatenate([np.full(n - v.size, np.nan, x.dtype), v])
+
+
+class InterruptGuard:
+    """Context manager: the first SIGINT sets `requested` (the loop finishes its chunk, saves and
+    stops); a second raises KeyboardInterrupt at once. The previous handler is restored on exit."""
+
+    def __init__(self, label: str):
+        self.label, self.requested, self._old = label, False, None
+
+    def _handler(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        print(f"\n[{self.label}] Ctrl-C: saving after this chunk (again to abort without saving)", file=sys.stderr)
+
+    def __enter__(self) -> "InterruptGuard":
+        self._old = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        signal.signal(signal.SIGINT, self._old)
+
+
+class Recorder:
+    """Per-chunk host work: the history, the progress line and, with an output directory,
+    metrics.csv, TensorBoard scalars and checkpoints every `ckpt_chunks` chunks (0: none)."""
+
+    def __init__(self, cfg: train.TrainConfig, runs: list[dict], prog: Progressed, out: pathlib.Path | None,
+                 host: HostConfig, label: str, writer_factory: Callable | None = None):
+        self.cfg, self.runs, self.prog, self.out = cfg, runs, prog, out
+        every = host.checkpoint_every
+        self.ckpt_chunks = max(1, math.ceil(every / cfg.chunk)) if every else 0
+        self.bar = Progress(cfg.episodes, len(runs), label=label, enabled=host.progress)
+        self.run_eps = 0
+        self.tb = None
+        if host.tensorboard is not None:
+            self.tb = (writer_factory or tensorboard_writer)(host.tensorboard)
+
+    def chunk(self, state: train.TrainState, outs: np.ndarray) -> None:
+        """Record the outputs (runs, chunk, len(OUTPUTS)) of chunk prog.next_chunk, then advance it."""
+        cfg, prog = self.cfg, self.prog
+        e0 = prog.next_chunk * cfg.chunk
+        e1 = min(e0 + cfg.chunk, cfg.episodes)
+        outs = outs[:, : e1 - e0]
+        prog.history[:, e0:e1] = outs
+        prog.next_chunk += 1
+        self.run_eps += int(np.isfinite(outs[:, :, 0]).sum())
+        active = active_runs(state, len(self.runs))
+        self.bar.update(e1, active, self.run_eps, _best_recent_mean(prog.history[:, max(0, e1 - 100):e1, 0]))
+        if self.out is not None:
+            rundir.append_metrics_csv(self.out, self.runs, e0, outs)
+            if self.ckpt_chunks and prog.next_chunk % self.ckpt_chunks == 0 and active:
+                rundir.save_state(self.out, state, prog.history, prog.next_chunk)
+        if self.tb is not None:
+            self._scalars(e0, outs)
+
+    def _scalars(self, e0: int, outs: np.ndarray) -> None:
+        for i, r in enumerate(self.runs):
+            tag = f"run{i:03d}_{r['algo']}_lr{r['lr']:g}_seed{r['seed']}"
+            for j in range(outs.shape[1]):
+                if np.isfinite(outs[i, j, 0]):
+                    for k, name in enumerate(train.OUTPUTS):
+                        self.tb.add_scalar(f"{name}/{tag}", float(outs[i, j, k]), e0 + j + 1)
+        self.tb.flush()
+
+    def finish(self, state: train.TrainState) -> None:
+        """The final progress line; closes the TensorBoard writer."""
+        last = np.stack([_last_finite(h, 100) for h in self.prog.history[:, :, 0]])
+        done = min(self.prog.next_chunk * self.cfg.chunk, self.cfg.episodes)
+        self.bar.update(done, active_runs(state, len(self.runs)), self.run_eps, _best_recent_mean(last), final=True)
+        if self.tb is not None:
+            self.tb.close()
+
+
+def tensorboard_writer(logdir: str):
+    """A tensorboardX SummaryWriter (the optional `tensorboard` extra: pip install -e '.[tensorboard]').
+    Imported here, not at the top: it is optional, and a training without --tensorboard must not
+    need it."""
+    try:
+        from tensorboardX import SummaryWriter  # lazy: optional dependency
+    except ImportError as exc:
+        raise RuntimeError("--tensorboard needs tensorboardX: pip install -e '.[tensorboard]'") from exc
+    return SummaryWriter(logdir)
+
+
+def run(cfg: train.TrainConfig, runs: list[dict], devices: int, out_dir=None, *, resume: bool = False,
+        host: HostConfig = HostConfig(), label: str = "train",
+        max_chunks: int | None = None) -> tuple[train.TrainState, Progressed, list[dict]]:
+    """Train `runs` together until every run has stopped; write the run directory out_dir if given.
+
+    host.checkpoint_every (episodes, rounded up to whole chunks; 0 disables) sets how often the
+    complete state is saved. max_chunks stops the loop early (tests, benchmarks). Raises
+    KeyboardInterrupt after saving when interrupted by Ctrl-C.
+    """
+    out = pathlib.Path(out_dir) if out_dir is not None else None
+    program, _ = chunk_program(cfg, devices)
+    if resume:
+        st, history, next_chunk = rundir.load_state(out, cfg, runs, devices)
+        state, prog = shard(st, cfg, devices), Progressed(history=history, next_chunk=next_chunk)
+        rundir.rewrite_metrics_csv(out, runs, history, min(next_chunk * cfg.chunk, cfg.episodes))
+    else:
+        state, _ = init_states(cfg, runs, devices)
+        prog = Progressed(history=np.full((len(runs), cfg.episodes, len(train.OUTPUTS)), np.nan, np.float32))
+        if out is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            rundir.write_config(out, cfg, runs, devices, host.checkpoint_every)
+            (out / "metrics.csv").unlink(missing_ok=True)
+    n_chunks = math.ceil(cfg.episodes / cfg.chunk)
+    rec = Recorder(cfg, runs, prog, out, host, label)
+    with InterruptGuard(label) as guard:
+        chunks_done = 0
+        while prog.next_chunk < n_chunks and not guard.requested and active_runs(state, len(runs)):
+            if max_chunks is not None and chunks_done >= max_chunks:
+                break
+            state, outs = program(state)
+            rec.chunk(state, np.asarray(outs)[: len(runs)])
+            chunks_done += 1
+        if guard.requested and out is not None:
+            rundir.save_state(out, state, prog.history, prog.next_chunk)
+    rec.finish(state)
+    summaries = rundir.summaries(runs, state, prog.history)
+    if out is not None:
+        rundir.save_state(out, state, prog.history, prog.next_chunk)
+        summaries = rundir.write_outputs(out, runs, state, prog.history)
+    if guard.requested:
+        raise KeyboardInterrupt
+    return state, prog, summaries

@@ -1,0 +1,226 @@
+"""Training state, optimiser and one jitted chunk of REINFORCE(-with-baseline) episodes.
+
+One *run* is one agent (actor + critic + Adam states + PRNG key + early-stopping state). A chunk
+advances every run by `chunk` episodes with one update per episode; runs are independent and are
+batched with `vmap` (and sharded over CPU devices by `aerojax.sweep`). Per-run hyperparameters that
+a sweep varies (initial learning rate kappa, the algorithm switch, the seed) are traced values in
+the state, so all runs share one compiled program. The command line is `python -m aerojax.train`
+(aerojax/train/__main__.py, through aerojax.cli).
+
+Per episode n of a run (keys derive from the run's seed and n only, so results do not depend on
+how episodes are grouped into chunks or runs into programs):
+1. every `ref_every` episodes a new reference amplitude/frequency is drawn (reference.py);
+2. x0 ~ rho_0, exploration noise xi ~ N(0, 1) for all T steps in one call;
+3. rollout (env.step scanned by rollout.episode) with d_hat_k = mu(s_k) + sigma xi_k (Eq. 13),
+   rewards r_k (Eq. 15);
+4. loss (losses.py), gradients, then per network: clip to global norm 0.5, Adam with the learning
+   rate kappa (1 - u / episodes) after u updates (linear decay to 0 over the horizon);
+5. the early-stopping rule (stopping.py) sees the episode's return G_0 (discounted, Eq. 6).
+A run that has stopped (early stop, budget, divergence) is frozen: its state no longer changes and
+its per-episode outputs are NaN. A run diverges when its return or new parameters are non-finite
+or the pitch leaves +-alpha_limit; it keeps the parameters from before the bad episode.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import struct
+
+from aerojax import controller as ctl
+from aerojax import env, losses, metrics, networks, plant, rollout, stopping
+from aerojax import reference as ref_mod
+from aerojax.fields import FRACTION, POSITIVE, POSITIVE_INT, UNIT, param
+
+RUNNING, EARLY_STOP, BUDGET, DIVERGED = 0, 1, 2, 3
+REASONS = {RUNNING: "running", EARLY_STOP: "early_stop", BUDGET: "budget", DIVERGED: "diverged"}
+OUTPUTS = ("return", "steady_rmse", "log_std")
+"""Per-episode outputs of a chunk, in order: G_0, RMS tracking error at the control instants
+with t >= steady_after (rad), log sigma after the update."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Static training configuration (hashable; changing it compiles a new program). Every field's
+    help text (units, the paper's value) is also its command-line flag's (aerojax.cli)."""
+
+    episodes: int = param(20_000, "episode budget = horizon of the linear learning-rate decay (paper: 20000)",
+                          POSITIVE_INT)
+    chunk: int = param(100, "episodes per jitted call (default 100; results do not depend on it)", POSITIVE_INT)
+    gamma: float = param(0.999, "discount factor gamma, Eq. (6) (paper: 0.999)", UNIT)
+    gae_beta: float = param(0.98, "GAE smoothing beta, Eq. (10) (paper: 0.98)", UNIT)
+    lam: float = param(ctl.LAM, "controller gain lambda, Eq. (4), 1/s (paper: 3)", POSITIVE)
+    max_grad_norm: float = param(0.5, "global-norm gradient clipping (paper: 0.5)", POSITIVE)
+    stop: stopping.StopRule = stopping.StopRule()
+    ref_every: int = param(400, "episodes between reference re-draws (paper: 400)", POSITIVE_INT)
+    ref_spread: float = param(0.2, "reference amplitude/frequency drawn within +-spread of nominal, fraction "
+                                   "(default 0.2)", FRACTION)
+    reward_time_unit: float = param(1.0, "r = -|eta| ln(1 + t / unit), Eq. (15), unit in s (paper: t in seconds)",
+                                    POSITIVE)
+    alpha_limit: float = param(math.pi, "divergence bound on |alpha|, rad (default pi)", POSITIVE)
+    steady_after: float = param(metrics.STEADY_AFTER, "start of the steady window of the logged tracking error, "
+                                                      "s (default 10)", POSITIVE)
+    net: networks.NetConfig = networks.NetConfig()
+    spec: env.EpisodeSpec = env.EpisodeSpec()
+
+
+@struct.dataclass
+class RunSpec:
+    """What distinguishes one run: initial learning rate kappa, w_baseline (1.0 for
+    REINFORCE-with-baseline, 0.0 for vanilla REINFORCE) and the integer seed."""
+
+    kappa: jax.Array
+    w_baseline: jax.Array
+    seed: jax.Array
+
+
+ALGOS = {"baseline": 1.0, "reinforce": 0.0}
+"""w_baseline of each algorithm: REINFORCE-with-baseline and vanilla REINFORCE."""
+
+
+def padded_size(n_runs: int, devices: int) -> int:
+    """The run axis is padded (with frozen copies of the last run) to a multiple of the devices."""
+    return math.ceil(n_runs / devices) * devices
+
+
+def run_specs(runs: list[dict], pad_to: int) -> tuple[RunSpec, np.ndarray]:
+    """Stacked RunSpec of the runs ({algo, lr, seed} dicts) padded by repeating the last run to
+    `pad_to`, and the boolean pad mask."""
+    padded = runs + [runs[-1]] * (pad_to - len(runs))
+    spec = RunSpec(kappa=jnp.asarray([r["lr"] for r in padded], jnp.float32),
+                   w_baseline=jnp.asarray([ALGOS[r["algo"]] for r in padded], jnp.float32),
+                   seed=jnp.asarray([r["seed"] for r in padded], jnp.uint32))
+    return spec, np.arange(pad_to) >= len(runs)
+
+
+@struct.dataclass
+class TrainState:
+    """Complete state of one run (every leaf gains a leading run axis when batched)."""
+
+    params: dict
+    opt_actor: optax.OptState
+    opt_critic: optax.OptState
+    stop: stopping.StopState
+    key: jax.Array
+    kappa: jax.Array
+    w_baseline: jax.Array
+    reason: jax.Array  # RUNNING, EARLY_STOP, BUDGET or DIVERGED
+
+    @property
+    def episode(self) -> jax.Array:
+        """Episodes done."""
+        return self.stop.n
+
+
+def optimiser(kappa: jax.Array, cfg: TrainConfig) -> optax.GradientTransformation:
+    """Global-norm clipping then Adam with lr = kappa (1 - u / episodes) after u updates."""
+    return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm),
+                       optax.adam(optax.linear_schedule(kappa, 0.0, cfg.episodes)))
+
+
+def init_state(cfg: TrainConfig, run: RunSpec) -> TrainState:
+    """Fresh state of one run: networks from PRNGKey(seed), the data key split from it."""
+    k_init, k_data = jax.random.split(jax.random.PRNGKey(run.seed))
+    params = networks.init_params(k_init, cfg.net)
+    opt = optimiser(run.kappa, cfg)
+    return TrainState(params=params, opt_actor=opt.init(params["actor"]), opt_critic=opt.init(params["critic"]),
+                      stop=stopping.init(cfg.stop), key=k_data,
+                      kappa=jnp.asarray(run.kappa, jnp.float32), w_baseline=jnp.asarray(run.w_baseline, jnp.float32),
+                      reason=jnp.asarray(RUNNING, jnp.int32))
+
+
+def env_params(cfg: TrainConfig) -> env.EnvParams:
+    """The training environment: true plant, the paper's nominal model with gain cfg.lam, no
+    injected disturbance, reward time unit, divergence bound and timing from cfg."""
+    return env.EnvParams(plant=plant.true_plant(), controller=ctl.Controller(plant.nominal_plant(), cfg.lam),
+                         ref_spread=cfg.ref_spread, reward_time_unit=cfg.reward_time_unit,
+                         alpha_limit=cfg.alpha_limit, timing=cfg.spec)
+
+
+def episode_keys(key: jax.Array, n: jax.Array, ref_every: int) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """(reference, initial-state, noise) keys of episode n: functions of the run key and n only."""
+    k_ep, k_ref = jax.random.split(key)
+    k_x0, k_noise = jax.random.split(jax.random.fold_in(k_ep, n))
+    return jax.random.fold_in(k_ref, n // ref_every), k_x0, k_noise
+
+
+def collect(cfg: TrainConfig, actor_params, key: jax.Array, n: jax.Array) -> rollout.Trajectory:
+    """Roll out episode n of a run with the stochastic policy of Eq. (13)."""
+    k_ref, k_x0, k_noise = episode_keys(key, n, cfg.ref_every)
+    params = env_params(cfg)
+    ref = ref_mod.sample_reference(k_ref, cfg.ref_spread)
+    state0 = env.init_state(params, env.initial_state(k_x0), ref)
+    xi = jax.random.normal(k_noise, (cfg.spec.steps,))
+    return rollout.episode(params, state0, lambda obs, xi_k: networks.d_hat_train(cfg.net, actor_params, obs, xi_k),
+                           xi)
+
+
+def loss_fn(cfg: TrainConfig, params: dict, w_baseline: jax.Array,
+            traj: rollout.Trajectory) -> tuple[jax.Array, jax.Array]:
+    """Actor loss (11) plus w_baseline * critic loss (12) for one episode; aux = G_0."""
+    mu, log_std = networks.actor_apply(cfg.net, params["actor"], traj.obs)
+    values = networks.critic_apply(cfg.net, params["critic"], traj.obs)
+    weights, g = losses.policy_weights(traj.reward, values, w_baseline, cfg.gamma, cfg.gae_beta)
+    la = losses.actor_loss(losses.gaussian_log_prob(traj.d_hat, mu, log_std), weights)
+    lc = losses.critic_loss(values, g, cfg.net.value_scale)
+    return la + w_baseline * lc, g[0]
+
+
+def _finite(tree) -> jax.Array:
+    return jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)]))
+
+
+def update(cfg: TrainConfig, s: TrainState) -> tuple[TrainState, rollout.Trajectory, jax.Array]:
+    """Episode s.episode of a run and one optimiser step: (state with new parameters and Adam
+    states, the episode's trajectory, its return G_0). Stopping state and status are unchanged."""
+    traj = collect(cfg, s.params["actor"], s.key, s.episode)
+    grads, g0 = jax.grad(lambda p: loss_fn(cfg, p, s.w_baseline, traj), has_aux=True)(s.params)
+    opt = optimiser(s.kappa, cfg)
+    upd_a, opt_a = opt.update(grads["actor"], s.opt_actor, s.params["actor"])
+    upd_c, opt_c = opt.update(grads["critic"], s.opt_critic, s.params["critic"])
+    params = {"actor": optax.apply_updates(s.params["actor"], upd_a),
+              "critic": optax.apply_updates(s.params["critic"], upd_c)}
+    return s.replace(params=params, opt_actor=opt_a, opt_critic=opt_c), traj, g0
+
+
+def decide(cfg: TrainConfig, old: TrainState, new: TrainState, traj: rollout.Trajectory,
+           g0: jax.Array) -> TrainState:
+    """The status decision after an update: divergence (non-finite return or parameters, or
+    |alpha| beyond alpha_limit: keep `old`'s parameters), the early-stopping rule, the budget."""
+    alpha_max = jnp.maximum(jnp.max(jnp.abs(traj.obs[:, 0])), jnp.abs(traj.final[0]))
+    ok = jnp.isfinite(g0) & _finite(new.params) & (alpha_max <= cfg.alpha_limit)
+    stop = stopping.update(cfg.stop, old.stop, jnp.where(ok, g0, 0.0))
+    reason = jnp.where(~ok, DIVERGED,
+                       jnp.where(stop.stopped, EARLY_STOP, jnp.where(stop.n >= cfg.episodes, BUDGET, RUNNING)))
+    stop = stop.replace(stop_episode=jnp.where(reason != RUNNING, stop.n, -1))
+    reason = reason.astype(jnp.int32)
+    return jax.tree.map(lambda a, b: jnp.where(ok, a, b), new.replace(stop=stop, reason=reason),
+                        old.replace(stop=stop, reason=reason))
+
+
+def summary(cfg: TrainConfig, traj: rollout.Trajectory, g0: jax.Array, s: TrainState) -> jax.Array:
+    """The logged outputs of one episode, in the order of OUTPUTS: G_0, steady RMSE at the control
+    instants (metrics.steady_rmse with t >= steady_after), log sigma after the decision."""
+    steady_rmse = metrics.steady_rmse(rollout.control_times(cfg.spec), traj.error, cfg.steady_after)
+    return jnp.stack([g0, steady_rmse, s.params["actor"]["log_std"]])
+
+
+def train_episode(cfg: TrainConfig, s: TrainState) -> tuple[TrainState, jax.Array]:
+    """One episode and one update of one run; returns (new state, outputs (len(OUTPUTS),)).
+    A run that had already stopped is returned unchanged, with NaN outputs."""
+    updated, traj, g0 = update(cfg, s)
+    new = decide(cfg, s, updated, traj, g0)
+    out = summary(cfg, traj, g0, new)
+    frozen = s.reason != RUNNING
+    new = jax.tree.map(lambda a, b: jnp.where(frozen, b, a), new, s)
+    return new, jnp.where(frozen, jnp.nan, out)
+
+
+def run_chunk(cfg: TrainConfig, s: TrainState) -> tuple[TrainState, jax.Array]:
+    """cfg.chunk episodes of one run: (state, outputs (chunk, len(OUTPUTS)))."""
+    return jax.lax.scan(lambda st, _: train_episode(cfg, st), s, None, length=cfg.chunk)
