@@ -147,7 +147,8 @@ def training_parser(prog: str, description: str, default_out: str) -> Parser:
     p = Parser(prog=prog, description=description)
     p.add_argument("--out", default=default_out, help=f"output directory (default {default_out})")
     p.add_argument("--resume", default=None, metavar="DIR",
-                   help="continue the training saved in DIR with its saved configuration (other flags ignored)")
+                   help="continue the training saved in DIR with its saved configuration (training flags are "
+                        "ignored; --no-progress and --tensorboard apply)")
     p.add_argument("--seed", type=value_type(fields.NONNEG_INT), default=0, help="first seed (default 0)")
     add_config_flags(p, train.TrainConfig, "train")
     add_config_flags(p, sweep.HostConfig, "host")

@@ -4,7 +4,7 @@
 |---|---|---|
 | config.json | at the start | TrainConfig, the runs ({algo, lr, seed}), devices, checkpoint_every, jax version |
 | state.npz | every checkpoint, at the end | complete training state + history + next chunk (--resume) |
-| metrics.csv | after every chunk (appended) | run, algo, lr, seed, episode, return, steady_rmse, log_std |
+| metrics.csv | after every chunk (appended) | run, algo, lr, seed, episode, return, steady_rmse, log_std: one row per trained episode, chunk by chunk |
 | returns.npy, history.npz | at the end | per-episode outputs (runs, episodes), NaN after a run stopped |
 | runs.json | at the end | one summary per run (`summaries`) |
 | params.npz | at the end | every run's final actor and critic parameters |
@@ -124,15 +124,18 @@ def append_metrics_csv(out: pathlib.Path, runs: list[dict], e0: int, outs: np.nd
         w.writerows(_csv_rows(runs, e0, outs))
 
 
-def rewrite_metrics_csv(out: pathlib.Path, runs: list[dict], history: np.ndarray, episodes: int) -> None:
-    """metrics.csv anew from the history of the first `episodes` episodes (on --resume, so rows
-    written after the last checkpoint by an interrupted process are not duplicated)."""
+def rewrite_metrics_csv(out: pathlib.Path, runs: list[dict], history: np.ndarray, episodes: int,
+                        chunk: int) -> None:
+    """metrics.csv anew from the history of the first `episodes` episodes, in the order the chunks
+    appended it (on --resume, so rows written after the last checkpoint by an interrupted process
+    are not duplicated and the file is the one an uninterrupted training writes)."""
     path = out / "metrics.csv"
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(CSV_COLUMNS)
-        w.writerows(_csv_rows(runs, 0, history[:, :episodes]))
+        for e0 in range(0, episodes, chunk):
+            w.writerows(_csv_rows(runs, e0, history[:, e0:min(e0 + chunk, episodes)]))
     tmp.replace(path)
 
 

@@ -1,14 +1,46 @@
 import json
+import struct
 
 import numpy as np
+from tensorboardX.proto import event_pb2
 
-from aerojax import cli, evaluate, sweep, train
+from aerojax import cli, evaluate, rundir, sweep, train
+
+
+def _tensorboard_scalars(logdir) -> dict[str, dict[int, float]]:
+    """tag -> {step: value} from the TFRecord event files in logdir (length, crc, Event, crc)."""
+    out: dict[str, dict[int, float]] = {}
+    for f in sorted(logdir.glob("events.out.tfevents.*")):
+        data, i = f.read_bytes(), 0
+        while i < len(data):
+            (n,) = struct.unpack("<Q", data[i:i + 8])
+            ev = event_pb2.Event.FromString(data[i + 12:i + 12 + n])
+            i += 12 + n + 4
+            for v in ev.summary.value:
+                out.setdefault(v.tag, {})[ev.step] = v.simple_value
+    return out
 
 
 def test_train_then_evaluate_the_checkpoint(tmp_path):
     out = tmp_path / "tr"
-    rc = cli.train_main(["--lr", "1e-3", "1e-4", "--episodes", "20", "--window", "10", "--patience", "10", "--chunk", "10", "--out", str(out), "--no-progress"])
+    tb = tmp_path / "tb"
+    rc = cli.train_main(["--lr", "1e-3", "1e-4", "--episodes", "20", "--window", "10", "--patience", "10",
+                         "--chunk", "10", "--out", str(out), "--no-progress", "--tensorboard", str(tb)])
     assert rc == 0
+    # metrics.csv and the TensorBoard scalars hold exactly the per-episode history
+    hist = np.load(out / "history.npz")
+    csv = rundir.read_metrics_csv(out)
+    assert len(csv["episode"]) == 2 * 20
+    scalars = _tensorboard_scalars(tb)
+    assert len(scalars) == 2 * len(train.OUTPUTS)
+    for i in range(2):
+        rows = csv["run"] == i
+        np.testing.assert_array_equal(csv["episode"][rows], np.arange(1, 21))
+        tag = f"run{i:03d}_baseline_lr{[1e-3, 1e-4][i]:g}_seed0"
+        for name in train.OUTPUTS:
+            np.testing.assert_array_equal(csv[name][rows], hist[name][i])
+            tb_run = scalars[f"{name}/{tag}"]
+            np.testing.assert_array_equal([tb_run[e] for e in range(1, 21)], hist[name][i])
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["devices"] == 2 and cfg["train"]["gamma"] == 0.999 and cfg["train"]["stop"]["delta"] == 500.0
     runs = json.loads((out / "runs.json").read_text())
@@ -32,3 +64,12 @@ def test_sweep_grid_is_the_paper_protocol():
     runs = sweep.grid(["baseline", "reinforce"], sweep.PAPER_LRS, 3)
     assert len(runs) == 18
     assert {(r["algo"], r["lr"]) for r in runs} == {(a, lr) for a in ("baseline", "reinforce") for lr in (1e-3, 1e-4, 1e-5)}
+
+
+def test_a_budget_shorter_than_the_stopping_window_just_runs(tmp_path, capsys):
+    out = tmp_path / "short"
+    assert cli.train_main(["--episodes", "30", "--chunk", "10", "--out", str(out), "--no-progress"]) == 0
+    err = [line for line in capsys.readouterr().err.splitlines() if "early stopping" in line]
+    assert len(err) == 1 and "cannot fire" in err[0] and "800" in err[0], err
+    runs = json.loads((out / "runs.json").read_text())
+    assert runs[0]["stop_reason"] == "budget" and runs[0]["episodes"] == 30

@@ -42,3 +42,33 @@ def test_disturbance_changes_the_response_but_not_the_initial_conditions():
     np.testing.assert_array_equal(plain["alpha"][:, 0], dist["alpha"][:, 0])
     assert np.all(dist["rmse_steady"] > plain["rmse_steady"])
     assert np.all(np.abs(dist["d_ext"]).max(axis=1) > 0.1)
+
+
+def test_batched_evaluation_keeps_every_metric_and_bounds_the_traces():
+    """--runs beyond one batch: metrics for every run (equal to one big batch up to the float32
+    rounding of a different batch size), bands over all runs, traces only for the first runs,
+    one compiled program for all batches (the last batch is padded)."""
+    ctrl = {"fl": (evaluate.zero_compensator, None)}
+    whole = evaluate.evaluate(evaluate.EvalConfig(runs=11, disturbance=True), ctrl)["fl"]
+    before = evaluate.simulate._cache_size()
+    parts = evaluate.evaluate(evaluate.EvalConfig(runs=11, disturbance=True, batch=5, keep_traces=4), ctrl)["fl"]
+    assert evaluate.simulate._cache_size() == before + 1
+    for m in metrics.METRIC_NAMES:
+        assert parts[m].shape == (11,)
+        np.testing.assert_allclose(parts[m], whole[m], rtol=1e-5)
+    assert parts["alpha"].shape == (4, 6001) and parts["voltage"].shape == (4, 600)
+    np.testing.assert_allclose(parts["alpha"], whole["alpha"][:4], rtol=1e-5, atol=1e-6)
+    for k in evaluate.TRACES:
+        np.testing.assert_allclose(parts[f"mean/{k}"], whole[k].mean(axis=0), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(parts[f"std/{k}"], whole[k].std(axis=0), rtol=1e-4, atol=1e-5)
+
+
+def test_a_huge_number_of_runs_is_not_held_in_memory(tmp_path):
+    """The CLI accepts any --runs: what it keeps is bounded by --batch and --keep-traces
+    (a run of 2,000 simulations keeps 10 traces)."""
+    out = tmp_path / "many"
+    assert cli.evaluate_main(["--runs", "2000", "--batch", "250", "--keep-traces", "10", "--out", str(out)]) == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["fl"]["runs"] == 2000 and len(doc["fl"]["per_run"]["rmse"]) == 2000
+    tr = np.load(out / "trajectories.npz")
+    assert tr["fl/alpha"].shape == (10, 6001)

@@ -136,7 +136,8 @@ def _train_proc(out, extra=()):
 def _outputs(d):
     with np.load(d / "params.npz") as p:
         params = {k: p[k] for k in p.files}
-    return np.load(d / "returns.npy"), params, json.loads((d / "runs.json").read_text())
+    return (np.load(d / "returns.npy"), params, json.loads((d / "runs.json").read_text()),
+            (d / "metrics.csv").read_text())
 
 
 def _wait_for_checkpoint(proc, d, chunks=3, timeout=240):
@@ -194,3 +195,4 @@ def test_interrupted_and_resumed_equals_uninterrupted(sig, reference_run, tmp_pa
     for k in ref[1]:
         np.testing.assert_array_equal(ref[1][k], got[1][k])
     assert ref[2] == got[2]
+    assert ref[3] == got[3]  # metrics.csv: rows written after the last checkpoint are not doubled

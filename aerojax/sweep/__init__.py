@@ -223,7 +223,7 @@ def run(cfg: train.TrainConfig, runs: list[dict], devices: int, out_dir=None, *,
     if resume:
         st, history, next_chunk = rundir.load_state(out, cfg, runs, devices)
         state, prog = shard(st, cfg, devices), Progressed(history=history, next_chunk=next_chunk)
-        rundir.rewrite_metrics_csv(out, runs, history, min(next_chunk * cfg.chunk, cfg.episodes))
+        rundir.rewrite_metrics_csv(out, runs, history, min(next_chunk * cfg.chunk, cfg.episodes), cfg.chunk)
     else:
         state, _ = init_states(cfg, runs, devices)
         prog = Progressed(history=np.full((len(runs), cfg.episodes, len(train.OUTPUTS)), np.nan, np.float32))

@@ -1,0 +1,175 @@
+"""The shape of the package: imports flow one way, every flag comes from one config field."""
+
+import ast
+import dataclasses
+import pathlib
+
+import pytest
+
+import aerojax
+from aerojax import cli, evaluate, fields, stopping, sweep, train
+
+ROOT = pathlib.Path(aerojax.__file__).parent
+LAZY_ALLOWED = {("aerojax.sweep", "tensorboardX")}
+"""Function-level imports that must stay lazy: tensorboardX is an optional extra."""
+
+
+def _module_name(path: pathlib.Path) -> str:
+    rel = path.relative_to(ROOT.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _imports(path: pathlib.Path, name: str):
+    """(imported aerojax module or external top-level name, at function level?) for every import."""
+    tree = ast.parse(path.read_text())
+    package = name if path.name == "__init__.py" else name.rsplit(".", 1)[0]
+    out = []
+
+    def visit(node, nested):
+        for child in ast.iter_child_nodes(node):
+            inner = nested or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
+            if isinstance(child, ast.Import):
+                out.extend((a.name, inner) for a in child.names)
+            elif isinstance(child, ast.ImportFrom):
+                base = child.module or ""
+                if child.level:
+                    base = ".".join(package.split(".")[: len(package.split(".")) - child.level + 1] + ([base] if base else []))
+                for a in child.names:
+                    full = f"{base}.{a.name}"
+                    out.append((full if full in MODULES else base, inner))
+            visit(child, inner)
+
+    visit(tree, False)
+    return out
+
+
+FILES = {_module_name(p): p for p in ROOT.rglob("*.py")}
+MODULES = set(FILES)
+
+
+def _graph():
+    return {m: {i for i, _ in _imports(p, m) if i in MODULES and i != m} for m, p in FILES.items()}
+
+
+def _find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """A cycle of the directed graph as a path [m, ..., m], or None (depth-first search)."""
+    state: dict[str, str] = {}
+
+    def dfs(m, stack):
+        state[m] = "open"
+        for n in sorted(graph.get(m, ())):
+            if state.get(n) == "open":
+                return stack[stack.index(n):] + [n]
+            if n not in state and (found := dfs(n, stack + [n])):
+                return found
+        state[m] = "done"
+        return None
+
+    for m in sorted(graph):
+        if m not in state and (found := dfs(m, [m])):
+            return found
+    return None
+
+
+def test_the_import_graph_of_aerojax_has_no_cycle():
+    graph = _graph()
+    assert len(graph) > 20 and graph["aerojax.sweep"] >= {"aerojax.train", "aerojax.rundir"}
+    assert _find_cycle(graph) is None, " -> ".join(_find_cycle(graph))
+
+
+def test_the_cycle_detector_finds_the_old_cycle(tmp_path):
+    """The cycle this issue removed: train -> cli -> sweep -> train (function-level imports)."""
+    old = {"aerojax.train": {"aerojax.cli"}, "aerojax.cli": {"aerojax.sweep"}, "aerojax.sweep": {"aerojax.train"},
+           "aerojax.plant": set()}
+    assert _find_cycle(old) == ["aerojax.cli", "aerojax.sweep", "aerojax.train", "aerojax.cli"]
+    src = "def main():\n    from aerojax import cli\n"
+    f = tmp_path / "probe.py"
+    f.write_text(src)
+    assert _imports(f, "aerojax.probe") == [("aerojax.cli", True)]
+
+
+def test_no_function_level_imports_except_the_lazy_optional_ones():
+    lazy = {(m, i.split(".")[0] if not i.startswith("aerojax") else i)
+            for m, p in FILES.items() for i, inner in _imports(p, m) if inner}
+    assert lazy <= LAZY_ALLOWED, lazy - LAZY_ALLOWED
+
+
+def test_library_modules_never_import_the_entry_points():
+    graph = _graph()
+    for m, deps in graph.items():
+        if m.endswith("__main__") or m == "aerojax.cli":
+            continue
+        assert "aerojax.cli" not in deps and not any(d.endswith("__main__") for d in deps), (m, deps)
+    assert graph["aerojax.train.__main__"] == {"aerojax.cli"}
+
+
+def test_data_flows_one_way_through_the_core():
+    graph = _graph()
+    order = ["aerojax.plant", "aerojax.controller", "aerojax.env", "aerojax.rollout", "aerojax.returns",
+             "aerojax.losses", "aerojax.train", "aerojax.sweep", "aerojax.evaluate"]
+    for i, m in enumerate(order):
+        later = set(order[i + 1:])
+        assert not graph[m] & later, (m, graph[m] & later)
+
+
+def _documented_defaults(cls):
+    return {p: f.default for p, f in fields.documented(cls)}
+
+
+@pytest.mark.parametrize("main_parser", ["train", "sweep"])
+def test_every_training_flag_defaults_to_its_config_field(main_parser):
+    p = cli.training_parser("x", "x", "runs/x")
+    args = p.parse_args([])
+    assert cli.config_from_args(train.TrainConfig, args, "train") == train.TrainConfig()
+    assert cli.config_from_args(sweep.HostConfig, args, "host") == sweep.HostConfig()
+    flags = {a.dest: a for a in p._actions}
+    for path, default in _documented_defaults(train.TrainConfig).items():
+        assert flags["train__" + path.replace(".", "__")].default == default
+
+
+def test_flags_set_nested_fields():
+    args = cli.training_parser("x", "x", "runs/x").parse_args(
+        ["--window", "30", "--gamma", "0.9", "--hidden", "32", "16", "--duration", "20", "--no-progress"])
+    cfg = cli.config_from_args(train.TrainConfig, args, "train")
+    assert cfg.stop == stopping.StopRule(window=30) and cfg.gamma == 0.9 and cfg.net.hidden == (32, 16)
+    assert cfg.spec.duration == 20.0 and not cli.config_from_args(sweep.HostConfig, args, "host").progress
+
+
+def test_evaluate_flags_default_to_eval_config():
+    p = cli.Parser()
+    cli.add_config_flags(p, evaluate.EvalConfig, "eval")
+    assert cli.config_from_args(evaluate.EvalConfig, p.parse_args([]), "eval") == evaluate.EvalConfig()
+
+
+def test_lam_and_steady_after_are_defined_once():
+    from aerojax import controller, metrics
+    assert train.TrainConfig().lam == controller.Controller(nominal=None).lam == controller.LAM
+    assert train.TrainConfig().steady_after == evaluate.EvalConfig().steady_after == metrics.STEADY_AFTER
+
+
+@pytest.mark.parametrize("args,line", [
+    (["--gamma", "1.5"], "error: --gamma: got '1.5'; expected a finite float in [0, 1]"),
+    (["--lr", "nan"], "error: --lr: got 'nan'; expected a finite float > 0"),
+    (["--episodes", "2.5"], "error: --episodes: got '2.5'; expected an int >= 1"),
+    (["--ref-spread", "1"], "error: --ref-spread: got '1'; expected a finite float in [0, 1)"),
+])
+def test_number_errors_say_once_what_is_expected(args, line, capsys, tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        cli.train_main([*args, "--out", str(tmp_path)])
+    assert exc.value.code == 2 and capsys.readouterr().err.strip() == line
+
+
+def test_evaluate_number_error_wording(capsys, tmp_path):
+    with pytest.raises(SystemExit):
+        cli.evaluate_main(["--alpha0", "abc", "--out", str(tmp_path)])
+    assert capsys.readouterr().err.strip() == "error: --alpha0: got 'abc'; expected a finite float"
+
+
+def test_domains_describe_and_check():
+    assert fields.UNIT.contains(1.0) and not fields.UNIT.contains(1.01) and not fields.UNIT.contains(float("nan"))
+    assert not fields.POSITIVE_INT.contains(0) and not fields.POSITIVE_INT.contains(True)
+    assert fields.FRACTION.describe() == "a finite float in [0, 1)"
+    assert dataclasses.is_dataclass(train.TrainConfig)
