@@ -1,10 +1,10 @@
 """Feedback linearisation with a disturbance compensator (paper Eqs. (4)-(5)).
 
     e = alpha - alpha_d,   eta = e_dot + lam e                                 (combined error)
-    V_m = (-f_hat(alpha) - d_hat + alpha_d'' - lam e_dot - lam eta) / b_hat    (Eq. 4)
+    V_m = (-f_hat(alpha) - d_hat + alpha_d'' - lam e_dot - lam eta) / b_hat    (4)
 
 f_hat and b_hat come from the nominal ("controller") plant parameters. Applied to the model (3),
-alpha'' = f_hat + b_hat V_m + d, the law gives the closed loop eta' + lam eta = d - d_hat (Eq. 5).
+alpha'' = f_hat + b_hat V_m + d, the law gives the closed loop eta' + lam eta = d - d_hat (5).
 The Lyapunov function V = eta^2 / 2 (16) then has V' = eta (d_tilde - lam eta) (17). The paper
 does not saturate V_m and neither does aerojax (see README: the nominal model asks for more than
 the real amplifier's range).

@@ -21,10 +21,15 @@ Time is kept as the integer step k, and t_k = k * control_dt is computed in floa
 the same instant (and the same reference values) as the next observation.
 
 Bit-for-bit: XLA rounds a computation differently depending on what it is fused with (a step
-inside `lax.scan` next to a policy network, or a step on its own), so `step` puts an
-`optimization_barrier` around its inputs and outputs: the step compiles to the same arithmetic in
-every context, and stepping the environment in a Python loop reproduces `rollout.episode` bit for
-bit (tests/test_env.py).
+inside `lax.scan` next to a policy network, or a jitted step on its own), so `step` passes its
+inputs (state, action, params, and the plant `Model`s computed from params) through an
+`optimization_barrier`: the step compiles to the same arithmetic in every context. With the same
+EnvParams values as constants of the compiled function (as aerojax's trainer, evaluation and
+Gymnasium wrapper all use them), stepping the environment in a Python loop reproduces
+`rollout.episode` bit for bit (tests/test_env.py, tests/test_gym_env.py). Params passed as traced
+arguments instead give the same numbers to float32 rounding. The Models (M_b g D_m / I_p and
+2 K_v D_t / I_p for plant and controller) are computed before the barrier so that they are folded
+into constants rather than recomputed every control period.
 `done` is true at the time limit (`truncated`, T = duration / control_dt steps) or when the pitch
 leaves +-alpha_limit or stops being finite (`diverged`). The plant is deterministic: `key` is not
 used by the step today; it is the place for sensor noise.
@@ -161,11 +166,13 @@ def step(key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams,
     """
     del key  # deterministic plant and sensors
     timing = params.timing
-    state, action, params = jax.lax.optimization_barrier((state, action, params))
+    models = (plant.model(params.plant), plant.model(params.controller.nominal))
+    state, action, params, (true_m, nominal_m) = jax.lax.optimization_barrier((state, action, params, models))
+    ctrl = params.controller.replace(nominal=nominal_m)
     d_hat = jnp.asarray(action, state.alpha.dtype)
     x = (state.alpha, state.alpha_dot)
     des = ref_mod.desired(state.reference, state.t)
-    voltage = ctl.voltage(params.controller, x, des, d_hat)
+    voltage = ctl.voltage(ctrl, x, des, d_hat)
 
     if state.disturbance is None:
         def d_ext(tau):
@@ -174,13 +181,13 @@ def step(key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams,
         def d_ext(tau):
             return dist_mod.disturbance(state.disturbance, tau)
 
-    x_next, sub = plant.hold_step(params.plant, x, state.t, voltage, d_ext, timing.plant_dt, timing.substeps,
+    x_next, sub = plant.hold_step(true_m, x, state.t, voltage, d_ext, timing.plant_dt, timing.substeps,
                                   record_substeps)
     k = state.k + 1
     t_next = time_of(k, timing)
     des_next = ref_mod.desired(state.reference, t_next)
     e, e_dot = ctl.tracking_error(x_next, des_next[0], des_next[1])
-    eta_next = ctl.combined_error(params.controller.lam, e, e_dot)
+    eta_next = ctl.combined_error(ctrl.lam, e, e_dot)
     r = reward(eta_next, t_next, params.reward_time_unit)
     new = state.replace(alpha=x_next[0], alpha_dot=x_next[1], k=k, t=t_next)
     diverged = ~(jnp.abs(x_next[0]) <= params.alpha_limit) | ~jnp.isfinite(x_next[1])
@@ -190,4 +197,4 @@ def step(key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams,
     if record_substeps:
         info["substates"] = sub
     obs_next = jnp.stack([x_next[0], x_next[1], des_next[0], des_next[1]])  # = observe(new)
-    return jax.lax.optimization_barrier((obs_next, new, r, truncated | diverged, info))
+    return obs_next, new, r, truncated | diverged, info

@@ -25,6 +25,7 @@ same initial state and actions (tests/test_gym_env.py).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import gymnasium as gym
@@ -36,8 +37,6 @@ from gymnasium import spaces
 from aerojax import env
 
 ALPHA_DOT_BOUND = 100.0  # rad/s
-_reset = jax.jit(env.reset)
-_step = jax.jit(env.step)
 
 
 def observation_bounds(params: env.EnvParams) -> np.ndarray:
@@ -66,6 +65,10 @@ class AeroPitchEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         self._high, self._low = high, low
         self._state = None
+        # the parameters are constants of the compiled functions, as in aerojax's own rollouts:
+        # the same values give the same compiled arithmetic (see env.step), one compilation per env
+        self._reset = jax.jit(functools.partial(env.reset, params=self.params))
+        self._step = jax.jit(functools.partial(env.step, params=self.params))
 
     def _obs(self, obs4, t) -> np.ndarray:
         o = np.concatenate([np.asarray(obs4, np.float32), np.asarray([t], np.float32)])
@@ -74,7 +77,7 @@ class AeroPitchEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         key = jax.random.PRNGKey(int(self.np_random.integers(0, 2**31 - 1)))
-        obs, state = _reset(key, self.params)
+        obs, state = self._reset(key)
         options = options or {}
         if "alpha0" in options or "alpha_dot0" in options:
             x0 = jnp.stack([jnp.float32(options.get("alpha0", state.alpha)),
@@ -89,7 +92,7 @@ class AeroPitchEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         a = float(np.clip(np.asarray(action, np.float32).reshape(-1)[0], -1.0, 1.0))
         d_hat = jnp.float32(a * self.action_bound)
-        obs, self._state, r, _, info = _step(jax.random.PRNGKey(0), self._state, d_hat, self.params)
+        obs, self._state, r, _, info = self._step(jax.random.PRNGKey(0), self._state, d_hat)
         terminated = bool(info["diverged"])
         truncated = bool(info["truncated"]) and not terminated
         t = float(info["t"])

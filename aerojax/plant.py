@@ -1,7 +1,7 @@
-"""The AERO pitch axis (paper Eq. 1), its RK4 integrator and the zero-order hold.
+"""The AERO pitch axis (paper Eq. (1)), its RK4 integrator and the zero-order hold.
 
-    I_p alpha'' + M_b g D_m sin(alpha) = 2 K_v D_t V_m                  (Eq. 1)
-    alpha'' = f(alpha) + b V_m + d_ext(t),                              (Eq. 2)
+    I_p alpha'' + M_b g D_m sin(alpha) = 2 K_v D_t V_m                  (1)
+    alpha'' = f(alpha) + b V_m + d_ext(t),                              (2), plus d_ext
     f(alpha) = -M_b g D_m sin(alpha) / I_p,   b = 2 K_v D_t / I_p.
 
 Table 1 of the paper gives two parameter sets: the "dynamic model" (the true plant, simulated)
@@ -54,17 +54,38 @@ def nominal_plant() -> PlantParams:
     return PlantParams(I_p=1e-2, M_b=1.0, D_m=5e-3, K_v=3e-3, D_t=200e-3)
 
 
-def drift(params: PlantParams, alpha: jax.Array) -> jax.Array:
-    """f(alpha) = -M_b g D_m sin(alpha) / I_p (rad/s^2), Eq. 2."""
-    return -(params.M_b * params.g * params.D_m / params.I_p) * trig.sin(alpha)
+@struct.dataclass
+class Model:
+    """The two combinations of PlantParams that the dynamics use: alpha'' = -omega0_sq sin(alpha)
+    + b V_m, with omega0_sq = M_b g D_m / I_p (1/s^2) and b = 2 K_v D_t / I_p (rad/s^2 per V).
+
+    Every function here that takes PlantParams also takes a Model: env.step computes the Models
+    once per step, before its optimization barrier, so that they are constants of the compiled
+    step rather than arithmetic repeated in every control period."""
+
+    omega0_sq: jax.Array | float
+    b: jax.Array | float
 
 
-def input_gain(params: PlantParams) -> jax.Array:
-    """b = 2 K_v D_t / I_p (rad/s^2 per V), Eq. 2."""
-    return 2.0 * params.K_v * params.D_t / params.I_p
+def model(params: PlantParams | Model) -> Model:
+    """The Model of `params` (a Model is returned as it is)."""
+    if isinstance(params, Model):
+        return params
+    return Model(omega0_sq=params.M_b * params.g * params.D_m / params.I_p,
+                 b=2.0 * params.K_v * params.D_t / params.I_p)
 
 
-def vector_field(params: PlantParams, x, voltage: jax.Array, d_ext: jax.Array):
+def drift(params: PlantParams | Model, alpha: jax.Array) -> jax.Array:
+    """f(alpha) = -M_b g D_m sin(alpha) / I_p (rad/s^2), Eq. (2)."""
+    return -model(params).omega0_sq * trig.sin(alpha)
+
+
+def input_gain(params: PlantParams | Model) -> jax.Array:
+    """b = 2 K_v D_t / I_p (rad/s^2 per V), Eq. (2)."""
+    return model(params).b
+
+
+def vector_field(params: PlantParams | Model, x, voltage: jax.Array, d_ext: jax.Array):
     """dx/dt for x = (alpha, alpha_dot), motor voltage V_m (V) and an added acceleration d_ext
     (rad/s^2); returned in the container type of x (array or tuple)."""
     alpha, alpha_dot = x[0], x[1]
@@ -77,8 +98,7 @@ def energy(params: PlantParams, x: jax.Array) -> jax.Array:
 
     E = alpha_dot^2 / 2 + (M_b g D_m / I_p)(1 - cos(alpha)); conserved when V_m = 0 and d_ext = 0.
     """
-    omega0_sq = params.M_b * params.g * params.D_m / params.I_p
-    return 0.5 * x[1] ** 2 + omega0_sq * (1.0 - jnp.cos(x[0]))
+    return 0.5 * x[1] ** 2 + model(params).omega0_sq * (1.0 - jnp.cos(x[0]))
 
 
 def rk4_step(fun: Callable, t: jax.Array, x, dt: float):
@@ -96,7 +116,7 @@ def rk4_step(fun: Callable, t: jax.Array, x, dt: float):
 
 
 def hold_step(
-    params: PlantParams,
+    params: PlantParams | Model,
     x: tuple[jax.Array, jax.Array],
     t: jax.Array,
     voltage: jax.Array,

@@ -3,7 +3,8 @@
 Index convention: step k owns (s_k, a_k, r_k), k = 0..T-1, where r_k is the reward of action a_k
 (see rollout.py). The 60 s end of an episode is treated as terminal: the return and the value
 beyond the last step are `bootstrap` = 0 by default. This matches the paper's finite-horizon
-G_t = sum_{k=t}^{T} gamma^{k-t} r_k (Eq. 8) that the critic regresses on (Eq. 16), and the reward's
+G_t = sum_{k=t}^{T} gamma^{k-t} r_k (defined with Eq. (7); the sum of the state value (8)) that the critic
+regresses on (Eq. (12)), and the reward's
 explicit time dependence (ln(1 + t)) makes the task finite-horizon anyway.
 """
 
@@ -15,7 +16,7 @@ import jax.numpy as jnp
 
 
 def discounted_returns(rewards: jax.Array, gamma: float | jax.Array, bootstrap: float | jax.Array = 0.0) -> jax.Array:
-    """G_k = r_k + gamma G_{k+1}, G_T = bootstrap (Eq. 8). rewards: (T,) -> (T,)."""
+    """G_k = r_k + gamma G_{k+1}, G_T = bootstrap (G_t of Eq. (7)). rewards: (T,) -> (T,)."""
     chex.assert_rank(rewards, 1)
 
     def body(g, r):
@@ -28,7 +29,7 @@ def discounted_returns(rewards: jax.Array, gamma: float | jax.Array, bootstrap: 
 
 def gae(rewards: jax.Array, values: jax.Array, gamma: float | jax.Array, beta: float | jax.Array,
         bootstrap: float | jax.Array = 0.0) -> jax.Array:
-    """Generalised advantage estimates (Eqs. 11-12).
+    """Generalised advantage estimates (Eqs. (9)-(10)).
 
     delta_k = r_k + gamma V(s_{k+1}) - V(s_k), with V(s_T) = bootstrap;
     A_k = delta_k + gamma beta A_{k+1}, A_T = 0. rewards, values: (T,) -> (T,).

@@ -2,7 +2,7 @@
 
 Timing (section 4): the controller runs at 10 Hz, the plant is integrated by RK4 at 100 Hz, and
 the voltage is held between control instants. A 60 s episode is T = 600 control steps. Step k
-owns (s_k, a_k = d_hat_k, r_k), where r_k = -|eta(t_{k+1})| ln(1 + t_{k+1}) (Eq. 15) is measured
+owns (s_k, a_k = d_hat_k, r_k), where r_k = -|eta(t_{k+1})| ln(1 + t_{k+1}) (Eq. (15)) is measured
 where the action has acted (see env.py); the episode has T rewards, the last at t = 60 s.
 
 The scan carries only (alpha, alpha_dot); the step index comes in as the scanned input and the
@@ -57,7 +57,7 @@ def episode(params: env.EnvParams, state0: env.EnvState, d_hat_fn: DHatFn, xi: j
     """Simulate one episode of params.timing.steps control steps from `state0` (env.init_state or
     env.reset), with d_hat_k = d_hat_fn(s_k, xi[k]).
 
-    `xi` has leading axis T (for example the exploration noise of Eq. 13). For feedback
+    `xi` has leading axis T (for example the exploration noise of Eq. (13)). For feedback
     linearisation alone use `d_hat_fn = lambda obs, xi: 0.0`. The episode always runs to the time
     limit: divergence is the caller's decision (train.py freezes a diverged run).
     """

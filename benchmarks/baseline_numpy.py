@@ -10,7 +10,7 @@ this loop's, so the speed-up is measured against an honest reference rather than
 maths is that of aerojax (plant.py, reference.py, controller.py, rollout.py, networks.py,
 returns.py, losses.py and train.collect / loss_fn / train_episode / optimiser):
 - true plant alpha'' = -M_b g D_m sin(alpha) / I_p + (2 K_v D_t / I_p) V, RK4, dt = 0.01 s;
-- controller Eq. 5 with the nominal model and lam = 3; d_hat = mu(s) + sigma xi, xi ~ N(0, 1);
+- controller Eq. (4) with the nominal model and lam = 3; d_hat = mu(s) + sigma xi, xi ~ N(0, 1);
 - reward r_k = -|eta(t_{k+1})| ln(1 + t_{k+1}); reference A sin(w t), A and w redrawn within
   +-20 % of (pi/4, pi/5) every 400 episodes; x0 ~ U(pi/6, pi/3) x U(-0.1, 0.1);
 - actor 4-64-64-64-1 tanh, mu = 10 tanh(raw / 10), scalar log sigma (init 0); critic same torso,

@@ -191,7 +191,7 @@ def render(doc) -> str:
         lines.append(f"| {NAMES[row['algo']]} | {row['lr']:g} | " + " | ".join(cells) + " |")
     lines += ["", "## Evaluation (Fig. 4 analogue) and robustness (Fig. 5 analogue)", "",
               "100 simulations, alpha(0) ~ U(pi/6, pi/3), alpha_dot(0) ~ U(-0.1, 0.1) (seed 0), nominal reference; "
-              "FL alone vs FL + the deterministic compensator (Eq. 14) of REINFORCE-with-baseline at lr 1e-4. "
+              "FL alone vs FL + the deterministic compensator (Eq. (14)) of REINFORCE-with-baseline at lr 1e-4. "
               "Robustness: the same initial conditions plus d(t) = A_d [sin + cos + 0.2 sin cos](w_d t) with "
               "A_d ~ U(0.1, 0.5) rad/s^2, w_d ~ U(0.5, 2.0) rad/s per run, no retraining. Intervals over the 100 "
               "simulations are Student-t 95 % intervals of the mean; 'across seeds' is the interval over the 5 "
@@ -204,7 +204,7 @@ def render(doc) -> str:
 
 
 DIFFERENCES = [
-    "- **The stopping threshold.** With Eq. 17 sampled at 10 Hz, G_0 (Eq. 7) lies between about -300 "
+    "- **The stopping threshold.** With the reward (15) sampled at 10 Hz, G_0 (the discounted sum of Eq. (6)) lies between about -300 "
     "(untrained) and {best} (the best setting's final return), so no 400-episode window ever moves by a "
     "Wasserstein distance of delta = 500 and the literal rule "
     "stops every run at episode 800, the earliest it can (window + patience). The paper's Fig. 3 has runs "
@@ -227,13 +227,13 @@ CHOICES = [
     "| activation, input scaling | tanh hidden layers; no input scaling (the state is O(1) rad and rad/s) |",
     "| initialisation | orthogonal, gain sqrt 2; actor output gain 0.01 (initial d_hat ~ 0); log sigma = 0 (paper) |",
     "| bounded mean | mu = 10 tanh(raw / 10) in [-10, 10] rad/s^2 (paper's bound) |",
-    "| critic output scale | V = 100 x network output; critic loss = Eq. 16 / 100^2 |",
+    "| critic output scale | V = 100 x network output; critic loss = Eq. (12) / 100^2 |",
     "| optimisers | one Adam per network, each after its own global-norm clip at 0.5; lr kappa (1 - u / 20,000) |",
-    "| loss reduction | Eq. 15 summed over the 600 steps; weights normalised over the episode |",
-    "| REINFORCE | Eq. 15 with normalised G_t; the critic's loss weight is 0 |",
+    "| loss reduction | Eq. (11) summed over the 600 steps; weights normalised over the episode |",
+    "| REINFORCE | Eq. (11) with normalised G_t; the critic's loss weight is 0 |",
     "| reward time | r_k = -abs(eta(t_{k+1})) ln(1 + t_{k+1}), t in seconds, at 10 Hz |",
     "| end of episode | the 60 s limit is terminal: V(s_T) = 0, G_T = 0 |",
-    "| logged return | G_0, discounted with gamma = 0.999 (Eq. 7) |",
+    "| logged return | G_0, discounted with gamma = 0.999 (Eq. (6)) |",
     "| early stopping reading | improvement = mean rises and W1(current window, best window) >= delta; stop after "
     "patience episodes without one (aerojax/stopping.py) |",
     "| reference randomisation | A and omega uniform within +-20 % of pi/4 and pi/5, redrawn every 400 episodes |",

@@ -27,10 +27,16 @@ import subprocess
 import sys
 import time
 
+import numpy as np
+
+from aerojax import cli, curves, evaluate, metrics, plots, stopping
+
 HERE = pathlib.Path(__file__).resolve().parent
 ROOT = HERE.parent
 RUNS = HERE / "runs"
 RESULTS = HERE / "results"
+sys.path.insert(0, str(HERE))
+import report  # noqa: E402  (experiments/report.py, beside this script)
 SEEDS = 5
 DELTAS = (1.0, 2.0, 5.0, 10.0, 20.0, 500.0)
 TRAININGS = {
@@ -56,9 +62,6 @@ def train(name: str, reuse: bool) -> float:
 
 def setting_table(returns, runs, width=100):
     """Per (algo, lr): per-seed stop/convergence statistics and their mean and 95 % interval."""
-    import numpy as np
-
-    from aerojax import curves, metrics, stopping
 
     out = []
     for algo in ("baseline", "reinforce"):
@@ -90,9 +93,6 @@ def setting_table(returns, runs, width=100):
 
 def _band(ret, width, every=50):
     """Mean/min/max over seeds of the smoothed return, every `every` episodes (for plots)."""
-    import numpy as np
-
-    from aerojax import curves
 
     s = np.stack([curves.smooth(r, width) for r in ret])
     keep = np.arange(every - 1, s.shape[1], every)
@@ -106,9 +106,6 @@ def _band(ret, width, every=50):
 
 def evaluate_seeds(train_dir, runs, disturbance: bool, figure: pathlib.Path | None):
     """FL vs FL + compensator for every baseline lr 1e-4 seed; figure for seed 0."""
-    import numpy as np
-
-    from aerojax import evaluate, metrics, plots
 
     cfg = evaluate.EvalConfig(runs=100, seed=0, disturbance=disturbance)
     per_seed = []
@@ -131,9 +128,6 @@ def evaluate_seeds(train_dir, runs, disturbance: bool, figure: pathlib.Path | No
 def collapse_check(train_dir, seed: int = 0) -> dict:
     """The final deterministic policy of REINFORCE-with-baseline, lr 1e-3, `seed`: how close to its
     bound is d_hat, and what steady error does it leave (10 simulations)."""
-    import numpy as np
-
-    from aerojax import evaluate
 
     runs = json.loads((train_dir / "runs.json").read_text())
     i = next(k for k, r in enumerate(runs) if r["algo"] == "baseline" and r["lr"] == 1e-3 and r["seed"] == seed)
@@ -149,13 +143,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     timing = {f"train_{n}_s": train(n, args.reuse) for n in TRAININGS}
 
-    from aerojax import cli
-
     cli.setup_jax(devices=1)
-    import numpy as np
-
-    from aerojax import plots
-
     RESULTS.mkdir(parents=True, exist_ok=True)
     doc = {"date": time.strftime("%Y-%m-%d"), "seeds": SEEDS, "deltas": list(DELTAS), "trainings": {}}
     t0 = time.perf_counter()
@@ -177,9 +165,6 @@ def main(argv=None) -> int:
     doc["timing"] = timing
     doc["machine"] = f"{os.cpu_count()} cores"
     (RESULTS / "results.json").write_text(json.dumps(doc, indent=1))
-    sys.path.insert(0, str(HERE))
-    import report
-
     report.write(doc)
     print(f"[reproduce] wrote {RESULTS}/results.json, figures and {HERE}/REPORT.md "
           f"in {timing['total_s'] / 60:.1f} min", flush=True)

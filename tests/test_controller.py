@@ -7,8 +7,8 @@ from aerojax import env, plant, rollout
 from aerojax import reference as ref_mod
 
 
-def test_control_law_gives_eq6_at_the_sampling_instant():
-    """With the exact model, eta' = -lam eta - d_hat at the instant V_m is computed (Eq. 6)."""
+def test_control_law_gives_eq5_at_the_sampling_instant():
+    """With the exact model, eta' = -lam eta - d_hat at the instant V_m is computed (closed loop, Eq. (5))."""
     p = plant.true_plant()
     c = ctl.Controller(nominal=p, lam=3.0)
     ref = ref_mod.Reference()
@@ -31,7 +31,7 @@ def _fl_episode(params, spec, x0=(0.8, 0.0), d_hat_fn=lambda obs, xi: 0.0):
     return rollout.episode(p, env.init_state(p, jnp.asarray(x0)), d_hat_fn, jnp.zeros(spec.steps))
 
 
-def test_fl_with_exact_model_follows_eq6_up_to_the_hold_error():
+def test_fl_with_exact_model_follows_eq5_up_to_the_hold_error():
     """eta(t) -> eta(0) exp(-lam t); the deviation is the zero-order-hold error, first order in
     the control period."""
     exact = env.paper_params().replace(

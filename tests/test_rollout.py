@@ -36,7 +36,7 @@ def test_disturbance_formula_and_ranges():
     assert rng.w_d_min <= float(ds.w_d.min()) and float(ds.w_d.max()) <= rng.w_d_max
 
 
-def test_reward_is_eq17_at_the_next_instant():
+def test_reward_is_eq15_at_the_next_instant():
     r = env.reward(jnp.array([-2.0, 0.5]), jnp.array([0.1, 59.0]))
     np.testing.assert_allclose(r, [-2.0 * np.log(1.1), -0.5 * np.log(60.0)], rtol=1e-6)
 

@@ -1,7 +1,7 @@
 """Deterministic evaluation over many initial conditions; `python -m aerojax.evaluate`.
 
 Feedback linearisation alone ("fl", d_hat = 0) and, given a checkpoint, FL plus the learned
-compensator ("fl_rl", d_hat = mu_theta(s), Eq. 14) are simulated from the same initial conditions
+compensator ("fl_rl", d_hat = mu_theta(s), Eq. (14)) are simulated from the same initial conditions
 (and the same injected disturbances with `--disturbance`) as one vmapped program each. Initial
 conditions come from the paper's rho_0 with a fixed seed, unless pinned by --alpha0 / --omega0.
 The reference is the paper's nominal alpha_d = pi/4 sin(pi t / 5).
@@ -193,7 +193,7 @@ def write_outputs(out_dir, results, cfg: EvalConfig, extra: dict | None = None) 
 
 @functools.lru_cache(maxsize=16)
 def learned_mean_fn(net: networks.NetConfig) -> MeanFn:
-    """The deployed compensator d_hat_deploy (Eq. 14) for one architecture, one object per NetConfig
+    """The deployed compensator d_hat_deploy (Eq. (14)) for one architecture, one object per NetConfig
     (so `simulate` compiles once for every policy of that architecture)."""
     return functools.partial(networks.d_hat_deploy, net)
 

@@ -11,11 +11,11 @@ Per episode n of a run (keys derive from the run's seed and n only, so results d
 how episodes are grouped into chunks or runs into programs):
 1. every `ref_every` episodes a new reference amplitude/frequency is drawn (reference.py);
 2. x0 ~ rho_0, exploration noise xi ~ N(0, 1) for all T steps in one call;
-3. rollout (env.step scanned by rollout.episode) with d_hat_k = mu(s_k) + sigma xi_k (Eq. 13),
-   rewards r_k (Eq. 15);
+3. rollout (env.step scanned by rollout.episode) with d_hat_k = mu(s_k) + sigma xi_k (Eq. (13)),
+   rewards r_k (Eq. (15));
 4. loss (losses.py), gradients, then per network: clip to global norm 0.5, Adam with the learning
    rate kappa (1 - u / episodes) after u updates (linear decay to 0 over the horizon);
-5. the early-stopping rule (stopping.py) sees the episode's return G_0 (discounted, Eq. 6).
+5. the early-stopping rule (stopping.py) sees the episode's return G_0 (discounted: the sum inside J, Eq. (6)).
 A run that has stopped (early stop, budget, divergence) is frozen: its state no longer changes and
 its per-episode outputs are NaN. A run diverges when its return or new parameters are non-finite
 or the pitch leaves +-alpha_limit; it keeps the parameters from before the bad episode.
