@@ -147,18 +147,20 @@ def evaluate(cfg: EvalConfig, controllers: dict[str, tuple[MeanFn, object]],
         moments = {k: _Moments() for k in TRACES}
         for start, count, x0b, db in _batches(cfg, x0s, dists):
             out = simulate(params, x0b, db, policy_params, mean_fn, cfg.steady_after)
-            for m in metrics.METRIC_NAMES:
-                per_run[m].append(np.asarray(out[m])[:count])
+            for m in metrics.METRIC_NAMES:  # copies: a view would keep the batch's buffers alive
+                per_run[m].append(np.asarray(out[m])[:count].copy())
             for k in TRACES:
                 a = np.asarray(out[k])[:count]
                 moments[k].add(a)
                 if start < kept:
-                    traces[k].append(a[: kept - start])
+                    traces[k].append(np.array(a[: kept - start]))
+            times = np.array(out["time"]), np.array(out["time_control"])
+            del out
         r = {m: np.concatenate(v) for m, v in per_run.items()}
         r.update({k: np.concatenate(v) if v else np.zeros((0,)) for k, v in traces.items()})
         for k, mo in moments.items():
             r[f"mean/{k}"], r[f"std/{k}"] = mo.result()
-        r["time"], r["time_control"] = np.asarray(out["time"]), np.asarray(out["time_control"])
+        r["time"], r["time_control"] = times
         results[name] = r
     return results
 
