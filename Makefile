@@ -6,8 +6,9 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
 OUT    ?= runs
-SEEDS  ?= 3
-RUNS   ?= 100
+# SEEDS / RUNS: override the CLI defaults (sweep: 3 seeds, evaluate: 100 runs), e.g. make sweep SEEDS=5
+SEEDS  ?=
+RUNS   ?=
 
 .PHONY: install test evaluate sweep bench reproduce clean
 
@@ -23,10 +24,10 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 
 evaluate: $(STAMP)
-	$(PY) -m aerojax.evaluate --runs $(RUNS) --out $(OUT)/evaluate
+	$(PY) -m aerojax.evaluate $(if $(RUNS),--runs $(RUNS)) --out $(OUT)/evaluate
 
 sweep: $(STAMP)
-	$(PY) -m aerojax.sweep --seeds $(SEEDS) --out $(OUT)/sweep
+	$(PY) -m aerojax.sweep $(if $(SEEDS),--seeds $(SEEDS)) --out $(OUT)/sweep
 
 reproduce: $(STAMP)
 	$(PY) experiments/reproduce.py

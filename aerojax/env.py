@@ -50,6 +50,16 @@ from aerojax import plant
 from aerojax import reference as ref_mod
 
 
+ALPHA0_RANGE = (math.pi / 6, math.pi / 3)
+"""The paper's rho_0 for alpha(0), rad."""
+RATE0_RANGE = (-0.1, 0.1)
+"""The paper's rho_0 for alpha_dot(0), rad/s."""
+ALPHA_LIMIT = math.pi
+"""Default divergence bound on |alpha|, rad."""
+REWARD_TIME_UNIT = 1.0
+"""t in seconds in the reward (15): r = -|eta| ln(1 + t / REWARD_TIME_UNIT)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class EpisodeSpec:
     """Static timing of an episode: duration (s), control period (s), RK4 substeps per period."""
@@ -85,10 +95,10 @@ class EnvParams:
     reference: ref_mod.Reference = ref_mod.Reference()
     ref_spread: jax.Array | float = 0.0
     disturbance: dist_mod.DisturbanceRange | None = None
-    alpha0_range: tuple = (math.pi / 6, math.pi / 3)
-    rate0_range: tuple = (-0.1, 0.1)
-    reward_time_unit: jax.Array | float = 1.0
-    alpha_limit: jax.Array | float = math.pi
+    alpha0_range: tuple = ALPHA0_RANGE
+    rate0_range: tuple = RATE0_RANGE
+    reward_time_unit: jax.Array | float = REWARD_TIME_UNIT
+    alpha_limit: jax.Array | float = ALPHA_LIMIT
     timing: EpisodeSpec = struct.field(pytree_node=False, default=EpisodeSpec())
 
 
@@ -132,7 +142,7 @@ def observe(state: EnvState) -> jax.Array:
     return jnp.stack([state.alpha, state.alpha_dot, des[0], des[1]])
 
 
-def initial_state(key: jax.Array, alpha_range=(math.pi / 6, math.pi / 3), rate_range=(-0.1, 0.1)) -> jax.Array:
+def initial_state(key: jax.Array, alpha_range=ALPHA0_RANGE, rate_range=RATE0_RANGE) -> jax.Array:
     """Draw x0 from the paper's rho_0: alpha(0) ~ U(pi/6, pi/3) rad, alpha_dot(0) ~ U(-0.1, 0.1) rad/s."""
     k1, k2 = jax.random.split(key)
     alpha = jax.random.uniform(k1, (), minval=alpha_range[0], maxval=alpha_range[1])
@@ -151,7 +161,7 @@ def reset(key: jax.Array, params: EnvParams) -> tuple[jax.Array, EnvState]:
     return observe(state), state
 
 
-def reward(eta_next: jax.Array, t_next: jax.Array, time_unit: float | jax.Array = 1.0) -> jax.Array:
+def reward(eta_next: jax.Array, t_next: jax.Array, time_unit: float | jax.Array = REWARD_TIME_UNIT) -> jax.Array:
     """r = -|eta| ln(1 + t / time_unit), Eq. (15); eta in rad/s, t in s."""
     return -jnp.abs(eta_next) * jnp.log1p(t_next / time_unit)
 

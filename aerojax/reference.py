@@ -19,6 +19,8 @@ from aerojax import trig
 
 NOMINAL_AMPLITUDE = math.pi / 4  # rad
 NOMINAL_OMEGA = math.pi / 5  # rad/s
+SPREAD = 0.2
+"""Default half-width of the randomisation, a fraction of the nominal values (+-20 %)."""
 
 
 @struct.dataclass
@@ -36,7 +38,7 @@ def desired(ref: Reference, t: jax.Array) -> tuple[jax.Array, jax.Array, jax.Arr
     return a * s, a * w * c, -a * w * w * s
 
 
-def sample_reference(key: jax.Array, spread: float | jax.Array = 0.2, nominal: Reference = Reference()) -> Reference:
+def sample_reference(key: jax.Array, spread: float | jax.Array = SPREAD, nominal: Reference = Reference()) -> Reference:
     """Draw A ~ U(A0 (1-spread), A0 (1+spread)) and omega likewise around `nominal` (A0, omega0)."""
     u = jax.random.uniform(key, (2,), minval=1.0 - spread, maxval=1.0 + spread)
     return Reference(amplitude=nominal.amplitude * u[0], omega=nominal.omega * u[1])

@@ -58,11 +58,11 @@ class TrainConfig:
     max_grad_norm: float = param(0.5, "global-norm gradient clipping (paper: 0.5)", POSITIVE)
     stop: stopping.StopRule = stopping.StopRule()
     ref_every: int = param(400, "episodes between reference re-draws (paper: 400)", POSITIVE_INT)
-    ref_spread: float = param(0.2, "reference amplitude/frequency drawn within +-spread of nominal, fraction "
+    ref_spread: float = param(ref_mod.SPREAD, "reference amplitude/frequency drawn within +-spread of nominal, fraction "
                                    "(default 0.2)", FRACTION)
-    reward_time_unit: float = param(1.0, "r = -|eta| ln(1 + t / unit), Eq. (15), unit in s (paper: t in seconds)",
+    reward_time_unit: float = param(env.REWARD_TIME_UNIT, "r = -|eta| ln(1 + t / unit), Eq. (15), unit in s (paper: t in seconds)",
                                     POSITIVE)
-    alpha_limit: float = param(math.pi, "divergence bound on |alpha|, rad (default pi)", POSITIVE)
+    alpha_limit: float = param(env.ALPHA_LIMIT, "divergence bound on |alpha|, rad (default pi)", POSITIVE)
     steady_after: float = param(metrics.STEADY_AFTER, "start of the steady window of the logged tracking error, "
                                                       "s (default 10)", POSITIVE)
     net: networks.NetConfig = networks.NetConfig()
