@@ -1,4 +1,18 @@
-"""Learning-curve statistics on numpy arrays (no JAX): smoothing and a convergence episode."""
+"""Learning-curve statistics on numpy arrays (no JAX): smoothing, convergence, censoring.
+
+Conventions: `returns` is one run's per-episode returns, NaN after the run stopped. Episodes count
+from 1. The smoothed curve exists only where a full window of trained episodes lies behind it:
+episode `width` is its first value, so a statistic can never fire on a partial window.
+
+Convergence criterion (used for the paper's claims 1-3, stated in REPORT.md): a run has converged
+at the first episode at which its `width`-episode trailing mean has covered `fraction` (90 %) of
+the way from its first full-window value to its final level (the mean of the smoothed curve over
+its last `final` trained episodes). A run whose final level is not above its start never
+converges. For comparisons across seeds, a run that did not converge within its budget is not
+dropped: it is *censored* at the budget (`convergence_times`), and settings are compared by the
+restricted mean time to convergence, mean(min(T, budget)) with censored runs counted at the budget
+(a lower bound of their true time, so the comparison can only flatter the slower setting).
+"""
 
 from __future__ import annotations
 
@@ -6,7 +20,8 @@ import numpy as np
 
 
 def smooth(x: np.ndarray, width: int = 100) -> np.ndarray:
-    """Trailing moving average over `width` episodes, NaN-aware (NaN where the run had stopped)."""
+    """Trailing moving average over `width` episodes; NaN until `width` trained episodes lie in
+    the window (the first `width - 1` episodes) and wherever the window reaches past a stop."""
     x = np.asarray(x, dtype=np.float64)
     ok = np.isfinite(x)
     c = np.concatenate([[0.0], np.cumsum(np.where(ok, x, 0.0))])
@@ -16,22 +31,47 @@ def smooth(x: np.ndarray, width: int = 100) -> np.ndarray:
     cnt = n[idx] - n[lo]
     with np.errstate(invalid="ignore", divide="ignore"):
         out = (c[idx] - c[lo]) / cnt
-    out[~ok] = np.nan
+    out[(cnt < width) | ~ok] = np.nan
     return out
 
 
 def convergence_episode(returns: np.ndarray, fraction: float = 0.9, width: int = 100,
                         final: int = 500) -> int | None:
-    """First episode at which the smoothed return has covered `fraction` of the way from its
-    start (mean of the first `width` returns) to its final level (mean of the smoothed curve over
-    the last `final` trained episodes). None when the run did not improve."""
+    """The convergence episode of the module's criterion, or None when the run did not improve
+    or never reached the level."""
     r = np.asarray(returns, dtype=np.float64)
     r = r[np.isfinite(r)]
-    if r.size < 2 * width:
+    if r.size < width + final:
         return None
     s = smooth(r, width)
-    start, end = r[:width].mean(), s[-final:].mean()
+    start, end = s[width - 1], np.mean(s[-final:])
     if end <= start:
         return None
     hit = np.nonzero(s >= start + fraction * (end - start))[0]
     return int(hit[0]) + 1 if hit.size else None
+
+
+def convergence_times(runs_returns, budget: int, **kw) -> tuple[np.ndarray, np.ndarray]:
+    """(T, converged) for each run (rows of `runs_returns`): T is the convergence episode, or the
+    budget for a run that did not converge (censored, converged False)."""
+    eps = [convergence_episode(r, **kw) for r in runs_returns]
+    t = np.array([budget if e is None else min(e, budget) for e in eps], np.float64)
+    return t, np.array([e is not None for e in eps])
+
+
+def restricted_mean_time(times: np.ndarray, budget: int) -> float:
+    """mean(min(T, budget)): the restricted mean time to convergence over runs (censored runs
+    count at the budget)."""
+    return float(np.mean(np.minimum(np.asarray(times, np.float64), budget)))
+
+
+def still_improving(returns: np.ndarray, at: int, width: int = 1000, tol: float = 0.05) -> bool | None:
+    """Whether a run is still improving after episode `at`: the mean return of its last `width`
+    trained episodes exceeds that of episodes (at - width, at] by more than tol x |the latter|
+    (a run that has converged by `at` improves by less). None if it did not train that long."""
+    r = np.asarray(returns, dtype=np.float64)
+    r = r[np.isfinite(r)]
+    if r.size < at + width or at < width:
+        return None
+    before, last = r[at - width:at].mean(), r[-width:].mean()
+    return bool(last - before > tol * abs(before))

@@ -87,7 +87,9 @@ class EnvParams:
     reference: the nominal alpha_d; ref_spread: `reset` draws A and omega within +-ref_spread
     (fraction) of it (0: nominal); disturbance: `reset` draws one d(t) per episode from this range,
     None: no injected disturbance; alpha0_range (rad) / rate0_range (rad/s): rho_0;
-    reward_time_unit (s) in (15); alpha_limit (rad): divergence bound; timing: static EpisodeSpec.
+    reward_time_unit (s) in (15); alpha_limit (rad): divergence bound; timing: static EpisodeSpec;
+    reward_rate (static): "control", one reward per control period at t_{k+1} (default), or
+    "substeps", r_k = sum over the RK4 substeps of -|eta(tau)| ln(1 + tau) at 100 Hz.
     """
 
     plant: plant.PlantParams
@@ -100,6 +102,7 @@ class EnvParams:
     reward_time_unit: jax.Array | float = REWARD_TIME_UNIT
     alpha_limit: jax.Array | float = ALPHA_LIMIT
     timing: EpisodeSpec = struct.field(pytree_node=False, default=EpisodeSpec())
+    reward_rate: str = struct.field(pytree_node=False, default="control")
 
 
 @struct.dataclass
@@ -191,14 +194,22 @@ def step(key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams,
         def d_ext(tau):
             return dist_mod.disturbance(state.disturbance, tau)
 
+    substep_reward = params.reward_rate == "substeps"
     x_next, sub = plant.hold_step(true_m, x, state.t, voltage, d_ext, timing.plant_dt, timing.substeps,
-                                  record_substeps)
+                                  record_substeps or substep_reward)
     k = state.k + 1
     t_next = time_of(k, timing)
     des_next = ref_mod.desired(state.reference, t_next)
     e, e_dot = ctl.tracking_error(x_next, des_next[0], des_next[1])
     eta_next = ctl.combined_error(ctrl.lam, e, e_dot)
-    r = reward(eta_next, t_next, params.reward_time_unit)
+    if substep_reward:  # tau_i = (k substeps + i + 1) plant_dt, i = 0..substeps-1; the last is t_{k+1}
+        n = state.k * timing.substeps + 1 + jnp.arange(timing.substeps, dtype=jnp.int32)
+        tau = n.astype(jnp.float32) * timing.plant_dt
+        des_sub = ref_mod.desired(state.reference, tau)
+        eta_sub = ctl.combined_error(ctrl.lam, *ctl.tracking_error((sub[:, 0], sub[:, 1]), des_sub[0], des_sub[1]))
+        r = jnp.sum(reward(eta_sub, tau, params.reward_time_unit))
+    else:
+        r = reward(eta_next, t_next, params.reward_time_unit)
     new = state.replace(alpha=x_next[0], alpha_dot=x_next[1], k=k, t=t_next)
     diverged = ~(jnp.abs(x_next[0]) <= params.alpha_limit) | ~jnp.isfinite(x_next[1])
     truncated = k >= timing.steps

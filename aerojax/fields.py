@@ -18,17 +18,20 @@ import math
 
 @dataclasses.dataclass(frozen=True)
 class Domain:
-    """Valid values of a numeric field: `kind` (int or float), bounds lo/hi (None: unbounded),
-    open or closed; floats must be finite."""
+    """Valid values of a field: `kind` (int, float or str), bounds lo/hi (None: unbounded), open
+    or closed, floats finite; or, for strings, one of `choices`."""
 
     kind: type = float
     lo: float | None = None
     hi: float | None = None
     lo_open: bool = False
     hi_open: bool = False
+    choices: tuple[str, ...] | None = None
 
     def contains(self, x) -> bool:
         """Whether x is a valid value."""
+        if self.choices is not None:
+            return x in self.choices
         if isinstance(x, bool) or not isinstance(x, (int, float)):
             return False
         if self.kind is int and not isinstance(x, int):
@@ -40,7 +43,9 @@ class Domain:
         return not (self.hi is not None and (x >= self.hi if self.hi_open else x > self.hi))
 
     def describe(self) -> str:
-        """What is allowed, in words: 'a finite float in [0, 1]', 'an int >= 1', ..."""
+        """What is allowed, in words: 'a finite float in [0, 1]', 'an int >= 1', 'one of a, b'..."""
+        if self.choices is not None:
+            return "one of " + ", ".join(self.choices)
         noun = "an int" if self.kind is int else "a finite float"
         if self.lo is not None and self.hi is not None:
             return f"{noun} in {'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}{')' if self.hi_open else ']'}"
@@ -58,6 +63,11 @@ NONNEG = Domain(float, lo=0.0)
 UNIT = Domain(float, lo=0.0, hi=1.0)
 FRACTION = Domain(float, lo=0.0, hi=1.0, hi_open=True)
 FINITE = Domain(float)
+
+
+def one_of(*choices: str) -> Domain:
+    """A string field with a fixed set of values."""
+    return Domain(str, choices=tuple(choices))
 
 
 def param(default, help: str, domain: Domain | None = None, flag: str | None = None, **kw):

@@ -8,8 +8,8 @@ Choices the paper leaves open (each a field of `NetConfig`):
 - initialisation: orthogonal, gain sqrt(2) for hidden layers; the actor's last layer has gain
   0.01 so that the initial mean compensator is ~0 (the untrained controller is FL plus
   exploration noise); the critic's last layer gain 1;
-- bounded mean: mu = bound * tanh(raw / bound) with bound = 10 rad/s^2 (the paper's [-10, 10]),
-  unit slope at zero;
+- bounded mean: mu = bound * tanh(slope * raw / bound) with bound = 10 rad/s^2 (the paper's
+  [-10, 10]) and `mean_slope` = 1 (unit slope at zero; 10 gives mu = 10 tanh(raw));
 - log sigma: one learnable scalar initialised to 0 (the paper), so sigma = 1 rad/s^2 at first;
 - critic output: V = value_scale * raw with value_scale = 100 (returns are O(-100) to O(-1000);
   an O(1) network output then reaches them within a few hundred Adam steps).
@@ -33,6 +33,8 @@ class NetConfig:
     hidden: tuple[int, ...] = param((64, 64, 64), "hidden layer widths of actor and critic (paper: 64 64 64)",
                                     POSITIVE_INT, nargs="+")
     mean_bound: float = param(10.0, "bound of the actor's mean d_hat, rad/s^2 (paper: 10)", POSITIVE)
+    mean_slope: float = param(1.0, "slope at zero of the bounded mean, mu = bound tanh(slope raw / bound) "
+                                   "(default 1)", POSITIVE)
     log_std_init: float = param(0.0, "initial log sigma of the policy (paper: 0)", FINITE)
     value_scale: float = param(100.0, "critic output scale, units of return (default 100)", POSITIVE)
     obs_scale: tuple[float, float, float, float] = param(
@@ -56,7 +58,7 @@ class Actor(nn.Module):
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
         x = _torso(obs / jnp.asarray(self.cfg.obs_scale, obs.dtype), self.cfg.hidden)
         raw = nn.Dense(1, kernel_init=nn.initializers.orthogonal(self.cfg.actor_out_gain))(x)[..., 0]
-        mu = self.cfg.mean_bound * jnp.tanh(raw / self.cfg.mean_bound)
+        mu = self.cfg.mean_bound * jnp.tanh(self.cfg.mean_slope * raw / self.cfg.mean_bound)
         log_std = self.param("log_std", nn.initializers.constant(self.cfg.log_std_init), ())
         return mu, log_std
 

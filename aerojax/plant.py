@@ -49,6 +49,15 @@ def true_plant() -> PlantParams:
     return PlantParams(I_p=2.15e-2, M_b=1.075, D_m=7.95e-3, K_v=5e-3, D_t=158e-3)
 
 
+def perturbed_plant(key: jax.Array, spread: float | jax.Array, base: PlantParams | None = None) -> PlantParams:
+    """`base` (default: the true plant) with each of I_p, M_b, D_m, K_v, D_t multiplied by an
+    independent U(1 - spread, 1 + spread) factor (g unchanged): a parameter variation."""
+    base = true_plant() if base is None else base
+    u = jax.random.uniform(key, (5,), minval=1.0 - spread, maxval=1.0 + spread)
+    return base.replace(I_p=base.I_p * u[0], M_b=base.M_b * u[1], D_m=base.D_m * u[2], K_v=base.K_v * u[3],
+                        D_t=base.D_t * u[4])
+
+
 def nominal_plant() -> PlantParams:
     """Table 1, "Controller" column: the model feedback linearisation is designed with."""
     return PlantParams(I_p=1e-2, M_b=1.0, D_m=5e-3, K_v=3e-3, D_t=200e-3)

@@ -8,9 +8,12 @@ threshold delta; n = number of episodes done so far, R_i the return of episode i
 1. The current window is the empirical distribution of the last W returns, C_n = {R_{n-W..n-1}}.
 2. When n = W, C_W becomes the reference ("best") window B and n_best = W.
 3. For every later episode (n > W) the current window improves on B when
-       mean(C_n) > mean(B)   and   W1(C_n, B) >= delta,
+       mean(C_n) > mean(B)   and   W1(C_n, B) >= threshold,
    where W1 is the 1-Wasserstein distance of the two empirical distributions (for equal sizes
-   mean |sort(C_n) - sort(B)|). Then B <- C_n and n_best <- n.
+   mean |sort(C_n) - sort(B)|). Then B <- C_n and n_best <- n. The threshold is, by `delta_mode`:
+   "absolute" delta (units of return, the paper's reading); "relative" delta |mean(B)| (a fraction
+   of the best window's level); "spread" delta std(B) (in units of the best window's spread).
+   The last two are scale-free: they port to another reward or return definition unchanged.
 4. Otherwise, when n - n_best >= P, the run stops at episode n.
 
 So a run stops once its return distribution has not moved upwards by at least delta (in W1) for
@@ -29,7 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from aerojax.fields import NONNEG, POSITIVE_INT, param
+from aerojax.fields import NONNEG, POSITIVE_INT, one_of, param
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,7 +41,10 @@ class StopRule:
 
     window: int = param(400, "early-stopping window W, episodes (paper: 400)", POSITIVE_INT)
     patience: int = param(400, "early-stopping patience P, episodes (paper: 400)", POSITIVE_INT)
-    delta: float = param(500.0, "minimum Wasserstein improvement delta, units of return (paper: 500)", NONNEG)
+    delta: float = param(500.0, "minimum Wasserstein improvement delta (paper: 500, in units of return)", NONNEG)
+    delta_mode: str = param("absolute", "what delta is measured in: absolute (units of return, the paper), "
+                                        "relative (a fraction of |mean| of the best window) or spread (its std)",
+                            one_of("absolute", "relative", "spread"))
 
     def can_fire(self, episodes: int) -> bool:
         """Whether the rule can stop a run within a budget of `episodes` (earliest stop: W + P)."""
@@ -70,13 +76,22 @@ def wasserstein1(sorted_a: jax.Array, sorted_b: jax.Array) -> jax.Array:
     return jnp.mean(jnp.abs(sorted_a - sorted_b))
 
 
+def threshold(rule: StopRule, best: jax.Array) -> jax.Array:
+    """The W1 distance an improvement must reach, given the best window's returns (see the module)."""
+    if rule.delta_mode == "relative":
+        return rule.delta * jnp.abs(jnp.mean(best))
+    if rule.delta_mode == "spread":
+        return rule.delta * jnp.std(best)
+    return jnp.asarray(rule.delta, jnp.float32)
+
+
 def update(rule: StopRule, s: StopState, ret: jax.Array) -> StopState:
     """Account for the return of one more episode; sets `stopped` when the rule fires."""
     ring = s.ring.at[s.n % rule.window].set(ret.astype(jnp.float32))
     n = s.n + 1
     cur = jnp.sort(ring)
     first = n == rule.window
-    improved = (n > rule.window) & (jnp.mean(cur) > jnp.mean(s.best)) & (wasserstein1(cur, s.best) >= rule.delta)
+    improved = (n > rule.window) & (jnp.mean(cur) > jnp.mean(s.best)) & (wasserstein1(cur, s.best) >= threshold(rule, s.best))
     take = first | improved
     best = jnp.where(take, cur, s.best)
     n_best = jnp.where(take, n, s.n_best)

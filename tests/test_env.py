@@ -101,3 +101,21 @@ def test_a_batch_of_different_plants_is_a_batched_params_pytree():
     state = env.init_state(params, jnp.array([0.5, 0.0]))
     out = jax.vmap(lambda p: env.step(jax.random.PRNGKey(0), state, 0.0, p)[1].alpha_dot)(heavy)
     assert float(out[1]) < float(out[0])  # more weight, more gravity pulling the pitch down
+
+
+def test_substep_reward_sums_eq15_over_the_rk4_substeps():
+    """reward_rate = "substeps": r_k = sum_i -|eta(tau_i)| ln(1 + tau_i) over the 10 RK4 states of
+    the period, tau_i = t_k + (i + 1) 0.01 s; the last term is the control-rate reward."""
+    params = env.paper_params(reward_rate="substeps")
+    state = env.init_state(params, jnp.array([0.6, 0.1]), k=12)
+    _, new, r, _, info = env.step(jax.random.PRNGKey(0), state, 0.7, params, record_substeps=True)
+    sub = np.asarray(info["substates"], np.float64)
+    tau = 1.2 + 0.01 * np.arange(1, 11)
+    ref = ref_mod.Reference()
+    a_d = ref.amplitude * np.sin(ref.omega * tau)
+    ad_d = ref.amplitude * ref.omega * np.cos(ref.omega * tau)
+    eta = (sub[:, 1] - ad_d) + 3.0 * (sub[:, 0] - a_d)
+    assert float(r) == pytest.approx(np.sum(-np.abs(eta) * np.log1p(tau)), rel=1e-5)
+    _, _, r_control, _, _ = env.step(jax.random.PRNGKey(0), state, 0.7, env.paper_params())
+    assert float(r_control) == pytest.approx(-abs(eta[-1]) * np.log1p(tau[-1]), rel=1e-5)
+    np.testing.assert_array_equal([new.alpha, new.alpha_dot], np.asarray(info["substates"])[-1])

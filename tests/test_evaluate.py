@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from aerojax import cli, evaluate, metrics
+from aerojax import cli, evaluate, metrics, plant
 
 
 def test_metrics_on_a_known_signal():
@@ -72,3 +72,23 @@ def test_a_huge_number_of_runs_is_not_held_in_memory(tmp_path):
     assert doc["fl"]["runs"] == 2000 and len(doc["fl"]["per_run"]["rmse"]) == 2000
     tr = np.load(out / "trajectories.npz")
     assert tr["fl/alpha"].shape == (10, 6001)
+
+
+def test_parameter_variations_perturb_the_true_plant_only():
+    """--param-spread S: each run's five plant parameters lie within +-S of Table 1, the initial
+    conditions are those of the unperturbed evaluation, S = 0 is exactly Table 1, and the spread
+    of FL's steady error across runs grows with S (the nominal model no longer fits one plant)."""
+    x0a, _, none = evaluate.draw_conditions(evaluate.EvalConfig(runs=50))
+    x0b, _, plants = evaluate.draw_conditions(evaluate.EvalConfig(runs=50, param_spread=0.3))
+    assert none is None
+    np.testing.assert_array_equal(x0a, x0b)
+    true = plant.true_plant()
+    for name in ("I_p", "M_b", "D_m", "K_v", "D_t"):
+        u = np.asarray(getattr(plants, name)) / getattr(true, name)
+        assert 0.7 - 1e-6 <= u.min() and u.max() <= 1.3 + 1e-6 and u.std() > 0.1, name
+    ctrl = {"fl": (evaluate.zero_compensator, None)}
+    flat = evaluate.evaluate(evaluate.EvalConfig(runs=8), ctrl)["fl"]["rmse_steady"]
+    zero = evaluate.evaluate(evaluate.EvalConfig(runs=8, param_spread=0.0), ctrl)["fl"]["rmse_steady"]
+    varied = evaluate.evaluate(evaluate.EvalConfig(runs=8, param_spread=0.3), ctrl)["fl"]["rmse_steady"]
+    np.testing.assert_array_equal(flat, zero)
+    assert np.std(varied) > 5 * np.std(flat)

@@ -55,3 +55,16 @@ def test_policy_gradient_pushes_up_actions_with_positive_weight():
 
 def test_critic_loss_is_scaled_mse():
     assert float(losses.critic_loss(jnp.array([0.0, 100.0]), jnp.array([100.0, 100.0]), 100.0)) == pytest.approx(0.5)
+
+
+def test_mean_slope_scales_the_bounded_mean_at_zero_only():
+    """mu = bound tanh(slope raw / bound): slope 10 multiplies small means by 10 and keeps the
+    bound; slope 1 (the default) is today's network bit for bit."""
+    obs = jnp.array([[0.5, -0.2, 0.3, 0.1], [3.0, 2.0, -1.0, 0.5]])
+    params = networks.init_params(jax.random.PRNGKey(0), networks.NetConfig())["actor"]
+    big = jax.tree.map(lambda x: x * 300.0, params)  # drives the raw output far beyond the bound
+    mu1, _ = networks.actor_apply(networks.NetConfig(), params, obs)
+    mu10, _ = networks.actor_apply(networks.NetConfig(mean_slope=10.0), params, obs)
+    np.testing.assert_allclose(mu10, 10.0 * mu1, rtol=1e-3)  # |mu| << bound: linear part of tanh
+    sat, _ = networks.actor_apply(networks.NetConfig(mean_slope=10.0), big, obs)
+    assert np.all(np.abs(np.asarray(sat)) <= 10.0) and np.max(np.abs(np.asarray(sat))) > 9.9

@@ -76,7 +76,7 @@ def test_simulate_compiles_once_for_new_inputs():
     before = evaluate.simulate._cache_size()
     outs = []
     for seed in (0, 1, 2):
-        x0s, _ = evaluate.draw_conditions(evaluate.EvalConfig(runs=7, seed=seed))
+        x0s, _, _ = evaluate.draw_conditions(evaluate.EvalConfig(runs=7, seed=seed))
         outs.append(evaluate.simulate(scn, x0s, None, None, evaluate.zero_compensator, 10.0))
     assert evaluate.simulate._cache_size() == before + 1
     assert outs[0]["alpha"].shape == (7, 6001)

@@ -74,3 +74,31 @@ def test_agrees_with_the_plain_reference(seed):
     r = r.astype(np.float32).astype(np.float64)
     got, _ = _jax_rule(r, stopping.StopRule(window, patience, delta))
     assert got == _reference_rule(r, window, patience, delta)
+
+
+def test_relative_and_spread_thresholds_are_scale_free():
+    """The same learning curve on a 10x larger return scale stops at the same episode with a
+    relative or spread threshold, and not with an absolute one."""
+    rng = np.random.default_rng(3)
+    n = np.arange(3000)
+    r = -100.0 + 60.0 * (1 - np.exp(-n / 600.0)) + rng.normal(0, 2.0, n.size)
+    for mode, delta in (("relative", 0.02), ("spread", 0.5)):
+        rule = stopping.StopRule(window=100, patience=100, delta=delta, delta_mode=mode)
+        a, b = stopping.stop_episode(r, rule), stopping.stop_episode(10.0 * r, rule)
+        assert a is not None and a == b and 200 < a < 3000, (mode, a, b)
+    absolute = stopping.StopRule(window=100, patience=100, delta=2.0)
+    assert stopping.stop_episode(r, absolute) != stopping.stop_episode(10.0 * r, absolute)
+
+
+def test_relative_threshold_by_hand():
+    """Relative: an improvement needs W1 >= delta |mean(best)|. The window moves from -100 to -96
+    one return at a time, so W1 = 0.4 m after m new returns: with delta 0.03 (W1 >= 3) the first
+    improvement is at m = 8 (episode 18); with delta 0.05 (W1 >= 5) there is none."""
+    base = np.full(10, -100.0)
+    up = np.full(10, -96.0)
+    for delta, n_best in ((0.03, 18), (0.05, 10)):
+        rule = stopping.StopRule(window=10, patience=10, delta=delta, delta_mode="relative")
+        s = stopping.init(rule)
+        for v in np.concatenate([base, up]):
+            s = stopping.update(rule, s, jnp.float32(v))
+        assert int(s.n_best) == n_best, (delta, int(s.n_best))

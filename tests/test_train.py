@@ -96,3 +96,18 @@ def test_baseline_learns_to_cut_the_fl_steady_error():
         "fl_rl": (lambda p, obs: networks.d_hat_deploy(cfg.net, p, obs), actor)})
     fl, rl = ev["fl"]["rmse_steady"].mean(), ev["fl_rl"]["rmse_steady"].mean()
     assert rl < 0.7 * fl, (rl, fl)
+
+
+def test_the_stopping_rule_sees_the_return_it_is_told_to():
+    """stop_return = "undiscounted": the rule runs on the logged plain sum of rewards (applying it
+    afterwards to that column gives the same stop episodes), which is not the discounted G_0."""
+    cfg = train.TrainConfig(**{**CFG.__dict__, "episodes": 60, "stop_return": "undiscounted",
+                               "stop": stopping.StopRule(window=10, patience=10, delta=0.01, delta_mode="relative")})
+    _, prog, summ = sweep.run(cfg, RUNS, devices=2, host=QUIET)
+    col = train.OUTPUTS.index("return_sum")
+    for i, s in enumerate(summ):
+        full = prog.history[i, :, col]
+        assert s["stop_episode"] == (stopping.stop_episode(full[np.isfinite(full)], cfg.stop) or 60)
+        g0 = prog.history[i, :, 0]
+        ok = np.isfinite(g0)
+        assert np.all(full[ok] < g0[ok])  # the plain sum of negative rewards is below G_0 (gamma < 1)

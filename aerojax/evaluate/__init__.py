@@ -2,7 +2,9 @@
 
 Feedback linearisation alone ("fl", d_hat = 0) and, given a checkpoint, FL plus the learned
 compensator ("fl_rl", d_hat = mu_theta(s), Eq. (14)) are simulated from the same initial conditions
-(and the same injected disturbances with `--disturbance`) as one vmapped program each. Initial
+(and the same injected disturbances with `--disturbance`, and the same perturbed plants with
+`--param-spread S`: each run's true I_p, M_b, D_m, K_v, D_t drawn within +-S of Table 1 while the
+controller keeps its nominal model) as one vmapped program each. Initial
 conditions come from the paper's rho_0 with a fixed seed, unless pinned by --alpha0 / --omega0.
 The reference is the paper's nominal alpha_d = pi/4 sin(pi t / 5).
 
@@ -28,7 +30,8 @@ import numpy as np
 from aerojax import disturbance as dist_mod
 from aerojax import env, metrics, networks, plots, rundir, rollout
 from aerojax import reference as ref_mod
-from aerojax.fields import FINITE, NONNEG, NONNEG_INT, POSITIVE_INT, param
+from aerojax import plant
+from aerojax.fields import FINITE, FRACTION, NONNEG, NONNEG_INT, POSITIVE_INT, param
 
 MeanFn = Callable[[object, jax.Array], jax.Array]
 TRACES = ("alpha", "alpha_d", "error", "voltage", "d_hat", "d_ext")
@@ -49,6 +52,9 @@ class EvalConfig:
     alpha0: float | None = param(None, "pin alpha(0) (rad) for every run (default: drawn from rho_0)", FINITE)
     omega0: float | None = param(None, "pin alpha_dot(0) (rad/s) for every run (default: drawn from rho_0)", FINITE)
     disturbance: bool = param(False, "inject a random d(t) per run")
+    param_spread: float = param(0.0, "draw each run's true I_p, M_b, D_m, K_v, D_t uniformly within +-S "
+                                     "(a fraction) of Table 1; the controller keeps its nominal model "
+                                     "(default 0: Table 1)", FRACTION)
     disturbance_range: dist_mod.DisturbanceRange = dataclasses.field(default=dist_mod.DisturbanceRange())
     steady_after: float = param(metrics.STEADY_AFTER, "start of the steady window of the metrics, s (default 10)",
                                 NONNEG)
@@ -58,9 +64,12 @@ class EvalConfig:
     spec: env.EpisodeSpec = dataclasses.field(default=env.EpisodeSpec())
 
 
-def draw_conditions(cfg: EvalConfig) -> tuple[jax.Array, dist_mod.Disturbance | None]:
-    """Initial states (runs, 2) and, with cfg.disturbance, a batched Disturbance (runs,)."""
+def draw_conditions(cfg: EvalConfig) -> tuple[jax.Array, dist_mod.Disturbance | None, plant.PlantParams | None]:
+    """Initial states (runs, 2), with cfg.disturbance a batched Disturbance (runs,), and with
+    cfg.param_spread > 0 a batched true PlantParams (runs,); None where not drawn. The three
+    draws use independent keys of the seed (adding one leaves the others unchanged)."""
     k_x0, k_d = jax.random.split(jax.random.PRNGKey(cfg.seed))
+    k_p = jax.random.fold_in(jax.random.PRNGKey(cfg.seed), 1)
     x0s = jax.vmap(env.initial_state)(jax.random.split(k_x0, cfg.runs))
     if cfg.alpha0 is not None:
         x0s = x0s.at[:, 0].set(cfg.alpha0)
@@ -70,23 +79,27 @@ def draw_conditions(cfg: EvalConfig) -> tuple[jax.Array, dist_mod.Disturbance | 
     if cfg.disturbance:
         sample = functools.partial(dist_mod.sample_disturbance, rng=cfg.disturbance_range)
         dists = jax.vmap(sample)(jax.random.split(k_d, cfg.runs))
-    return x0s, dists
+    plants = None
+    if cfg.param_spread > 0:
+        plants = jax.vmap(lambda k: plant.perturbed_plant(k, cfg.param_spread))(jax.random.split(k_p, cfg.runs))
+    return x0s, dists, plants
 
 
 @functools.partial(jax.jit, static_argnames=("mean_fn", "steady_after"))
 def simulate(params: env.EnvParams, x0s: jax.Array, dists, policy_params, mean_fn: MeanFn,
-             steady_after: float = metrics.STEADY_AFTER) -> dict[str, jax.Array]:
-    """Run len(x0s) deterministic episodes of `params` (one per initial state and disturbance)
-    with d_hat = mean_fn(policy_params, obs). Returns arrays with a leading run axis: `alpha`,
+             steady_after: float = metrics.STEADY_AFTER, plants=None) -> dict[str, jax.Array]:
+    """Run len(x0s) deterministic episodes of `params` (one per initial state, disturbance and,
+    when given, true plant) with d_hat = mean_fn(policy_params, obs). Returns arrays with a leading run axis: `alpha`,
     `alpha_d`, `error` on the fine grid `time` (100 Hz incl. t = 0), `voltage` and `d_hat` at the
     control instants `time_control`, the injected `d_ext` on the fine grid, and every metric."""
     spec = params.timing
     dt, n = spec.plant_dt, spec.steps * spec.substeps
     time = jnp.arange(n + 1, dtype=jnp.float32) * dt
 
-    def one(x0, dist):
-        state0 = env.init_state(params, x0, disturbance=dist)
-        traj = rollout.episode(params, state0, lambda obs, xi: mean_fn(policy_params, obs), jnp.zeros(spec.steps),
+    def one(x0, dist, true_plant):
+        p = params if true_plant is None else params.replace(plant=true_plant)
+        state0 = env.init_state(p, x0, disturbance=dist)
+        traj = rollout.episode(p, state0, lambda obs, xi: mean_fn(policy_params, obs), jnp.zeros(spec.steps),
                                record_substeps=True)
         states = jnp.concatenate([x0[None], traj.substates.reshape(n, 2)])
         alpha_d = ref_mod.desired(state0.reference, time)[0]
@@ -97,7 +110,7 @@ def simulate(params: env.EnvParams, x0s: jax.Array, dists, policy_params, mean_f
         out.update(metrics.episode_metrics(time, error, traj.voltage, steady_after))
         return out
 
-    out = jax.vmap(one)(x0s, dists)
+    out = jax.vmap(one)(x0s, dists, plants)
     out["time"] = time
     out["time_control"] = rollout.control_times(spec)
     return out
@@ -121,13 +134,14 @@ class _Moments:
         return m, np.sqrt(np.maximum(self.s2 / self.n - m * m, 0.0))
 
 
-def _batches(cfg: EvalConfig, x0s: jax.Array, dists):
-    """(start, count, x0 batch, disturbance batch), each batch padded to min(batch, runs) runs."""
+def _batches(cfg: EvalConfig, *conditions):
+    """(start, count, conditions of the batch...), each batch padded to min(batch, runs) runs;
+    a condition may be None."""
     size = min(cfg.batch, cfg.runs)
     for start in range(0, cfg.runs, size):
         idx = np.minimum(np.arange(start, start + size), cfg.runs - 1)
-        yield start, min(size, cfg.runs - start), x0s[idx], (None if dists is None else
-                                                             jax.tree.map(lambda a: a[idx], dists))
+        yield (start, min(size, cfg.runs - start),
+               *(None if c is None else jax.tree.map(lambda a: a[idx], c) for c in conditions))
 
 
 def evaluate(cfg: EvalConfig, controllers: dict[str, tuple[MeanFn, object]],
@@ -138,15 +152,15 @@ def evaluate(cfg: EvalConfig, controllers: dict[str, tuple[MeanFn, object]],
     first min(runs, keep_traces) runs (kept, T); `mean/<trace>` and `std/<trace>` over all runs;
     `time` and `time_control`."""
     params = env.paper_params(timing=cfg.spec) if params is None else params
-    x0s, dists = draw_conditions(cfg)
+    x0s, dists, plants = draw_conditions(cfg)
     kept = min(cfg.runs, cfg.keep_traces)
     results = {}
     for name, (mean_fn, policy_params) in controllers.items():
         per_run = {m: [] for m in metrics.METRIC_NAMES}
         traces = {k: [] for k in TRACES}
         moments = {k: _Moments() for k in TRACES}
-        for start, count, x0b, db in _batches(cfg, x0s, dists):
-            out = simulate(params, x0b, db, policy_params, mean_fn, cfg.steady_after)
+        for start, count, x0b, db, pb in _batches(cfg, x0s, dists, plants):
+            out = simulate(params, x0b, db, policy_params, mean_fn, cfg.steady_after, pb)
             for m in metrics.METRIC_NAMES:  # copies: a view would keep the batch's buffers alive
                 per_run[m].append(np.asarray(out[m])[:count].copy())
             for k in TRACES:

@@ -15,7 +15,8 @@ how episodes are grouped into chunks or runs into programs):
    rewards r_k (Eq. (15));
 4. loss (losses.py), gradients, then per network: clip to global norm 0.5, Adam with the learning
    rate kappa (1 - u / episodes) after u updates (linear decay to 0 over the horizon);
-5. the early-stopping rule (stopping.py) sees the episode's return G_0 (discounted: the sum inside J, Eq. (6)).
+5. the early-stopping rule (stopping.py) sees the episode's return G_0 (discounted: the sum inside J,
+   Eq. (6)) or, with stop_return = "undiscounted", the plain sum of its rewards.
 A run that has stopped (early stop, budget, divergence) is frozen: its state no longer changes and
 its per-episode outputs are NaN. A run diverges when its return or new parameters are non-finite
 or the pitch leaves +-alpha_limit; it keeps the parameters from before the bad episode.
@@ -35,13 +36,14 @@ from flax import struct
 from aerojax import controller as ctl
 from aerojax import env, losses, metrics, networks, plant, rollout, stopping
 from aerojax import reference as ref_mod
-from aerojax.fields import FRACTION, POSITIVE, POSITIVE_INT, UNIT, param
+from aerojax.fields import FRACTION, POSITIVE, POSITIVE_INT, UNIT, one_of, param
 
 RUNNING, EARLY_STOP, BUDGET, DIVERGED = 0, 1, 2, 3
 REASONS = {RUNNING: "running", EARLY_STOP: "early_stop", BUDGET: "budget", DIVERGED: "diverged"}
-OUTPUTS = ("return", "steady_rmse", "log_std")
-"""Per-episode outputs of a chunk, in order: G_0, RMS tracking error at the control instants
-with t >= steady_after (rad), log sigma after the update."""
+OUTPUTS = ("return", "steady_rmse", "log_std", "return_sum")
+"""Per-episode outputs of a chunk, in order: G_0 (discounted), RMS tracking error at the control
+instants with t >= steady_after (rad), log sigma after the update, the undiscounted sum of the
+episode's rewards."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,6 +62,12 @@ class TrainConfig:
     ref_every: int = param(400, "episodes between reference re-draws (paper: 400)", POSITIVE_INT)
     ref_spread: float = param(ref_mod.SPREAD, "reference amplitude/frequency drawn within +-spread of nominal, fraction "
                                    "(default 0.2)", FRACTION)
+    reward_rate: str = param("control", "how often the reward (15) is collected: control (once per 0.1 s "
+                                        "period, at its end) or substeps (summed over the 10 RK4 substeps)",
+                             one_of("control", "substeps"))
+    stop_return: str = param("discounted", "the return the early-stopping rule sees: discounted (G_0, the "
+                                           "sum in Eq. (6)) or undiscounted (the plain sum of the rewards)",
+                             one_of("discounted", "undiscounted"))
     reward_time_unit: float = param(env.REWARD_TIME_UNIT, "r = -|eta| ln(1 + t / unit), Eq. (15), unit in s (paper: t in seconds)",
                                     POSITIVE)
     alpha_limit: float = param(env.ALPHA_LIMIT, "divergence bound on |alpha|, rad (default pi)", POSITIVE)
@@ -139,7 +147,7 @@ def env_params(cfg: TrainConfig) -> env.EnvParams:
     injected disturbance, reward time unit, divergence bound and timing from cfg."""
     return env.EnvParams(plant=plant.true_plant(), controller=ctl.Controller(plant.nominal_plant(), cfg.lam),
                          ref_spread=cfg.ref_spread, reward_time_unit=cfg.reward_time_unit,
-                         alpha_limit=cfg.alpha_limit, timing=cfg.spec)
+                         alpha_limit=cfg.alpha_limit, timing=cfg.spec, reward_rate=cfg.reward_rate)
 
 
 def episode_keys(key: jax.Array, n: jax.Array, ref_every: int) -> tuple[jax.Array, jax.Array, jax.Array]:
@@ -194,7 +202,8 @@ def decide(cfg: TrainConfig, old: TrainState, new: TrainState, traj: rollout.Tra
     |alpha| beyond alpha_limit: keep `old`'s parameters), the early-stopping rule, the budget."""
     alpha_max = jnp.maximum(jnp.max(jnp.abs(traj.obs[:, 0])), jnp.abs(traj.final[0]))
     ok = jnp.isfinite(g0) & _finite(new.params) & (alpha_max <= cfg.alpha_limit)
-    stop = stopping.update(cfg.stop, old.stop, jnp.where(ok, g0, 0.0))
+    seen = g0 if cfg.stop_return == "discounted" else jnp.sum(traj.reward)
+    stop = stopping.update(cfg.stop, old.stop, jnp.where(ok, seen, 0.0))
     reason = jnp.where(~ok, DIVERGED,
                        jnp.where(stop.stopped, EARLY_STOP, jnp.where(stop.n >= cfg.episodes, BUDGET, RUNNING)))
     stop = stop.replace(stop_episode=jnp.where(reason != RUNNING, stop.n, -1))
@@ -205,9 +214,10 @@ def decide(cfg: TrainConfig, old: TrainState, new: TrainState, traj: rollout.Tra
 
 def summary(cfg: TrainConfig, traj: rollout.Trajectory, g0: jax.Array, s: TrainState) -> jax.Array:
     """The logged outputs of one episode, in the order of OUTPUTS: G_0, steady RMSE at the control
-    instants (metrics.steady_rmse with t >= steady_after), log sigma after the decision."""
+    instants (metrics.steady_rmse with t >= steady_after), log sigma after the decision, the
+    undiscounted return."""
     steady_rmse = metrics.steady_rmse(rollout.control_times(cfg.spec), traj.error, cfg.steady_after)
-    return jnp.stack([g0, steady_rmse, s.params["actor"]["log_std"]])
+    return jnp.stack([g0, steady_rmse, s.params["actor"]["log_std"], jnp.sum(traj.reward)])
 
 
 def train_episode(cfg: TrainConfig, s: TrainState) -> tuple[TrainState, jax.Array]:
