@@ -170,6 +170,9 @@ def check_training(args: argparse.Namespace, host: sweep.HostConfig) -> None:
         writable_dir(args.out)
     if host.tensorboard is not None:
         writable_dir(host.tensorboard, "--tensorboard")
+    cfg = training_config(args)
+    if args.resume is None and cfg.eval_every % cfg.chunk and cfg.eval_every < cfg.episodes:
+        raise UsageError("--eval-every", cfg.eval_every, f"a multiple of --chunk ({cfg.chunk}), or 0")
 
 
 def _resume_setup(args: argparse.Namespace):
@@ -223,7 +226,8 @@ def run_training(args: argparse.Namespace, runs: list[dict], label: str) -> int:
         fr = "n/a" if s["final_mean_return"] is None else f"{s['final_mean_return']:.1f}"
         print(f"run {s['index']:3d} {s['algo']:9s} lr {s['lr']:.0e} seed {s['seed']:3d}: "
               f"{s['stop_reason']} at {s['episodes']} episodes, final mean return {fr}")
-    print(f"wrote {out}/config.json, metrics.csv, returns.npy, runs.json, params.npz, state.npz, returns.png")
+    print(f"wrote {out}/config.json, metrics.csv, returns.npy, history.npz, runs.json, params.npz, state.npz, "
+          f"returns.png{', eval.png' if cfg.eval_every else ''}")
     return 0
 
 

@@ -51,6 +51,35 @@ def response(results: dict[str, dict[str, np.ndarray]], path, title: str = "") -
     plt.close(fig)
 
 
+def eval_figure(episodes: np.ndarray, steady_rmse: np.ndarray, runs: list[dict], path) -> None:
+    """The periodic deterministic evaluation: steady RMSE (rad, log scale) of the mean policy
+    against training episodes, per (algorithm, learning rate), mean over seeds with a min-max band."""
+    groups: dict[tuple, list[int]] = {}
+    for i, r in enumerate(runs):
+        groups.setdefault((r["algo"], r["lr"]), []).append(i)
+    fig, ax = plt.subplots(figsize=(9, 5))
+    cmap = plt.get_cmap("viridis")
+    lrs = sorted({r["lr"] for r in runs}, reverse=True)
+    for (algo, lr), idx in sorted(groups.items()):
+        v = steady_rmse[idx]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            m, lo, hi = np.nanmean(v, 0), np.nanmin(v, 0), np.nanmax(v, 0)
+        colour = cmap(lrs.index(lr) / max(len(lrs) - 1, 1) * 0.85)
+        label = f"{'REINFORCE-with-baseline' if algo == 'baseline' else 'REINFORCE'}, lr {lr:g}"
+        ax.plot(episodes, m, "-" if algo == "baseline" else "--", color=colour, lw=1.2, label=label)
+        if len(idx) > 1:
+            ax.fill_between(episodes, lo, hi, color=colour, alpha=0.15, lw=0)
+    ax.set_yscale("log")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("steady RMSE of the mean policy (rad), deterministic evaluation")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def returns_figure(returns: np.ndarray, runs: list[dict], path, width: int = 100, inset: int = 7500) -> None:
     """The paper's Fig. 3: smoothed return per (algorithm, learning rate), mean over seeds with a
     min-max band where there are several, and an inset of the first `inset` episodes."""

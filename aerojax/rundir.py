@@ -5,10 +5,10 @@
 | config.json | at the start | TrainConfig, the runs ({algo, lr, seed}), devices, checkpoint_every, jax version |
 | state.npz | every checkpoint, at the end | complete training state + history + next chunk (--resume) |
 | metrics.csv | after every chunk (appended) | run, algo, lr, seed, episode, return, steady_rmse, log_std: one row per trained episode, chunk by chunk |
-| returns.npy, history.npz | at the end | per-episode outputs (runs, episodes), NaN after a run stopped |
+| returns.npy, history.npz | at the end | per-episode outputs (runs, episodes), NaN after a run stopped; history.npz also `eval_episode` and the periodic evaluations `eval_*` (runs, evaluations) |
 | runs.json | at the end | one summary per run (`summaries`) |
 | params.npz | at the end | every run's final actor and critic parameters |
-| returns.png | at the end | the Fig. 3 analogue |
+| returns.png, eval.png | at the end | the Fig. 3 analogue; the periodic evaluation's steady RMSE |
 
 The training loop (aerojax.sweep) and the entry points (aerojax.cli) write and read a directory
 only through these functions; aerojax.evaluate reads a trained policy with `load_params`.
@@ -50,26 +50,30 @@ def state_template(cfg: train.TrainConfig, runs: list[dict], devices: int) -> di
     state = jax.eval_shape(jax.vmap(functools.partial(train.init_state, cfg)), spec)
     return {"state": state,
             "history": jax.ShapeDtypeStruct((len(runs), cfg.episodes, len(train.OUTPUTS)), np.float32),
+            "evals": jax.ShapeDtypeStruct((len(runs), train.n_evals(cfg), len(train.EVAL_OUTPUTS)), np.float32),
             "next_chunk": jax.ShapeDtypeStruct((), np.asarray(0).dtype)}
 
 
-def save_state(out: pathlib.Path, state: train.TrainState, history: np.ndarray, next_chunk: int) -> None:
+def save_state(out: pathlib.Path, state: train.TrainState, history: np.ndarray, evals: np.ndarray,
+               next_chunk: int) -> None:
     """The complete training state, for --resume (atomic: see checkpoint.save_tree)."""
-    checkpoint.save_tree(out / "state.npz", {"state": state, "history": history,
+    checkpoint.save_tree(out / "state.npz", {"state": state, "history": history, "evals": evals,
                                              "next_chunk": np.asarray(next_chunk)})
 
 
 def load_state(out: pathlib.Path, cfg: train.TrainConfig, runs: list[dict],
-               devices: int) -> tuple[train.TrainState, np.ndarray, int]:
-    """(state as numpy arrays, history, next chunk) from out/state.npz, checked leaf by leaf
-    against the configuration (checkpoint.CheckpointError otherwise)."""
+               devices: int) -> tuple[train.TrainState, np.ndarray, np.ndarray, int]:
+    """(state as numpy arrays, history, evaluations, next chunk) from out/state.npz, checked leaf
+    by leaf against the configuration (checkpoint.CheckpointError otherwise)."""
     data = checkpoint.load_tree(pathlib.Path(out) / "state.npz", state_template(cfg, runs, devices))
-    return data["state"], data["history"], int(data["next_chunk"])
+    return data["state"], data["history"], data["evals"], int(data["next_chunk"])
 
 
-def summaries(runs: list[dict], state: train.TrainState, history: np.ndarray) -> list[dict]:
+def summaries(runs: list[dict], state: train.TrainState, history: np.ndarray,
+              evals: np.ndarray | None = None) -> list[dict]:
     """runs.json: per run its settings, episodes done, stop episode and reason, the mean return
-    and steady RMSE of its last 100 trained episodes (None if it trained none), `non_finite`."""
+    and steady RMSE of its last 100 trained episodes (None if it trained none), the last periodic
+    evaluation's steady RMSE (None without evaluations), `non_finite`."""
     reason = np.asarray(state.reason)[: len(runs)]
     stop_ep = np.asarray(state.stop.stop_episode)[: len(runs)]
     done = np.asarray(state.stop.n)[: len(runs)]
@@ -85,23 +89,37 @@ def summaries(runs: list[dict], state: train.TrainState, history: np.ndarray) ->
             "stop_reason": train.REASONS[int(reason[i])],
             "final_mean_return": float(last.mean()) if last.size else None,
             "final_steady_rmse": float(np.nanmean(history[i, :, 1][ok][-100:])) if last.size else None,
+            "final_eval_steady_rmse": _last_eval(evals, i),
             "non_finite": bool(reason[i] == train.DIVERGED),
         })
     return out
 
 
+def _last_eval(evals: np.ndarray | None, i: int) -> float | None:
+    if evals is None:
+        return None
+    v = evals[i, :, train.EVAL_OUTPUTS.index("eval_steady_rmse")]
+    v = v[np.isfinite(v)]
+    return float(v[-1]) if v.size else None
+
+
 def write_outputs(out: pathlib.Path, runs: list[dict], state: train.TrainState, history: np.ndarray,
-                  figure: bool = True) -> list[dict]:
-    """returns.npy, history.npz, runs.json, params.npz and (optionally) returns.png; returns the
+                  evals: np.ndarray, eval_episodes: tuple[int, ...], figure: bool = True) -> list[dict]:
+    """returns.npy, history.npz (the per-episode outputs, and `eval_episode` with the periodic
+    evaluations), runs.json, params.npz and (optionally) returns.png and eval.png; returns the
     run summaries."""
     np.save(out / "returns.npy", history[:, :, 0])
-    np.savez(out / "history.npz", **{k: history[:, :, i] for i, k in enumerate(train.OUTPUTS)})
-    summ = summaries(runs, state, history)
+    ev = {k: evals[:, :, i] for i, k in enumerate(train.EVAL_OUTPUTS)}
+    ev["eval_episode"] = np.asarray(eval_episodes, np.int64)
+    np.savez(out / "history.npz", **{k: history[:, :, i] for i, k in enumerate(train.OUTPUTS)}, **ev)
+    summ = summaries(runs, state, history, evals)
     (out / "runs.json").write_text(json.dumps(summ, indent=2))
     params = jax.tree.map(lambda x: np.asarray(x)[: len(runs)], state.params)
     checkpoint.save_tree(out / "params.npz", params)
     if figure:
         plots.returns_figure(history[:, :, 0], runs, out / "returns.png")
+        if evals.shape[1]:
+            plots.eval_figure(ev["eval_episode"], ev["eval_steady_rmse"], runs, out / "eval.png")
     return summ
 
 

@@ -41,7 +41,7 @@ def trained(tmp_path_factory):
     (["--episodes", "0"], "--episodes"), (["--seeds", "-2"], "--seeds"), (["--algo", "ppo"], "--algo"),
     (["--gamma", "1.5"], "--gamma"), (["--gae-beta", "-0.1"], "--gae-beta"),
     (["--window", "0"], "--window"), (["--delta", "-1"], "--delta"), (["--hidden", "64", "x"], "--hidden"),
-    (["--devices", "64"], "--devices"), (["--chunk", "0"], "--chunk"),
+    (["--devices", "64"], "--devices"), (["--chunk", "0"], "--chunk"), (["--chunk", "30"], "--eval-every"),
 ])
 def test_bad_training_flags_exit_2_with_one_line(args, field, capsys, tmp_path):
     code, err = _cli("train", [*args, "--out", str(tmp_path / "o")], capsys)
@@ -136,8 +136,10 @@ def _train_proc(out, extra=()):
 def _outputs(d):
     with np.load(d / "params.npz") as p:
         params = {k: p[k] for k in p.files}
+    with np.load(d / "history.npz") as h:
+        evals = {k: h[k] for k in h.files if k.startswith("eval_")}
     return (np.load(d / "returns.npy"), params, json.loads((d / "runs.json").read_text()),
-            (d / "metrics.csv").read_text())
+            (d / "metrics.csv").read_text(), evals)
 
 
 def _wait_for_checkpoint(proc, d, chunks=3, timeout=240):
@@ -196,3 +198,6 @@ def test_interrupted_and_resumed_equals_uninterrupted(sig, reference_run, tmp_pa
         np.testing.assert_array_equal(ref[1][k], got[1][k])
     assert ref[2] == got[2]
     assert ref[3] == got[3]  # metrics.csv: rows written after the last checkpoint are not doubled
+    assert set(ref[4]) == {"eval_episode", *train.EVAL_OUTPUTS}
+    for k in ref[4]:
+        np.testing.assert_array_equal(ref[4][k], got[4][k])

@@ -1,4 +1,5 @@
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -96,6 +97,34 @@ def test_baseline_learns_to_cut_the_fl_steady_error():
         "fl_rl": (lambda p, obs: networks.d_hat_deploy(cfg.net, p, obs), actor)})
     fl, rl = ev["fl"]["rmse_steady"].mean(), ev["fl_rl"]["rmse_steady"].mean()
     assert rl < 0.7 * fl, (rl, fl)
+    # the periodic deterministic evaluation (episodes 0 and 200 of the 300) sees the same learning
+    k = train.EVAL_OUTPUTS.index("eval_steady_rmse")
+    assert prog.evals[0, 1, k] < 0.8 * prog.evals[0, 0, k], prog.evals[0, :, k]
+
+
+def test_the_periodic_evaluation_is_the_mean_policy_on_fixed_conditions():
+    """Evaluation 0 (before training) equals an independent computation: the deterministic
+    policy of the initial parameters on the eval_runs fixed initial states, G_0 discounted in
+    float64 numpy, the plain sum, the steady RMSE at the control instants. Chunking does not
+    change the evaluations."""
+    cfg = train.TrainConfig(**{**CFG.__dict__, "eval_every": 20, "eval_runs": 3, "stop": stopping.StopRule(40, 40)})
+    _, a, summ = sweep.run(cfg, RUNS[:2], devices=2, host=QUIET)
+    _, b, _ = sweep.run(train.TrainConfig(**{**cfg.__dict__, "chunk": 20}), RUNS[:2], devices=2, host=QUIET)
+    np.testing.assert_array_equal(a.evals, b.evals)
+    assert train.eval_episodes(cfg) == (0, 20, 40) and np.all(np.isfinite(a.evals))
+    init = sweep.init_states(cfg, RUNS[:2], 2)[0]
+    actor = jax.tree.map(lambda x: np.asarray(x)[0], init.params["actor"])
+    params = train.env_params(cfg)
+    t = np.asarray(rollout.control_times(cfg.spec))
+    rows = []
+    for x0 in np.asarray(train.eval_conditions(cfg)):
+        tr = rollout.episode(params, env.init_state(params, jnp.asarray(x0)),
+                             lambda obs, xi: networks.d_hat_deploy(cfg.net, actor, obs), jnp.zeros(cfg.spec.steps))
+        r = np.asarray(tr.reward, np.float64)
+        err = np.asarray(tr.error, np.float64)[t >= 10.0]
+        rows.append([np.sum(r * 0.999 ** np.arange(r.size)), r.sum(), np.sqrt(np.mean(err ** 2))])
+    np.testing.assert_allclose(a.evals[0, 0], np.mean(rows, axis=0), rtol=1e-4)
+    assert summ[0]["final_eval_steady_rmse"] == pytest.approx(float(a.evals[0, -1, 2]))
 
 
 def test_the_stopping_rule_sees_the_return_it_is_told_to():

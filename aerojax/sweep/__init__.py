@@ -73,6 +73,14 @@ def chunk_program(cfg: train.TrainConfig, devices: int):
 
 
 @functools.lru_cache(maxsize=8)
+def eval_program(cfg: train.TrainConfig, devices: int):
+    """The jitted periodic evaluation of all runs: state -> (runs, len(EVAL_OUTPUTS))."""
+    mesh = make_mesh(devices)
+    body = jax.vmap(lambda s: train.evaluate_policy(cfg, s.params["actor"]))
+    return jax.jit(jax.shard_map(body, mesh=mesh, in_specs=P("runs"), out_specs=P("runs"), check_vma=False))
+
+
+@functools.lru_cache(maxsize=8)
 def _init_program(cfg: train.TrainConfig):
     return jax.jit(functools.partial(train.init_state, cfg))
 
@@ -99,10 +107,19 @@ def init_states(cfg: train.TrainConfig, runs: list[dict], devices: int) -> tuple
 @dataclasses.dataclass
 class Progressed:
     """Host-side record of a sweep: per-episode outputs (runs, episodes, len(OUTPUTS)), NaN where
-    a run did not train, and the index of the next chunk."""
+    a run did not train; the periodic evaluations (runs, n_evals, len(EVAL_OUTPUTS)), evaluation
+    j after train.eval_episodes(cfg)[j] episodes, NaN where the run had stopped before; the index
+    of the next chunk."""
 
     history: np.ndarray
+    evals: np.ndarray
     next_chunk: int = 0
+
+    @staticmethod
+    def empty(cfg: train.TrainConfig, n_runs: int) -> "Progressed":
+        """Nothing trained yet."""
+        return Progressed(history=np.full((n_runs, cfg.episodes, len(train.OUTPUTS)), np.nan, np.float32),
+                          evals=np.full((n_runs, train.n_evals(cfg), len(train.EVAL_OUTPUTS)), np.nan, np.float32))
 
 
 def active_runs(state: train.TrainState, n_runs: int) -> int:
@@ -152,8 +169,10 @@ class Recorder:
     metrics.csv, TensorBoard scalars and checkpoints every `ckpt_chunks` chunks (0: none)."""
 
     def __init__(self, cfg: train.TrainConfig, runs: list[dict], prog: Progressed, out: pathlib.Path | None,
-                 host: HostConfig, label: str, writer_factory: Callable | None = None):
+                 host: HostConfig, label: str, devices: int, writer_factory: Callable | None = None):
         self.cfg, self.runs, self.prog, self.out = cfg, runs, prog, out
+        self.evaluate = eval_program(cfg, devices) if cfg.eval_every else None
+        self.eval_index = {e: j for j, e in enumerate(train.eval_episodes(cfg))}
         every = host.checkpoint_every
         self.ckpt_chunks = max(1, math.ceil(every / cfg.chunk)) if every else 0
         self.bar = Progress(cfg.episodes, len(runs), label=label, enabled=host.progress)
@@ -162,6 +181,15 @@ class Recorder:
         if host.tensorboard is not None:
             self.tb = (writer_factory or tensorboard_writer)(host.tensorboard)
 
+    def evaluation(self, state: train.TrainState, episodes: int, active: np.ndarray) -> None:
+        """The periodic evaluation after `episodes` episodes, for the runs that were `active`
+        (still training at the start of the chunk; a run that stopped inside it is evaluated with
+        its final parameters); a no-op when none is due."""
+        if self.evaluate is None or episodes not in self.eval_index:
+            return
+        ev = np.asarray(self.evaluate(state))[: len(self.runs)]
+        self.prog.evals[:, self.eval_index[episodes]] = np.where(active[:, None], ev, np.nan)
+
     def chunk(self, state: train.TrainState, outs: np.ndarray) -> None:
         """Record the outputs (runs, chunk, len(OUTPUTS)) of chunk prog.next_chunk, then advance it."""
         cfg, prog = self.cfg, self.prog
@@ -169,6 +197,7 @@ class Recorder:
         e1 = min(e0 + cfg.chunk, cfg.episodes)
         outs = outs[:, : e1 - e0]
         prog.history[:, e0:e1] = outs
+        self.evaluation(state, e1, np.isfinite(outs[:, 0, 0]))
         prog.next_chunk += 1
         self.run_eps += int(np.isfinite(outs[:, :, 0]).sum())
         active = active_runs(state, len(self.runs))
@@ -176,7 +205,7 @@ class Recorder:
         if self.out is not None:
             rundir.append_metrics_csv(self.out, self.runs, e0, outs)
             if self.ckpt_chunks and prog.next_chunk % self.ckpt_chunks == 0 and active:
-                rundir.save_state(self.out, state, prog.history, prog.next_chunk)
+                rundir.save_state(self.out, state, prog.history, prog.evals, prog.next_chunk)
         if self.tb is not None:
             self._scalars(e0, outs)
 
@@ -220,19 +249,24 @@ def run(cfg: train.TrainConfig, runs: list[dict], devices: int, out_dir=None, *,
     """
     out = pathlib.Path(out_dir) if out_dir is not None else None
     program, _ = chunk_program(cfg, devices)
+    if cfg.eval_every % cfg.chunk and cfg.eval_every < cfg.episodes:
+        raise ValueError(f"eval_every ({cfg.eval_every}) must be a multiple of the chunk ({cfg.chunk})")
+    rec = None
     if resume:
-        st, history, next_chunk = rundir.load_state(out, cfg, runs, devices)
-        state, prog = shard(st, cfg, devices), Progressed(history=history, next_chunk=next_chunk)
+        st, history, evals, next_chunk = rundir.load_state(out, cfg, runs, devices)
+        state, prog = shard(st, cfg, devices), Progressed(history=history, evals=evals, next_chunk=next_chunk)
         rundir.rewrite_metrics_csv(out, runs, history, min(next_chunk * cfg.chunk, cfg.episodes), cfg.chunk)
     else:
         state, _ = init_states(cfg, runs, devices)
-        prog = Progressed(history=np.full((len(runs), cfg.episodes, len(train.OUTPUTS)), np.nan, np.float32))
+        prog = Progressed.empty(cfg, len(runs))
+        rec = Recorder(cfg, runs, prog, out, host, label, devices)
+        rec.evaluation(state, 0, np.ones(len(runs), bool))  # the untrained policy: FL with d_hat ~ 0
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
             rundir.write_config(out, cfg, runs, devices, host.checkpoint_every)
             (out / "metrics.csv").unlink(missing_ok=True)
     n_chunks = math.ceil(cfg.episodes / cfg.chunk)
-    rec = Recorder(cfg, runs, prog, out, host, label)
+    rec = rec or Recorder(cfg, runs, prog, out, host, label, devices)
     with InterruptGuard(label) as guard:
         chunks_done = 0
         while prog.next_chunk < n_chunks and not guard.requested and active_runs(state, len(runs)):
@@ -242,12 +276,12 @@ def run(cfg: train.TrainConfig, runs: list[dict], devices: int, out_dir=None, *,
             rec.chunk(state, np.asarray(outs)[: len(runs)])
             chunks_done += 1
         if guard.requested and out is not None:
-            rundir.save_state(out, state, prog.history, prog.next_chunk)
+            rundir.save_state(out, state, prog.history, prog.evals, prog.next_chunk)
     rec.finish(state)
-    summaries = rundir.summaries(runs, state, prog.history)
+    summaries = rundir.summaries(runs, state, prog.history, prog.evals)
     if out is not None:
-        rundir.save_state(out, state, prog.history, prog.next_chunk)
-        summaries = rundir.write_outputs(out, runs, state, prog.history)
+        rundir.save_state(out, state, prog.history, prog.evals, prog.next_chunk)
+        summaries = rundir.write_outputs(out, runs, state, prog.history, prog.evals, train.eval_episodes(cfg))
     if guard.requested:
         raise KeyboardInterrupt
     return state, prog, summaries

@@ -34,9 +34,9 @@ import optax
 from flax import struct
 
 from aerojax import controller as ctl
-from aerojax import env, losses, metrics, networks, plant, rollout, stopping
+from aerojax import env, losses, metrics, networks, plant, returns, rollout, stopping
 from aerojax import reference as ref_mod
-from aerojax.fields import FRACTION, POSITIVE, POSITIVE_INT, UNIT, one_of, param
+from aerojax.fields import FRACTION, NONNEG_INT, POSITIVE, POSITIVE_INT, UNIT, one_of, param
 
 RUNNING, EARLY_STOP, BUDGET, DIVERGED = 0, 1, 2, 3
 REASONS = {RUNNING: "running", EARLY_STOP: "early_stop", BUDGET: "budget", DIVERGED: "diverged"}
@@ -44,6 +44,9 @@ OUTPUTS = ("return", "steady_rmse", "log_std", "return_sum")
 """Per-episode outputs of a chunk, in order: G_0 (discounted), RMS tracking error at the control
 instants with t >= steady_after (rad), log sigma after the update, the undiscounted sum of the
 episode's rewards."""
+EVAL_OUTPUTS = ("eval_return", "eval_return_sum", "eval_steady_rmse")
+"""Outputs of the periodic deterministic evaluation, each a mean over the eval_runs episodes: the
+discounted return G_0, the undiscounted return, the steady RMSE at the control instants (rad)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,6 +74,10 @@ class TrainConfig:
     reward_time_unit: float = param(env.REWARD_TIME_UNIT, "r = -|eta| ln(1 + t / unit), Eq. (15), unit in s (paper: t in seconds)",
                                     POSITIVE)
     alpha_limit: float = param(env.ALPHA_LIMIT, "divergence bound on |alpha|, rad (default pi)", POSITIVE)
+    eval_every: int = param(200, "every N episodes (a multiple of --chunk; 0: never) evaluate the mean policy "
+                                 "deterministically (Eq. (14)) from fixed initial conditions, nominal reference "
+                                 "(default 200)", NONNEG_INT)
+    eval_runs: int = param(8, "episodes of each periodic evaluation (default 8)", POSITIVE_INT)
     steady_after: float = param(metrics.STEADY_AFTER, "start of the steady window of the logged tracking error, "
                                                       "s (default 10)", POSITIVE)
     net: networks.NetConfig = networks.NetConfig()
@@ -229,6 +236,42 @@ def train_episode(cfg: TrainConfig, s: TrainState) -> tuple[TrainState, jax.Arra
     frozen = s.reason != RUNNING
     new = jax.tree.map(lambda a, b: jnp.where(frozen, b, a), new, s)
     return new, jnp.where(frozen, jnp.nan, out)
+
+
+def eval_episodes(cfg: TrainConfig) -> tuple[int, ...]:
+    """After how many episodes the periodic evaluation runs: 0, every eval_every, and the budget
+    (none when eval_every is 0)."""
+    if not cfg.eval_every:
+        return ()
+    return tuple(sorted(set(range(0, cfg.episodes + 1, cfg.eval_every)) | {cfg.episodes}))
+
+
+def n_evals(cfg: TrainConfig) -> int:
+    """Number of periodic evaluations of a run."""
+    return len(eval_episodes(cfg))
+
+
+def eval_conditions(cfg: TrainConfig) -> jax.Array:
+    """The fixed initial states (eval_runs, 2) of the periodic evaluation: rho_0 drawn from
+    PRNGKey(0), the same for every run and every evaluation."""
+    return jax.vmap(env.initial_state)(jax.random.split(jax.random.PRNGKey(0), cfg.eval_runs))
+
+
+def evaluate_policy(cfg: TrainConfig, actor_params) -> jax.Array:
+    """The periodic deterministic evaluation of one run: d_hat = mu_theta(s) (Eq. (14)), the
+    training plant and reward, the nominal reference, no exploration; means over the eval_runs
+    episodes of EVAL_OUTPUTS."""
+    params = env_params(cfg)
+    zeros = jnp.zeros((cfg.spec.steps,))
+    t = rollout.control_times(cfg.spec)
+
+    def one(x0):
+        traj = rollout.episode(params, env.init_state(params, x0),
+                               lambda obs, xi: networks.d_hat_deploy(cfg.net, actor_params, obs), zeros)
+        g0 = returns.discounted_returns(traj.reward, cfg.gamma)[0]
+        return jnp.stack([g0, jnp.sum(traj.reward), metrics.steady_rmse(t, traj.error, cfg.steady_after)])
+
+    return jnp.mean(jax.vmap(one)(eval_conditions(cfg)), axis=0)
 
 
 def run_chunk(cfg: TrainConfig, s: TrainState) -> tuple[TrainState, jax.Array]:
