@@ -4,7 +4,7 @@
 |---|---|---|
 | config.json | at the start | TrainConfig, the runs ({algo, lr, seed}), devices, checkpoint_every, jax version |
 | state.npz | every checkpoint, at the end | complete training state + history + next chunk (--resume) |
-| metrics.csv | after every chunk (appended) | run, algo, lr, seed, episode, return, steady_rmse, log_std: one row per trained episode, chunk by chunk |
+| metrics.csv | after every chunk (appended) | run, algo, lr, seed, episode and train.OUTPUTS: one row per trained episode, chunk by chunk |
 | returns.npy, history.npz | at the end | per-episode outputs (runs, episodes), NaN after a run stopped; history.npz also `eval_episode` and the periodic evaluations `eval_*` (runs, evaluations) |
 | runs.json | at the end | one summary per run (`summaries`) |
 | params.npz | at the end | every run's final actor and critic parameters |

@@ -53,7 +53,7 @@ def test_numpy_baseline_matches_the_jax_trainer(x64):
     traj = rollout.Trajectory(obs=jnp.asarray(obs), d_hat=jnp.asarray(d_hat), voltage=jnp.zeros(n),
                               eta_next=jnp.zeros(n), reward=jnp.asarray(rew), final=jnp.zeros(2))
     params = {"actor": _to_flax(actor), "critic": _to_flax(critic)}
-    (loss, g0_jax), grads = jax.jit(jax.value_and_grad(
+    (loss, (g0_jax, _)), grads = jax.jit(jax.value_and_grad(
         lambda p: train.loss_fn(cfg, p, jnp.asarray(1.0), traj), has_aux=True))(params)
     assert grads["actor"]["Dense_0"]["kernel"].dtype == jnp.float64
     np.testing.assert_allclose(la + lc, loss, rtol=1e-10)

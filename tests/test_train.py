@@ -1,6 +1,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 import pytest
 
 from aerojax import env, evaluate, networks, rollout, stopping, sweep, train
@@ -140,3 +141,22 @@ def test_the_stopping_rule_sees_the_return_it_is_told_to():
         g0 = prog.history[i, :, 0]
         ok = np.isfinite(g0)
         assert np.all(full[ok] < g0[ok])  # the plain sum of negative rewards is below G_0 (gamma < 1)
+
+
+def test_the_diagnostics_are_the_gradients_before_clipping():
+    """Episode 1's logged gradient norms equal those of jax.grad of the loss computed on its own;
+    a vanilla REINFORCE run's critic gradient is exactly 0 (its loss weight is 0); |mu| stays
+    within the bound."""
+    _, prog, _ = sweep.run(CFG, RUNS, devices=2, host=QUIET, max_chunks=1)
+    init = sweep.init_states(CFG, RUNS, 2)[0]
+    col = {k: train.OUTPUTS.index(k) for k in ("grad_norm_actor", "grad_norm_critic", "critic_rmse", "mu_abs_max")}
+    for i, r in enumerate(RUNS):
+        s = jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[i]), init)
+        traj = train.collect(CFG, s.params["actor"], s.key, s.episode)
+        grads, (_, diag) = jax.grad(lambda p: train.loss_fn(CFG, p, s.w_baseline, traj), has_aux=True)(s.params)
+        h = prog.history[i, 0]
+        assert h[col["grad_norm_actor"]] == pytest.approx(float(optax.tree.norm(grads["actor"])), rel=1e-3)
+        assert h[col["grad_norm_critic"]] == pytest.approx(float(optax.tree.norm(grads["critic"])), rel=1e-3, abs=1e-12)
+        assert h[col["critic_rmse"]] == pytest.approx(float(diag[0]), rel=1e-3)
+        assert (h[col["grad_norm_critic"]] == 0.0) == (r["algo"] == "reinforce")
+        assert np.all(prog.history[i, :10, col["mu_abs_max"]] <= CFG.net.mean_bound)

@@ -40,10 +40,13 @@ from aerojax.fields import FRACTION, NONNEG_INT, POSITIVE, POSITIVE_INT, UNIT, o
 
 RUNNING, EARLY_STOP, BUDGET, DIVERGED = 0, 1, 2, 3
 REASONS = {RUNNING: "running", EARLY_STOP: "early_stop", BUDGET: "budget", DIVERGED: "diverged"}
-OUTPUTS = ("return", "steady_rmse", "log_std", "return_sum")
+OUTPUTS = ("return", "steady_rmse", "log_std", "return_sum",
+           "grad_norm_actor", "grad_norm_critic", "critic_rmse", "mu_abs_mean", "mu_abs_max")
 """Per-episode outputs of a chunk, in order: G_0 (discounted), RMS tracking error at the control
 instants with t >= steady_after (rad), log sigma after the update, the undiscounted sum of the
-episode's rewards."""
+episode's rewards; diagnostics: the global norms of the actor's and the critic's gradients before
+clipping, the critic's RMS error against G_t (units of return), the mean and the largest |mu| of
+the episode (rad/s^2; near mean_bound the bounded mean saturates)."""
 EVAL_OUTPUTS = ("eval_return", "eval_return_sum", "eval_steady_rmse")
 """Outputs of the periodic deterministic evaluation, each a mean over the eval_runs episodes: the
 discounted return G_0, the undiscounted return, the steady RMSE at the control instants (rad)."""
@@ -176,31 +179,35 @@ def collect(cfg: TrainConfig, actor_params, key: jax.Array, n: jax.Array) -> rol
 
 
 def loss_fn(cfg: TrainConfig, params: dict, w_baseline: jax.Array,
-            traj: rollout.Trajectory) -> tuple[jax.Array, jax.Array]:
-    """Actor loss (11) plus w_baseline * critic loss (12) for one episode; aux = G_0."""
+            traj: rollout.Trajectory) -> tuple[jax.Array, tuple[jax.Array, jax.Array]]:
+    """Actor loss (11) plus w_baseline * critic loss (12) for one episode; aux = (G_0, the
+    diagnostics (critic RMS error, mean |mu|, max |mu|))."""
     mu, log_std = networks.actor_apply(cfg.net, params["actor"], traj.obs)
     values = networks.critic_apply(cfg.net, params["critic"], traj.obs)
     weights, g = losses.policy_weights(traj.reward, values, w_baseline, cfg.gamma, cfg.gae_beta)
     la = losses.actor_loss(losses.gaussian_log_prob(traj.d_hat, mu, log_std), weights)
     lc = losses.critic_loss(values, g, cfg.net.value_scale)
-    return la + w_baseline * lc, g[0]
+    diag = jnp.stack([jnp.sqrt(jnp.mean((values - g) ** 2)), jnp.mean(jnp.abs(mu)), jnp.max(jnp.abs(mu))])
+    return la + w_baseline * lc, (g[0], jax.lax.stop_gradient(diag))
 
 
 def _finite(tree) -> jax.Array:
     return jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)]))
 
 
-def update(cfg: TrainConfig, s: TrainState) -> tuple[TrainState, rollout.Trajectory, jax.Array]:
+def update(cfg: TrainConfig, s: TrainState) -> tuple[TrainState, rollout.Trajectory, jax.Array, jax.Array]:
     """Episode s.episode of a run and one optimiser step: (state with new parameters and Adam
-    states, the episode's trajectory, its return G_0). Stopping state and status are unchanged."""
+    states, the episode's trajectory, its return G_0, the diagnostics of OUTPUTS[4:]). Stopping
+    state and status are unchanged."""
     traj = collect(cfg, s.params["actor"], s.key, s.episode)
-    grads, g0 = jax.grad(lambda p: loss_fn(cfg, p, s.w_baseline, traj), has_aux=True)(s.params)
+    grads, (g0, diag) = jax.grad(lambda p: loss_fn(cfg, p, s.w_baseline, traj), has_aux=True)(s.params)
+    norms = jnp.stack([optax.tree.norm(grads["actor"]), optax.tree.norm(grads["critic"])])
     opt = optimiser(s.kappa, cfg)
     upd_a, opt_a = opt.update(grads["actor"], s.opt_actor, s.params["actor"])
     upd_c, opt_c = opt.update(grads["critic"], s.opt_critic, s.params["critic"])
     params = {"actor": optax.apply_updates(s.params["actor"], upd_a),
               "critic": optax.apply_updates(s.params["critic"], upd_c)}
-    return s.replace(params=params, opt_actor=opt_a, opt_critic=opt_c), traj, g0
+    return s.replace(params=params, opt_actor=opt_a, opt_critic=opt_c), traj, g0, jnp.concatenate([norms, diag])
 
 
 def decide(cfg: TrainConfig, old: TrainState, new: TrainState, traj: rollout.Trajectory,
@@ -219,20 +226,21 @@ def decide(cfg: TrainConfig, old: TrainState, new: TrainState, traj: rollout.Tra
                         old.replace(stop=stop, reason=reason))
 
 
-def summary(cfg: TrainConfig, traj: rollout.Trajectory, g0: jax.Array, s: TrainState) -> jax.Array:
+def summary(cfg: TrainConfig, traj: rollout.Trajectory, g0: jax.Array, s: TrainState,
+            diag: jax.Array) -> jax.Array:
     """The logged outputs of one episode, in the order of OUTPUTS: G_0, steady RMSE at the control
     instants (metrics.steady_rmse with t >= steady_after), log sigma after the decision, the
-    undiscounted return."""
+    undiscounted return, then the diagnostics `diag` of `update`."""
     steady_rmse = metrics.steady_rmse(rollout.control_times(cfg.spec), traj.error, cfg.steady_after)
-    return jnp.stack([g0, steady_rmse, s.params["actor"]["log_std"], jnp.sum(traj.reward)])
+    return jnp.concatenate([jnp.stack([g0, steady_rmse, s.params["actor"]["log_std"], jnp.sum(traj.reward)]), diag])
 
 
 def train_episode(cfg: TrainConfig, s: TrainState) -> tuple[TrainState, jax.Array]:
     """One episode and one update of one run; returns (new state, outputs (len(OUTPUTS),)).
     A run that had already stopped is returned unchanged, with NaN outputs."""
-    updated, traj, g0 = update(cfg, s)
+    updated, traj, g0, diag = update(cfg, s)
     new = decide(cfg, s, updated, traj, g0)
-    out = summary(cfg, traj, g0, new)
+    out = summary(cfg, traj, g0, new, diag)
     frozen = s.reason != RUNNING
     new = jax.tree.map(lambda a, b: jnp.where(frozen, b, a), new, s)
     return new, jnp.where(frozen, jnp.nan, out)
