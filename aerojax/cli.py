@@ -84,9 +84,9 @@ def add_config_flags(p: argparse.ArgumentParser, cls, dest: str) -> None:
                 p.add_argument(name, dest=key, action="store_true", default=False, help=meta["help"])
             continue
         kw = {"nargs": meta["nargs"]} if "nargs" in meta else {}
-        if "metavar" in meta:
-            kw["metavar"] = meta["metavar"]
         dom = meta.get("domain")
+        kw["metavar"] = meta.get("metavar") or (
+            "{" + ",".join(dom.choices) + "}" if dom is not None and dom.choices else name[2:].replace("-", "_").upper())
         kind = type(default[0] if isinstance(default, tuple) else default) if default is not None else str
         p.add_argument(name, dest=key, type=value_type(dom, kind), default=default,
                        help=f"{meta['help']}" + ("" if default is None or "default" in meta["help"]
