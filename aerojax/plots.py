@@ -53,7 +53,8 @@ def response(results: dict[str, dict[str, np.ndarray]], path, title: str = "") -
 
 def eval_figure(episodes: np.ndarray, steady_rmse: np.ndarray, runs: list[dict], path) -> None:
     """The periodic deterministic evaluation: steady RMSE (rad, log scale) of the mean policy
-    against training episodes, per (algorithm, learning rate), mean over seeds with a min-max band."""
+    against training episodes, per (algorithm, learning rate): the median over seeds (one collapsed
+    seed would dominate a mean on this log scale) with a min-max band."""
     groups: dict[tuple, list[int]] = {}
     for i, r in enumerate(runs):
         groups.setdefault((r["algo"], r["lr"]), []).append(i)
@@ -64,7 +65,7 @@ def eval_figure(episodes: np.ndarray, steady_rmse: np.ndarray, runs: list[dict],
         v = steady_rmse[idx]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
-            m, lo, hi = np.nanmean(v, 0), np.nanmin(v, 0), np.nanmax(v, 0)
+            m, lo, hi = np.nanmedian(v, 0), np.nanmin(v, 0), np.nanmax(v, 0)
         colour = cmap(lrs.index(lr) / max(len(lrs) - 1, 1) * 0.85)
         label = f"{'REINFORCE-with-baseline' if algo == 'baseline' else 'REINFORCE'}, lr {lr:g}"
         ax.plot(episodes, m, "-" if algo == "baseline" else "--", color=colour, lw=1.2, label=label)
