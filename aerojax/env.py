@@ -30,6 +30,7 @@ Gymnasium wrapper all use them), stepping the environment in a Python loop repro
 arguments instead give the same numbers to float32 rounding. The Models (M_b g D_m / I_p and
 2 K_v D_t / I_p for plant and controller) are computed before the barrier so that they are folded
 into constants rather than recomputed every control period.
+
 `done` is true at the time limit (`truncated`, T = duration / control_dt steps) or when the pitch
 leaves +-alpha_limit or stops being finite (`diverged`). The plant is deterministic: `key` is not
 used by the step today; it is the place for sensor noise.
@@ -48,6 +49,7 @@ from aerojax import controller as ctl
 from aerojax import disturbance as dist_mod
 from aerojax import plant
 from aerojax import reference as ref_mod
+from aerojax.fields import POSITIVE, POSITIVE_INT, param
 
 
 ALPHA0_RANGE = (math.pi / 6, math.pi / 3)
@@ -64,9 +66,9 @@ REWARD_TIME_UNIT = 1.0
 class EpisodeSpec:
     """Static timing of an episode: duration (s), control period (s), RK4 substeps per period."""
 
-    duration: float = dataclasses.field(default=60.0, metadata={"help": "episode length, s (paper: 60)"})
-    control_dt: float = dataclasses.field(default=0.1, metadata={"help": "control period, s (paper: 0.1, 10 Hz)"})
-    substeps: int = dataclasses.field(default=10, metadata={"help": "RK4 steps per control period (paper: 10, 100 Hz)"})
+    duration: float = param(60.0, "episode length, s (paper: 60)", POSITIVE)
+    control_dt: float = param(0.1, "control period, s (paper: 0.1, 10 Hz)", POSITIVE)
+    substeps: int = param(10, "RK4 steps per control period (paper: 10, 100 Hz)", POSITIVE_INT)
 
     @property
     def steps(self) -> int:
