@@ -150,9 +150,29 @@ def training_parser(prog: str, description: str, default_out: str) -> Parser:
                    help="continue the training saved in DIR with its saved configuration (training flags are "
                         "ignored; --no-progress and --tensorboard apply)")
     p.add_argument("--seed", type=value_type(fields.NONNEG_INT), default=0, help="first seed (default 0)")
+    p.add_argument("--preset", choices=sorted(train.PRESETS), default=None,
+                   help="start from a named set of training values, then apply the other flags: paper = the "
+                        "stopping rule read literally (window 400, patience 400, absolute delta 500 on each "
+                        "episode's G_0)")
     add_config_flags(p, train.TrainConfig, "train")
     add_config_flags(p, sweep.HostConfig, "host")
     return p
+
+
+def parse_training(p: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
+    """Parse a training parser's flags; with --preset NAME the TrainConfig flags default to the
+    preset's values, so explicit flags still override them."""
+    known, _ = p.parse_known_args(argv)
+    if known.preset is not None:
+        cfg = train.preset(known.preset)
+        values = {}
+        for path, _f in fields.documented(train.TrainConfig):
+            v = cfg
+            for part in path.split("."):
+                v = getattr(v, part)
+            values["train__" + path.replace(".", "__")] = v
+        p.set_defaults(**values)
+    return p.parse_args(argv)
 
 
 def training_config(args: argparse.Namespace) -> train.TrainConfig:
@@ -173,6 +193,12 @@ def check_training(args: argparse.Namespace, host: sweep.HostConfig) -> None:
     cfg = training_config(args)
     if args.resume is None and cfg.eval_every % cfg.chunk and cfg.eval_every < cfg.episodes:
         raise UsageError("--eval-every", cfg.eval_every, f"a multiple of --chunk ({cfg.chunk}), or 0")
+    if args.resume is None and cfg.stop_return == "eval":
+        if not cfg.eval_every:
+            raise UsageError("--eval-every", 0, "a positive number of episodes with --stop-return eval")
+        for flag, n in (("--window", cfg.stop.window), ("--patience", cfg.stop.patience)):
+            if n % cfg.eval_every:
+                raise UsageError(flag, n, f"a multiple of --eval-every ({cfg.eval_every}) with --stop-return eval")
 
 
 def _resume_setup(args: argparse.Namespace):
@@ -238,7 +264,7 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--lr", type=value_type(fields.POSITIVE), nargs="+", default=[1e-4],
                    help="initial learning rate(s) kappa (default 1e-4)")
     p.add_argument("--seeds", type=value_type(fields.POSITIVE_INT), default=1, help="seeds per learning rate (default 1)")
-    args = p.parse_args(argv)
+    args = parse_training(p, argv)
     return run_training(args, sweep.grid([args.algo], args.lr, args.seeds, args.seed), "train")
 
 
@@ -250,7 +276,7 @@ def sweep_main(argv: list[str] | None = None) -> int:
     p.add_argument("--lrs", type=value_type(fields.POSITIVE), nargs="+", default=list(sweep.PAPER_LRS),
                    help="initial learning rates (default 1e-3 1e-4 1e-5)")
     p.add_argument("--seeds", type=value_type(fields.POSITIVE_INT), default=3, help="seeds per setting (default 3)")
-    args = p.parse_args(argv)
+    args = parse_training(p, argv)
     return run_training(args, sweep.grid(args.algos, args.lrs, args.seeds, args.seed), "sweep")
 
 

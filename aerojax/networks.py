@@ -12,7 +12,11 @@ Choices the paper leaves open (each a field of `NetConfig`):
   [-10, 10]) and `mean_slope` = 1 (unit slope at zero; 10 gives mu = 10 tanh(raw));
 - log sigma: one learnable scalar initialised to 0 (the paper), so sigma = 1 rad/s^2 at first;
 - critic output: V = value_scale * raw with value_scale = 100 (returns are O(-100) to O(-1000);
-  an O(1) network output then reaches them within a few hundred Adam steps).
+  an O(1) network output then reaches them within a few hundred Adam steps);
+- critic input: the state s only (the paper's V(s)); `critic_time` = True (an option against the
+  late collapse, REPORT.md) adds the episode's elapsed fraction t / duration as a fifth input: the
+  reward (15) depends on t explicitly and the horizon is finite, so the true value is a function of
+  (s, t) that a critic of s alone can only average over time.
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ class NetConfig:
         (1.0, 1.0, 1.0, 1.0), "divisors of the 4 state components before the networks (default 1 1 1 1)",
         POSITIVE, nargs=4)
     actor_out_gain: float = param(0.01, "orthogonal-init gain of the actor's last layer (default 0.01)", POSITIVE)
+    critic_time: bool = param(False, "the critic also sees t / duration (default: V(s) as the paper)")
 
 
 def _torso(x: jax.Array, hidden: tuple[int, ...]) -> jax.Array:
@@ -64,13 +69,17 @@ class Actor(nn.Module):
 
 
 class Critic(nn.Module):
-    """V(s), the state-value baseline (units of return)."""
+    """V(s) (or V(s, t) with cfg.critic_time), the state-value baseline (units of return); `tau`
+    is the elapsed fraction t / duration of the episode, used only with cfg.critic_time."""
 
     cfg: NetConfig = NetConfig()
 
     @nn.compact
-    def __call__(self, obs: jax.Array) -> jax.Array:
-        x = _torso(obs / jnp.asarray(self.cfg.obs_scale, obs.dtype), self.cfg.hidden)
+    def __call__(self, obs: jax.Array, tau: jax.Array | None = None) -> jax.Array:
+        x = obs / jnp.asarray(self.cfg.obs_scale, obs.dtype)
+        if self.cfg.critic_time:
+            x = jnp.concatenate([x, jnp.broadcast_to(tau, x.shape[:-1])[..., None].astype(x.dtype)], axis=-1)
+        x = _torso(x, self.cfg.hidden)
         raw = nn.Dense(1, kernel_init=nn.initializers.orthogonal(1.0))(x)[..., 0]
         return self.cfg.value_scale * raw
 
@@ -79,7 +88,8 @@ def init_params(key: jax.Array, cfg: NetConfig) -> dict:
     """{'actor': ..., 'critic': ...} parameter pytrees for one agent."""
     k_a, k_c = jax.random.split(key)
     obs = jnp.zeros((4,), jnp.float32)
-    return {"actor": Actor(cfg).init(k_a, obs)["params"], "critic": Critic(cfg).init(k_c, obs)["params"]}
+    return {"actor": Actor(cfg).init(k_a, obs)["params"],
+            "critic": Critic(cfg).init(k_c, obs, jnp.zeros((), jnp.float32))["params"]}
 
 
 def actor_apply(cfg: NetConfig, actor_params, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -98,6 +108,9 @@ def d_hat_deploy(cfg: NetConfig, actor_params, obs: jax.Array) -> jax.Array:
     return actor_apply(cfg, actor_params, obs)[0]
 
 
-def critic_apply(cfg: NetConfig, critic_params, obs: jax.Array) -> jax.Array:
-    """V(s) for obs of shape (..., 4)."""
-    return Critic(cfg).apply({"params": critic_params}, obs)
+def critic_apply(cfg: NetConfig, critic_params, obs: jax.Array, tau: jax.Array | None = None) -> jax.Array:
+    """V(s) for obs of shape (..., 4); with cfg.critic_time V(s, t) with tau = t / duration of
+    the shape of obs[..., 0] (required then)."""
+    if cfg.critic_time and tau is None:
+        raise ValueError("critic_time: the critic needs tau = t / duration")
+    return Critic(cfg).apply({"params": critic_params}, obs, tau)

@@ -37,14 +37,16 @@ from aerojax.fields import NONNEG, POSITIVE_INT, one_of, param
 
 @dataclasses.dataclass(frozen=True)
 class StopRule:
-    """Window W (episodes), patience P (episodes), threshold delta (units of return)."""
+    """Window W (episodes), patience P (episodes), threshold delta (in the unit of delta_mode).
+    The defaults are aerojax's (REPORT.md, "The stopping rule"); `PAPER` is the paper's reading."""
 
-    window: int = param(400, "early-stopping window W, episodes (paper: 400)", POSITIVE_INT)
-    patience: int = param(400, "early-stopping patience P, episodes (paper: 400)", POSITIVE_INT)
-    delta: float = param(500.0, "minimum Wasserstein improvement delta (paper: 500, in units of return)", NONNEG)
-    delta_mode: str = param("absolute", "what delta is measured in: absolute (units of return, the paper), "
-                                        "relative (a fraction of |mean| of the best window) or spread (its std)",
-                            one_of("absolute", "relative", "spread"))
+    window: int = param(2000, "early-stopping window W, episodes (default 2000; paper: 400)", POSITIVE_INT)
+    patience: int = param(2000, "early-stopping patience P, episodes (default 2000; paper: 400)", POSITIVE_INT)
+    delta: float = param(0.01, "minimum Wasserstein improvement delta, in the unit of --delta-mode "
+                               "(default 0.01; paper: 500 units of return)", NONNEG)
+    delta_mode: str = param("relative", "what delta is measured in: absolute (units of return, the paper), "
+                                        "relative (a fraction of |mean| of the best window; default) or spread "
+                                        "(its std)", one_of("absolute", "relative", "spread"))
 
     def can_fire(self, episodes: int) -> bool:
         """Whether the rule can stop a run within a budget of `episodes` (earliest stop: W + P)."""
@@ -62,6 +64,10 @@ class StopState:
     n_best: jax.Array
     stopped: jax.Array
     stop_episode: jax.Array
+
+
+PAPER = StopRule(window=400, patience=400, delta=500.0, delta_mode="absolute")
+"""The paper's rule read literally: window 400, patience 400, delta_mean = 500 units of return."""
 
 
 def init(rule: StopRule) -> StopState:

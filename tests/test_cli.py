@@ -25,7 +25,7 @@ def test_train_then_evaluate_the_checkpoint(tmp_path):
     out = tmp_path / "tr"
     tb = tmp_path / "tb"
     rc = cli.train_main(["--lr", "1e-3", "1e-4", "--episodes", "20", "--window", "10", "--patience", "10",
-                         "--chunk", "10", "--out", str(out), "--no-progress", "--tensorboard", str(tb)])
+                         "--stop-return", "discounted", "--chunk", "10", "--out", str(out), "--no-progress", "--tensorboard", str(tb)])
     assert rc == 0
     # metrics.csv and the TensorBoard scalars hold exactly the per-episode history
     hist = np.load(out / "history.npz")
@@ -42,7 +42,7 @@ def test_train_then_evaluate_the_checkpoint(tmp_path):
             tb_run = scalars[f"{name}/{tag}"]
             np.testing.assert_array_equal([tb_run[e] for e in range(1, 21)], hist[name][i])
     cfg = json.loads((out / "config.json").read_text())
-    assert cfg["devices"] == 2 and cfg["train"]["gamma"] == 0.999 and cfg["train"]["stop"]["delta"] == 500.0
+    assert cfg["devices"] == 2 and cfg["train"]["gamma"] == 0.999 and cfg["train"]["stop"]["delta"] == 0.01
     runs = json.loads((out / "runs.json").read_text())
     assert [(r["algo"], r["lr"], r["seed"]) for r in runs] == [("baseline", 1e-3, 0), ("baseline", 1e-4, 0)]
     assert all(r["stop_reason"] in ("budget", "early_stop") and r["stop_episode"] == 20 and not r["non_finite"] for r in runs)
@@ -70,6 +70,17 @@ def test_a_budget_shorter_than_the_stopping_window_just_runs(tmp_path, capsys):
     out = tmp_path / "short"
     assert cli.train_main(["--episodes", "30", "--chunk", "10", "--out", str(out), "--no-progress"]) == 0
     err = [line for line in capsys.readouterr().err.splitlines() if "early stopping" in line]
-    assert len(err) == 1 and "cannot fire" in err[0] and "800" in err[0], err
+    assert len(err) == 1 and "cannot fire" in err[0] and "4000" in err[0], err
     runs = json.loads((out / "runs.json").read_text())
     assert runs[0]["stop_reason"] == "budget" and runs[0]["episodes"] == 30
+
+
+def test_the_paper_preset_is_the_literal_rule_and_flags_still_override():
+    p = cli.training_parser("x", "x", "runs/x")
+    cfg = cli.training_config(cli.parse_training(p, ["--preset", "paper"]))
+    assert cfg == train.preset("paper")
+    assert (cfg.stop.window, cfg.stop.patience, cfg.stop.delta, cfg.stop.delta_mode) == (400, 400, 500.0, "absolute")
+    assert cfg.stop_return == "discounted" and train.TrainConfig().stop_return == "eval"
+    p = cli.training_parser("x", "x", "runs/x")
+    cfg = cli.training_config(cli.parse_training(p, ["--preset", "paper", "--delta", "7", "--episodes", "900"]))
+    assert cfg.stop.delta == 7.0 and cfg.stop.window == 400 and cfg.episodes == 900

@@ -56,7 +56,7 @@ def test_convergence_episode_on_a_known_curve():
 
 
 def test_posthoc_stop_equals_the_rule_inside_training():
-    rule = stopping.StopRule(window=20, patience=20, delta=3.0)
+    rule = stopping.StopRule(window=20, patience=20, delta=3.0, delta_mode="absolute")
     rng = np.random.default_rng(0)
     r = np.concatenate([np.linspace(-200, -100, 200), np.full(300, -100.0)]) + rng.normal(0, 1, 500)
     ep = stopping.stop_episode(r, rule)

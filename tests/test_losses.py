@@ -68,3 +68,34 @@ def test_mean_slope_scales_the_bounded_mean_at_zero_only():
     np.testing.assert_allclose(mu10, 10.0 * mu1, rtol=1e-3)  # |mu| << bound: linear part of tanh
     sat, _ = networks.actor_apply(networks.NetConfig(mean_slope=10.0), big, obs)
     assert np.all(np.abs(np.asarray(sat)) <= 10.0) and np.max(np.abs(np.asarray(sat))) > 9.9
+
+
+def test_a_critic_that_sees_time_can_fit_a_value_that_depends_on_time():
+    """critic_time adds tau = t / duration as an input. On a target that depends on t alone (the
+    state is the same at every step, as when the pitch sits on the reference), V(s) can at best
+    fit the target's mean, V(s, t) fits the target itself."""
+    import optax
+    tau = jnp.linspace(0.0, 1.0, 600, endpoint=False)
+    obs = jnp.zeros((600, 4))
+    target = -100.0 * (1.0 - tau)  # e.g. the return still to come falls linearly to 0
+    errs = {}
+    for with_time in (False, True):
+        cfg = networks.NetConfig(critic_time=with_time)
+        params = networks.init_params(jax.random.PRNGKey(0), cfg)["critic"]
+        opt = optax.adam(1e-3)
+        state = opt.init(params)
+
+        @jax.jit
+        def step(p, s):
+            g = jax.grad(lambda q: losses.critic_loss(networks.critic_apply(cfg, q, obs, tau), target, 100.0))(p)
+            u, s = opt.update(g, s, p)
+            return optax.apply_updates(p, u), s
+
+        for _ in range(1500):
+            params, state = step(params, state)
+        v = networks.critic_apply(cfg, params, obs, tau)
+        errs[with_time] = float(jnp.sqrt(jnp.mean((v - target) ** 2)))
+    assert errs[False] == pytest.approx(float(jnp.std(target)), rel=0.02)  # the mean, nothing more
+    assert errs[True] < 0.05 * errs[False], errs
+    with pytest.raises(ValueError, match="tau"):
+        networks.critic_apply(networks.NetConfig(critic_time=True), params, obs)

@@ -18,7 +18,8 @@ QUIET = sweep.HostConfig(progress=False)
 
 PY = [sys.executable, "-m"]
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
-SMALL = ["--episodes", "20", "--window", "10", "--patience", "10", "--chunk", "10", "--no-progress"]
+SMALL = ["--episodes", "20", "--window", "10", "--patience", "10", "--chunk", "10", "--stop-return", "discounted",
+         "--no-progress"]
 
 
 def _cli(module, args, capsys):
@@ -42,6 +43,8 @@ def trained(tmp_path_factory):
     (["--gamma", "1.5"], "--gamma"), (["--gae-beta", "-0.1"], "--gae-beta"),
     (["--window", "0"], "--window"), (["--delta", "-1"], "--delta"), (["--hidden", "64", "x"], "--hidden"),
     (["--devices", "64"], "--devices"), (["--chunk", "0"], "--chunk"), (["--chunk", "30"], "--eval-every"),
+    (["--stop-return", "eval", "--eval-every", "0"], "--eval-every"),
+    (["--stop-return", "eval", "--window", "450"], "--window"), (["--stop-return", "best"], "--stop-return"),
 ])
 def test_bad_training_flags_exit_2_with_one_line(args, field, capsys, tmp_path):
     code, err = _cli("train", [*args, "--out", str(tmp_path / "o")], capsys)
@@ -97,7 +100,8 @@ def test_errors_come_before_any_compilation_and_without_traceback(tmp_path):
 
 
 SPEC = env.EpisodeSpec(duration=20.0)
-CFG = train.TrainConfig(episodes=30, chunk=10, spec=SPEC, stop=stopping.StopRule(10, 10, 5.0))
+CFG = train.TrainConfig(episodes=30, chunk=10, spec=SPEC, stop_return="discounted",
+                        stop=stopping.StopRule(10, 10, 5.0, "absolute"))
 
 
 def test_a_diverging_run_is_frozen_and_leaves_the_others_bit_identical():
@@ -124,8 +128,9 @@ def test_a_pitch_beyond_its_bound_counts_as_divergence():
     assert all(s["stop_reason"] == "diverged" and s["stop_episode"] == 1 for s in summ)
 
 
-TRAIN = ["--lr", "1e-4", "3e-4", "--episodes", "400", "--window", "100", "--patience", "100", "--delta", "1",
-         "--chunk", "10", "--checkpoint-every", "10", "--no-progress"]
+TRAIN = ["--lr", "1e-4", "3e-4", "--episodes", "400", "--window", "100", "--patience", "100", "--delta", "0.1",
+         "--eval-every", "50", "--chunk", "10", "--checkpoint-every", "10", "--no-progress"]
+# the default eval reading: the 3e-4 run stops at episode 300 on its evaluations, the other trains 400
 
 
 def _train_proc(out, extra=()):

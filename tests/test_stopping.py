@@ -42,7 +42,7 @@ def test_wasserstein_matches_scipy():
 
 
 def test_stops_on_a_plateau_not_while_improving():
-    rule = stopping.StopRule(window=50, patience=50, delta=5.0)
+    rule = stopping.StopRule(window=50, patience=50, delta=5.0, delta_mode="absolute")
     rng = np.random.default_rng(1)
     n = np.arange(1500)
     rising = -500.0 + 0.5 * n + rng.normal(0, 3, n.size)  # +25 per window: improves every few episodes
@@ -54,13 +54,13 @@ def test_stops_on_a_plateau_not_while_improving():
 
 
 def test_earliest_stop_is_window_plus_patience():
-    rule = stopping.StopRule(window=40, patience=30, delta=500.0)
+    rule = stopping.StopRule(window=40, patience=30, delta=500.0, delta_mode="absolute")
     flat = np.full(200, -100.0)
     assert _jax_rule(flat, rule)[0] == 70
 
 
 def test_a_drop_is_not_an_improvement():
-    rule = stopping.StopRule(window=20, patience=20, delta=5.0)
+    rule = stopping.StopRule(window=20, patience=20, delta=5.0, delta_mode="absolute")
     falling = -100.0 - 2.0 * np.arange(300)
     assert _jax_rule(falling, rule)[0] == 40
 
@@ -72,7 +72,7 @@ def test_agrees_with_the_plain_reference(seed):
     drift = rng.uniform(0, 0.3)
     r = np.cumsum(rng.normal(drift, 2.0, 800)) - 300
     r = r.astype(np.float32).astype(np.float64)
-    got, _ = _jax_rule(r, stopping.StopRule(window, patience, delta))
+    got, _ = _jax_rule(r, stopping.StopRule(window, patience, delta, "absolute"))
     assert got == _reference_rule(r, window, patience, delta)
 
 
@@ -86,7 +86,7 @@ def test_relative_and_spread_thresholds_are_scale_free():
         rule = stopping.StopRule(window=100, patience=100, delta=delta, delta_mode=mode)
         a, b = stopping.stop_episode(r, rule), stopping.stop_episode(10.0 * r, rule)
         assert a is not None and a == b and 200 < a < 3000, (mode, a, b)
-    absolute = stopping.StopRule(window=100, patience=100, delta=2.0)
+    absolute = stopping.StopRule(window=100, patience=100, delta=2.0, delta_mode="absolute")
     assert stopping.stop_episode(r, absolute) != stopping.stop_episode(10.0 * r, absolute)
 
 

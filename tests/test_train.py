@@ -9,7 +9,8 @@ from aerojax import env, evaluate, networks, rollout, stopping, sweep, train
 QUIET = sweep.HostConfig(progress=False)
 
 SHORT = env.EpisodeSpec(duration=20.0)
-CFG = train.TrainConfig(episodes=40, chunk=10, spec=SHORT, stop=stopping.StopRule(window=10, patience=10, delta=5.0))
+CFG = train.TrainConfig(episodes=40, chunk=10, spec=SHORT, stop_return="discounted",
+                        stop=stopping.StopRule(window=10, patience=10, delta=5.0, delta_mode="absolute"))
 RUNS = sweep.grid(["baseline", "reinforce"], [1e-3, 1e-4], 1)
 
 
@@ -68,7 +69,7 @@ def test_a_stopped_run_is_frozen_while_the_others_go_on():
 
 
 def test_early_stopping_ends_runs_and_the_program():
-    cfg = train.TrainConfig(**{**CFG.__dict__, "episodes": 200, "stop": stopping.StopRule(10, 10, 1e9)})
+    cfg = train.TrainConfig(**{**CFG.__dict__, "episodes": 200, "stop": stopping.StopRule(10, 10, 1e9, "absolute")})
     st, prog, summ = sweep.run(cfg, RUNS, devices=2, host=QUIET)
     assert all(s["stop_reason"] == "early_stop" and s["stop_episode"] == 20 for s in summ)
     assert prog.next_chunk == 2  # the host loop ended once every run had stopped
@@ -88,7 +89,7 @@ def test_the_chunk_compiles_once():
 @pytest.mark.slow
 def test_baseline_learns_to_cut_the_fl_steady_error():
     """300 episodes of REINFORCE-with-baseline at lr 1e-4 on the paper's task."""
-    cfg = train.TrainConfig(chunk=100)  # paper horizon and stopping; three chunks only
+    cfg = train.TrainConfig(chunk=100)  # default horizon and stopping; three chunks only
     st, prog, _ = sweep.run(cfg, sweep.grid(["baseline"], [1e-4], 1), devices=1, host=QUIET, max_chunks=3)
     ret = prog.history[0, :300, 0]
     assert ret[-50:].mean() > ret[:50].mean() + 20.0, (ret[:50].mean(), ret[-50:].mean())
@@ -141,6 +142,32 @@ def test_the_stopping_rule_sees_the_return_it_is_told_to():
         g0 = prog.history[i, :, 0]
         ok = np.isfinite(g0)
         assert np.all(full[ok] < g0[ok])  # the plain sum of negative rewards is below G_0 (gamma < 1)
+
+
+def test_the_eval_reading_stops_on_the_periodic_evaluations():
+    """stop_return = "eval": the rule sees G_0 of the periodic deterministic evaluations (window
+    and patience in evaluations). Each run stops at the evaluation where the rule, applied
+    afterwards to the evaluations of the same runs trained without stopping, fires; up to there
+    the two trainings are identical (the rule only ends runs)."""
+    rule = stopping.StopRule(window=20, patience=20, delta=0.02, delta_mode="relative")
+    cfg = train.TrainConfig(**{**CFG.__dict__, "episodes": 100, "eval_every": 10, "eval_runs": 2,
+                               "stop_return": "eval", "stop": rule})
+    full = train.TrainConfig(**{**cfg.__dict__, "stop": stopping.StopRule(20, 200, 0.02, "relative")})
+    _, a, summ = sweep.run(cfg, RUNS, devices=2, host=QUIET)
+    _, b, _ = sweep.run(full, RUNS, devices=2, host=QUIET)
+    er = train.eval_rule(cfg)
+    assert (er.window, er.patience) == (2, 2)
+    stops = []
+    for i, s in enumerate(summ):
+        ev = b.evals[i, 1:, 0]  # the evaluations after 10, 20, ... episodes
+        e = stopping.stop_episode(ev, er)
+        want = min(10 * e, 100) if e is not None else 100
+        assert s["stop_episode"] == want and s["stop_reason"] == ("early_stop" if want < 100 else "budget")
+        np.testing.assert_array_equal(a.history[i, :want], b.history[i, :want])
+        np.testing.assert_array_equal(a.evals[i, : want // 10 + 1], b.evals[i, : want // 10 + 1])
+        assert np.all(np.isnan(a.history[i, want:, 0]))
+        stops.append(want)
+    assert min(stops) < 100  # the rule fired in this configuration (else the test shows nothing)
 
 
 def test_the_diagnostics_are_the_gradients_before_clipping():

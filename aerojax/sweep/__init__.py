@@ -26,6 +26,7 @@ import sys
 from typing import Callable
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
@@ -74,10 +75,19 @@ def chunk_program(cfg: train.TrainConfig, devices: int):
 
 @functools.lru_cache(maxsize=8)
 def eval_program(cfg: train.TrainConfig, devices: int):
-    """The jitted periodic evaluation of all runs: state -> (runs, len(EVAL_OUTPUTS))."""
+    """The jitted periodic evaluation of all runs: (state, decide) -> (state, (runs,
+    len(EVAL_OUTPUTS))); with decide true (any evaluation after training episodes) the state has
+    seen the evaluation through train.eval_decide (a no-op unless stop_return = "eval")."""
     mesh = make_mesh(devices)
-    body = jax.vmap(lambda s: train.evaluate_policy(cfg, s.params["actor"]))
-    return jax.jit(jax.shard_map(body, mesh=mesh, in_specs=P("runs"), out_specs=P("runs"), check_vma=False))
+
+    def one(s, decide):
+        ev = train.evaluate_policy(cfg, s.params["actor"])
+        new = train.eval_decide(cfg, s, ev)
+        return jax.tree.map(lambda a, b: jnp.where(decide, a, b), new, s), ev
+
+    body = jax.vmap(one, in_axes=(0, None))
+    return jax.jit(jax.shard_map(body, mesh=mesh, in_specs=(P("runs"), P()), out_specs=P("runs"),
+                                 check_vma=False), donate_argnums=0)
 
 
 @functools.lru_cache(maxsize=8)
@@ -181,23 +191,27 @@ class Recorder:
         if host.tensorboard is not None:
             self.tb = (writer_factory or tensorboard_writer)(host.tensorboard)
 
-    def evaluation(self, state: train.TrainState, episodes: int, active: np.ndarray) -> None:
+    def evaluation(self, state: train.TrainState, episodes: int, active: np.ndarray) -> train.TrainState:
         """The periodic evaluation after `episodes` episodes, for the runs that were `active`
         (still training at the start of the chunk; a run that stopped inside it is evaluated with
-        its final parameters); a no-op when none is due."""
+        its final parameters); returns the state, which has seen the evaluation (train.eval_decide)
+        when episodes > 0. A no-op when none is due."""
         if self.evaluate is None or episodes not in self.eval_index:
-            return
-        ev = np.asarray(self.evaluate(state))[: len(self.runs)]
+            return state
+        state, ev = self.evaluate(state, np.asarray(episodes > 0))
+        ev = np.asarray(ev)[: len(self.runs)]
         self.prog.evals[:, self.eval_index[episodes]] = np.where(active[:, None], ev, np.nan)
+        return state
 
-    def chunk(self, state: train.TrainState, outs: np.ndarray) -> None:
-        """Record the outputs (runs, chunk, len(OUTPUTS)) of chunk prog.next_chunk, then advance it."""
+    def chunk(self, state: train.TrainState, outs: np.ndarray) -> train.TrainState:
+        """Record the outputs (runs, chunk, len(OUTPUTS)) of chunk prog.next_chunk, then advance it;
+        returns the state after the periodic evaluation (if one was due)."""
         cfg, prog = self.cfg, self.prog
         e0 = prog.next_chunk * cfg.chunk
         e1 = min(e0 + cfg.chunk, cfg.episodes)
         outs = outs[:, : e1 - e0]
         prog.history[:, e0:e1] = outs
-        self.evaluation(state, e1, np.isfinite(outs[:, 0, 0]))
+        state = self.evaluation(state, e1, np.isfinite(outs[:, 0, 0]))
         prog.next_chunk += 1
         self.run_eps += int(np.isfinite(outs[:, :, 0]).sum())
         active = active_runs(state, len(self.runs))
@@ -208,6 +222,7 @@ class Recorder:
                 rundir.save_state(self.out, state, prog.history, prog.evals, prog.next_chunk)
         if self.tb is not None:
             self._scalars(e0, outs)
+        return state
 
     def _scalars(self, e0: int, outs: np.ndarray) -> None:
         for i, r in enumerate(self.runs):
@@ -251,6 +266,10 @@ def run(cfg: train.TrainConfig, runs: list[dict], devices: int, out_dir=None, *,
     program, _ = chunk_program(cfg, devices)
     if cfg.eval_every % cfg.chunk and cfg.eval_every < cfg.episodes:
         raise ValueError(f"eval_every ({cfg.eval_every}) must be a multiple of the chunk ({cfg.chunk})")
+    if cfg.stop_return == "eval" and (not cfg.eval_every or cfg.stop.window % cfg.eval_every
+                                      or cfg.stop.patience % cfg.eval_every):
+        raise ValueError(f"stop_return 'eval' needs eval_every > 0 dividing window ({cfg.stop.window}) and "
+                         f"patience ({cfg.stop.patience}); got eval_every {cfg.eval_every}")
     rec = None
     if resume:
         st, history, evals, next_chunk = rundir.load_state(out, cfg, runs, devices)
@@ -260,7 +279,7 @@ def run(cfg: train.TrainConfig, runs: list[dict], devices: int, out_dir=None, *,
         state, _ = init_states(cfg, runs, devices)
         prog = Progressed.empty(cfg, len(runs))
         rec = Recorder(cfg, runs, prog, out, host, label, devices)
-        rec.evaluation(state, 0, np.ones(len(runs), bool))  # the untrained policy: FL with d_hat ~ 0
+        state = rec.evaluation(state, 0, np.ones(len(runs), bool))  # the untrained policy: FL with d_hat ~ 0
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
             rundir.write_config(out, cfg, runs, devices, host.checkpoint_every)
@@ -273,7 +292,7 @@ def run(cfg: train.TrainConfig, runs: list[dict], devices: int, out_dir=None, *,
             if max_chunks is not None and chunks_done >= max_chunks:
                 break
             state, outs = program(state)
-            rec.chunk(state, np.asarray(outs)[: len(runs)])
+            state = rec.chunk(state, np.asarray(outs)[: len(runs)])
             chunks_done += 1
         if guard.requested and out is not None:
             rundir.save_state(out, state, prog.history, prog.evals, prog.next_chunk)

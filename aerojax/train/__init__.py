@@ -16,7 +16,10 @@ how episodes are grouped into chunks or runs into programs):
 4. loss (losses.py), gradients, then per network: clip to global norm 0.5, Adam with the learning
    rate kappa (1 - u / episodes) after u updates (linear decay to 0 over the horizon);
 5. the early-stopping rule (stopping.py) sees the episode's return G_0 (discounted: the sum inside J,
-   Eq. (6)) or, with stop_return = "undiscounted", the plain sum of its rewards.
+   Eq. (6)) or, with stop_return = "undiscounted", the plain sum of its rewards. With stop_return =
+   "eval" it sees instead, every eval_every episodes, G_0 of the periodic deterministic evaluation
+   (`eval_decide`, called between chunks by aerojax.sweep): the mean policy from fixed initial
+   conditions with the nominal reference, a signal that changes only when the policy does.
 A run that has stopped (early stop, budget, divergence) is frozen: its state no longer changes and
 its per-episode outputs are NaN. A run diverges when its return or new parameters are non-finite
 or the pitch leaves +-alpha_limit; it keeps the parameters from before the bad episode.
@@ -71,9 +74,12 @@ class TrainConfig:
     reward_rate: str = param("control", "how often the reward (15) is collected: control (once per 0.1 s "
                                         "period, at its end) or substeps (summed over the 10 RK4 substeps)",
                              one_of("control", "substeps"))
-    stop_return: str = param("discounted", "the return the early-stopping rule sees: discounted (G_0, the "
-                                           "sum in Eq. (6)) or undiscounted (the plain sum of the rewards)",
-                             one_of("discounted", "undiscounted"))
+    stop_return: str = param("eval", "the return the early-stopping rule sees: discounted (G_0 of each "
+                                           "training episode, the sum in Eq. (6)), undiscounted (the plain sum "
+                                           "of its rewards) or eval (G_0 of the periodic deterministic "
+                                           "evaluation, the default; window and patience count episodes, "
+                                           "multiples of --eval-every)",
+                             one_of("discounted", "undiscounted", "eval"))
     reward_time_unit: float = param(env.REWARD_TIME_UNIT, "r = -|eta| ln(1 + t / unit), Eq. (15), unit in s (paper: t in seconds)",
                                     POSITIVE)
     alpha_limit: float = param(env.ALPHA_LIMIT, "divergence bound on |alpha|, rad (default pi)", POSITIVE)
@@ -95,6 +101,17 @@ class RunSpec:
     kappa: jax.Array
     w_baseline: jax.Array
     seed: jax.Array
+
+
+PRESETS = {"paper": {"stop": stopping.PAPER, "stop_return": "discounted"}}
+"""Named sets of TrainConfig values (`--preset NAME`). "paper": the stopping rule read literally
+(window 400, patience 400, absolute delta 500 on every training episode's discounted G_0); with
+our reward scale it stops every run at episode 800 (REPORT.md)."""
+
+
+def preset(name: str) -> "TrainConfig":
+    """TrainConfig with the values of PRESETS[name] (KeyError for an unknown name)."""
+    return dataclasses.replace(TrainConfig(), **PRESETS[name])
 
 
 ALGOS = {"baseline": 1.0, "reinforce": 0.0}
@@ -124,6 +141,7 @@ class TrainState:
     opt_actor: optax.OptState
     opt_critic: optax.OptState
     stop: stopping.StopState
+    stop_eval: stopping.StopState
     key: jax.Array
     kappa: jax.Array
     w_baseline: jax.Array
@@ -147,9 +165,27 @@ def init_state(cfg: TrainConfig, run: RunSpec) -> TrainState:
     params = networks.init_params(k_init, cfg.net)
     opt = optimiser(run.kappa, cfg)
     return TrainState(params=params, opt_actor=opt.init(params["actor"]), opt_critic=opt.init(params["critic"]),
-                      stop=stopping.init(cfg.stop), key=k_data,
+                      stop=stopping.init(cfg.stop), stop_eval=stopping.init(eval_rule(cfg)), key=k_data,
                       kappa=jnp.asarray(run.kappa, jnp.float32), w_baseline=jnp.asarray(run.w_baseline, jnp.float32),
                       reason=jnp.asarray(RUNNING, jnp.int32))
+
+
+def episode_rule(cfg: TrainConfig) -> stopping.StopRule:
+    """The rule applied to every training episode's return: cfg.stop, or (stop_return = "eval")
+    a one-episode window whose patience exceeds the budget: it only counts episodes, never fires."""
+    if cfg.stop_return == "eval":
+        return stopping.StopRule(window=1, patience=cfg.episodes + 1)
+    return cfg.stop
+
+
+def eval_rule(cfg: TrainConfig) -> stopping.StopRule:
+    """The rule applied to the periodic evaluations (stop_return = "eval"): cfg.stop with window and
+    patience counted in evaluations, W / eval_every and P / eval_every (a one-sample placeholder
+    for the other readings)."""
+    if cfg.stop_return != "eval" or not cfg.eval_every:
+        return stopping.StopRule(1, 1)
+    return dataclasses.replace(cfg.stop, window=max(1, cfg.stop.window // cfg.eval_every),
+                               patience=max(1, cfg.stop.patience // cfg.eval_every))
 
 
 def env_params(cfg: TrainConfig) -> env.EnvParams:
@@ -183,7 +219,8 @@ def loss_fn(cfg: TrainConfig, params: dict, w_baseline: jax.Array,
     """Actor loss (11) plus w_baseline * critic loss (12) for one episode; aux = (G_0, the
     diagnostics (critic RMS error, mean |mu|, max |mu|))."""
     mu, log_std = networks.actor_apply(cfg.net, params["actor"], traj.obs)
-    values = networks.critic_apply(cfg.net, params["critic"], traj.obs)
+    tau = rollout.control_times(cfg.spec) / cfg.spec.duration
+    values = networks.critic_apply(cfg.net, params["critic"], traj.obs, tau)
     weights, g = losses.policy_weights(traj.reward, values, w_baseline, cfg.gamma, cfg.gae_beta)
     la = losses.actor_loss(losses.gaussian_log_prob(traj.d_hat, mu, log_std), weights)
     lc = losses.critic_loss(values, g, cfg.net.value_scale)
@@ -217,7 +254,7 @@ def decide(cfg: TrainConfig, old: TrainState, new: TrainState, traj: rollout.Tra
     alpha_max = jnp.maximum(jnp.max(jnp.abs(traj.obs[:, 0])), jnp.abs(traj.final[0]))
     ok = jnp.isfinite(g0) & _finite(new.params) & (alpha_max <= cfg.alpha_limit)
     seen = g0 if cfg.stop_return == "discounted" else jnp.sum(traj.reward)
-    stop = stopping.update(cfg.stop, old.stop, jnp.where(ok, seen, 0.0))
+    stop = stopping.update(episode_rule(cfg), old.stop, jnp.where(ok, seen, 0.0))
     reason = jnp.where(~ok, DIVERGED,
                        jnp.where(stop.stopped, EARLY_STOP, jnp.where(stop.n >= cfg.episodes, BUDGET, RUNNING)))
     stop = stop.replace(stop_episode=jnp.where(reason != RUNNING, stop.n, -1))
@@ -280,6 +317,21 @@ def evaluate_policy(cfg: TrainConfig, actor_params) -> jax.Array:
         return jnp.stack([g0, jnp.sum(traj.reward), metrics.steady_rmse(t, traj.error, cfg.steady_after)])
 
     return jnp.mean(jax.vmap(one)(eval_conditions(cfg)), axis=0)
+
+
+def eval_decide(cfg: TrainConfig, s: TrainState, ev: jax.Array) -> TrainState:
+    """With stop_return = "eval": account for one periodic evaluation `ev` (EVAL_OUTPUTS) of a run
+    after s.episode > 0 episodes; the rule (eval_rule) sees its G_0, and when it fires a run that is
+    still running stops at this episode (EARLY_STOP). Non-finite evaluations are not counted. With
+    the other readings the state is returned unchanged."""
+    if cfg.stop_return != "eval":
+        return s
+    g = ev[0]
+    se = stopping.update(eval_rule(cfg), s.stop_eval, jnp.where(jnp.isfinite(g), g, 0.0))
+    se = jax.tree.map(lambda a, b: jnp.where(jnp.isfinite(g) & (s.reason == RUNNING), a, b), se, s.stop_eval)
+    fire = se.stopped & (s.reason == RUNNING)
+    stop = s.stop.replace(stopped=s.stop.stopped | fire, stop_episode=jnp.where(fire, s.stop.n, s.stop.stop_episode))
+    return s.replace(stop_eval=se, stop=stop, reason=jnp.where(fire, EARLY_STOP, s.reason).astype(jnp.int32))
 
 
 def run_chunk(cfg: TrainConfig, s: TrainState) -> tuple[TrainState, jax.Array]:

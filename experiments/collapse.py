@@ -1,0 +1,133 @@
+"""The late collapse of REINFORCE-with-baseline at lr 1e-3 (issue 10, section 3): diagnosis.
+
+`python experiments/collapse.py DIR [--algo baseline --lr 1e-3]` reads a training directory
+trained with periodic evaluations (`--eval-every`) and prints, per seed of that setting:
+- whether it collapsed: its last deterministic evaluation leaves a larger steady RMSE than the
+  evaluation before training (FL with d_hat ~ 0), i.e. the compensator ends worse than none;
+- the best evaluation and, for a collapsed seed, the onset: the first evaluation after the best
+  one whose steady RMSE exceeds FL's;
+- the per-episode diagnostics of the training history in two phases, the 1,000 episodes before
+  the onset (before the best evaluation's episode + 1,000 for a seed that did not collapse) and the
+  last 1,000: log sigma, mean and largest |mu| (rad/s^2; the mean's bound is 10), the critic's RMS
+  error against G_t, the actor's and critic's gradient norms before clipping and the fraction of
+  episodes clipped (norm above max_grad_norm);
+- from the final parameters, one training episode (exploration on, nominal conditions of that
+  episode): the spread (std) of the raw GAE advantages before normalisation, the fraction of steps
+  whose mean sits in the saturated part of the bound (|mu| > 0.99 bound: d mu / d raw < 0.02), and
+  the median |raw pre-tanh output| in units of the bound.
+`diagnose` returns the same as a list of dicts (experiments/reproduce.py puts it in REPORT.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from aerojax import cli, losses, networks, returns, rundir, train
+
+PHASE = 1000
+
+
+def collapsed(eval_rmse: np.ndarray) -> bool:
+    """The last finite evaluation's steady RMSE is above the first's (before training)."""
+    v = eval_rmse[np.isfinite(eval_rmse)]
+    return bool(v[-1] > v[0])
+
+
+def onset(eval_rmse: np.ndarray, eval_episode: np.ndarray) -> int | None:
+    """Episode of the first evaluation after the best one whose steady RMSE exceeds the first
+    evaluation's (FL's level); None when there is none."""
+    best = int(np.nanargmin(eval_rmse))
+    later = np.nonzero(eval_rmse[best:] > eval_rmse[0])[0]
+    return int(eval_episode[best + later[0]]) if later.size else None
+
+
+def final_episode_stats(cfg: train.TrainConfig, params: dict, key: jax.Array, episode: int) -> dict:
+    """Advantage spread, saturation and raw output of one training episode of the final policy."""
+    traj = train.collect(cfg, params["actor"], key, jnp.asarray(episode))
+    mu, _ = networks.actor_apply(cfg.net, params["actor"], traj.obs)
+    tau = jnp.arange(cfg.spec.steps) * cfg.spec.control_dt / cfg.spec.duration
+    values = networks.critic_apply(cfg.net, params["critic"], traj.obs, tau)
+    adv = returns.gae(traj.reward, values, cfg.gamma, cfg.gae_beta)
+    g = returns.discounted_returns(traj.reward, cfg.gamma)
+    b = cfg.net.mean_bound
+    ratio = np.clip(np.abs(np.asarray(mu, np.float64)) / b, 0.0, 1.0 - 1e-12)
+    raw = np.arctanh(ratio) / cfg.net.mean_slope  # |raw| / bound
+    return {"adv_std": float(jnp.std(adv)), "return_std": float(jnp.std(g)),
+            "saturated_fraction": float(np.mean(ratio > 0.99)), "median_raw_over_bound": float(np.median(raw)),
+            "mean_abs_mu": float(np.mean(np.abs(np.asarray(mu))))}
+
+
+def _phase(h: dict, lo: int, hi: int, clip: float) -> dict:
+    sl = slice(max(lo, 0), max(hi, 1))
+    ok = np.isfinite(h["return"][sl])
+    pick = {k: h[k][sl][ok] for k in ("log_std", "mu_abs_mean", "mu_abs_max", "critic_rmse",
+                                     "grad_norm_actor", "grad_norm_critic")}
+    out = {k: float(np.mean(v)) for k, v in pick.items()}
+    out["clipped_actor"] = float(np.mean(pick["grad_norm_actor"] > clip))
+    return out
+
+
+def diagnose(train_dir: pathlib.Path, algo: str = "baseline", lr: float = 1e-3) -> list[dict]:
+    """One dict per seed of (algo, lr): see the module docstring."""
+    cfg, runs, _, _ = rundir.read_config(train_dir)
+    hist = np.load(train_dir / "history.npz")
+    params = rundir.load_params(train_dir, cfg, len(runs))
+    eval_episode = hist["eval_episode"]
+    out = []
+    for i, r in enumerate(runs):
+        if r["algo"] != algo or r["lr"] != lr:
+            continue
+        h = {k: hist[k][i] for k in train.OUTPUTS}
+        ev = hist["eval_steady_rmse"][i]
+        best = int(np.nanargmin(ev))
+        col = collapsed(ev)
+        on = onset(ev, eval_episode) if col else None
+        done = int(np.isfinite(h["return"]).sum())
+        pre_end = on if on is not None else min(int(eval_episode[best]) + PHASE, done)
+        p_i = jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[i]), params)
+        key = jax.random.split(jax.random.PRNGKey(r["seed"]))[1]
+        out.append({"seed": r["seed"], "run": i, "collapsed": col, "onset_episode": on,
+                    "fl_eval_rmse": float(ev[0]), "best_eval_rmse": float(ev[best]),
+                    "best_eval_episode": int(eval_episode[best]),
+                    "final_eval_rmse": float(ev[np.isfinite(ev)][-1]),
+                    "before": _phase(h, pre_end - PHASE, pre_end, cfg.max_grad_norm),
+                    "last": _phase(h, done - PHASE, done, cfg.max_grad_norm),
+                    "final_policy": final_episode_stats(cfg, p_i, key, done)})
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("train_dir", type=pathlib.Path)
+    p.add_argument("--algo", default="baseline")
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--json", action="store_true", help="print the dicts as JSON")
+    args = p.parse_args(argv)
+    cli.setup_jax(devices=1)
+    rows = diagnose(args.train_dir, args.algo, args.lr)
+    if args.json:
+        print(json.dumps(rows, indent=1))
+        return 0
+    for d in rows:
+        print(f"seed {d['seed']}: {'COLLAPSED at ' + str(d['onset_episode']) if d['collapsed'] else 'no collapse'}; "
+              f"eval steady RMSE FL {d['fl_eval_rmse']:.4f}, best {d['best_eval_rmse']:.4f} "
+              f"(episode {d['best_eval_episode']}), final {d['final_eval_rmse']:.4f}")
+        for phase in ("before", "last"):
+            ph = d[phase]
+            print(f"   {phase:6s} log_std {ph['log_std']:+.2f}  |mu| mean {ph['mu_abs_mean']:.2f} max {ph['mu_abs_max']:.2f}"
+                  f"  critic rmse {ph['critic_rmse']:.2f}  |g_actor| {ph['grad_norm_actor']:.2f}"
+                  f" (clipped {ph['clipped_actor']:.0%})  |g_critic| {ph['grad_norm_critic']:.3f}")
+        fp = d["final_policy"]
+        print(f"   final policy: std of GAE advantages {fp['adv_std']:.3f} (of G_t {fp['return_std']:.1f}), "
+              f"saturated {fp['saturated_fraction']:.0%}, median |raw|/bound {fp['median_raw_over_bound']:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
