@@ -7,8 +7,11 @@ STAMP  := $(VENV)/.installed
 
 OUT    ?= runs
 # SEEDS / RUNS: override the CLI defaults (sweep: 3 seeds, evaluate: 100 runs), e.g. make sweep SEEDS=5
+# PRESET=paper: the paper's stopping rule read literally (every run stops at episode 800, README)
+# REUSE=1: make reproduce keeps finished trainings whose configuration matches (development)
 SEEDS  ?=
 RUNS   ?=
+PRESET ?=
 
 .PHONY: install test evaluate sweep bench reproduce clean
 
@@ -27,10 +30,10 @@ evaluate: $(STAMP)
 	$(PY) -m aerojax.evaluate $(if $(RUNS),--runs $(RUNS)) --out $(OUT)/evaluate
 
 sweep: $(STAMP)
-	$(PY) -m aerojax.sweep $(if $(SEEDS),--seeds $(SEEDS)) --out $(OUT)/sweep
+	$(PY) -m aerojax.sweep $(if $(PRESET),--preset $(PRESET)) $(if $(SEEDS),--seeds $(SEEDS)) --out $(OUT)/sweep
 
 reproduce: $(STAMP)
-	$(PY) experiments/reproduce.py
+	$(PY) experiments/reproduce.py $(if $(REUSE),--reuse)
 
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py

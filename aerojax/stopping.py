@@ -115,6 +115,15 @@ def stop_episode(returns, rule: StopRule) -> int | None:
     return int(s.stop_episode) if bool(s.stopped) else None
 
 
-@functools.partial(jax.jit, static_argnums=0)
-def _scan_rule(rule: StopRule, returns: jax.Array) -> StopState:
+def stop_episodes(returns, rule: StopRule) -> list[int | None]:
+    """`stop_episode` of every row of returns (runs, episodes), in one vmapped program."""
+    s = _scan_rules(rule, jnp.asarray(np.asarray(returns), jnp.float32))
+    return [int(e) if f else None for e, f in zip(np.asarray(s.stop_episode), np.asarray(s.stopped))]
+
+
+def _scan(rule: StopRule, returns: jax.Array) -> StopState:
     return jax.lax.scan(lambda s, r: (update(rule, s, r), None), init(rule), returns)[0]
+
+
+_scan_rule = jax.jit(_scan, static_argnums=0)
+_scan_rules = jax.jit(jax.vmap(_scan, in_axes=(None, 0)), static_argnums=0)

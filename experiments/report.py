@@ -1,7 +1,8 @@
 """Render experiments/REPORT.md from experiments/results/results.json (never edited by hand).
 
 `python experiments/report.py` re-renders REPORT.md from the committed JSON; tests/test_report.py
-checks that the committed REPORT.md is exactly what this renders.
+checks that the committed REPORT.md is exactly what this renders. Verdicts are computed here from
+the numbers with the criteria stated in the report.
 """
 
 from __future__ import annotations
@@ -12,7 +13,9 @@ import pathlib
 HERE = pathlib.Path(__file__).resolve().parent
 LRS = (1e-3, 1e-4, 1e-5)
 NAMES = {"baseline": "REINFORCE-with-baseline", "reinforce": "REINFORCE"}
-TRAINING_TITLES = {"paper": "paper protocol (delta = 500)", "full": "full horizon (20,000 episodes, no stopping)"}
+SHORT = {"baseline": "baseline", "reinforce": "REINFORCE"}
+FIGURES = ("fig3_paper", "fig3_full", "eval_full", "collapse_study", "fig4_paper", "fig4_full", "fig5_paper",
+           "fig5_full")
 
 
 def _row(doc, training, algo, lr):
@@ -20,8 +23,6 @@ def _row(doc, training, algo, lr):
 
 
 def _ci(c, fmt="{:.1f}"):
-    if c is None:
-        return "n/a"
     m, _, lo, hi = c
     return f"{fmt.format(m)} [{fmt.format(lo)}, {fmt.format(hi)}]"
 
@@ -31,117 +32,299 @@ def _mean(xs):
     return sum(xs) / len(xs) if xs else None
 
 
+def _eps(xs, budget=None):
+    return ", ".join("never" if x is None else f"{x}" for x in xs)
+
+
+def _range(xs, budget):
+    v = [budget if x is None else x for x in xs]
+    never = sum(x is None for x in xs)
+    txt = f"{min(v)}-{max(v)}" if min(v) != max(v) else f"{v[0]}"
+    return txt + (f" ({never} never)" if never else "")
+
+
+def _verdict(oks):
+    return "reproduced" if all(oks) else ("partly" if any(oks) else "not reproduced")
+
+
+# ------------------------------------------------------------------ claims
+
 def claims(doc) -> list[tuple[str, str, str]]:
-    """(claim, verdict, evidence) for the five claims of the paper, computed from the results."""
-    out = []
-    full = "full"
-    # 1: higher final return and faster convergence at all three learning rates
-    higher, faster, ev = [], [], []
+    """(claim, verdict, evidence) for the paper's claims, computed from the results."""
+    out, budget = [], doc["budget"]
+    # 1: higher final return and faster convergence at all three learning rates (full horizon)
+    oks, ev = [], []
     for lr in LRS:
-        b, r = _row(doc, full, "baseline", lr), _row(doc, full, "reinforce", lr)
-        hb = b["final_return_ci"][2] > r["final_return_ci"][3]  # intervals separated, baseline above
+        b, r = _row(doc, "full", "baseline", lr), _row(doc, "full", "reinforce", lr)
+        higher = b["final_return_ci"][2] > r["final_return_ci"][3]
         lower = b["final_return_ci"][3] < r["final_return_ci"][2]
-        rel = "baseline higher, intervals separated" if hb else ("baseline lower, intervals separated" if lower
-                                                                  else "intervals overlap")
-        cb, cr = _mean(b["convergence_episode"]), _mean(r["convergence_episode"])
-        fb = cb is not None and (cr is None or cb < cr)
-        higher.append(hb)
-        faster.append(fb)
-        ev.append(f"lr {lr:g}: final return {b['final_return_ci'][0]:.1f} vs {r['final_return_ci'][0]:.1f}"
-                  f" ({rel}); 90 % convergence at episode "
-                  f"{'n/a' if cb is None else f'{cb:.0f}'} vs {'never' if cr is None else f'{cr:.0f}'}")
-    n = sum(h and f for h, f in zip(higher, faster))
-    verdict = "reproduced" if n == 3 else ("partly" if any(higher) or any(faster) else "not reproduced")
-    out.append(("1. REINFORCE-with-baseline reaches a higher final return and converges faster than "
-                "REINFORCE at all three learning rates", verdict, "; ".join(ev)))
+        faster_t = b["conv_train_rmst"] < r["conv_train_rmst"]
+        faster_e = b["conv_eval_rmst"] < r["conv_eval_rmst"]
+        oks.append(higher and faster_t and faster_e)
+        rel = "higher" if higher else ("lower" if lower else "overlapping")
+        ev.append(f"lr {lr:g}: final return {b['final_return_ci'][0]:.1f} vs {r['final_return_ci'][0]:.1f} "
+                  f"(baseline {rel}, 95 % intervals); mean episodes to convergence, censored at {budget}, "
+                  f"training curve {b['conv_train_rmst']:.0f} vs {r['conv_train_rmst']:.0f}, evaluations "
+                  f"{b['conv_eval_rmst']:.0f} vs {r['conv_eval_rmst']:.0f}; final cut of FL's steady error "
+                  f"{b['final_eval_cut_ci'][0]:.2f} vs {r['final_eval_cut_ci'][0]:.2f}")
+    out.append(("1. REINFORCE-with-baseline reaches a higher final return and converges faster than REINFORCE "
+                "at all three learning rates", _verdict(oks), "; ".join(ev)))
     # 2: baseline at 1e-4 stable in about 2,500 episodes
-    b = _row(doc, full, "baseline", 1e-4)
-    c = _mean(b["convergence_episode"])
-    ok = c is not None and 1250 <= c <= 5000
-    r25, rfin = _mean(b["return_at"]["2500"]), b["final_return_ci"][0]
-    out.append(("2. At lr 1e-4 the baseline variant is stable in about 2,500 episodes",
-                "reproduced" if ok else "not reproduced",
-                f"90 % convergence episode, mean over seeds: {'n/a' if c is None else f'{c:.0f}'} "
-                f"(per seed {b['convergence_episode']}); counted as reproduced within a factor 2 of 2,500. "
-                f"Smoothed return at 2,500: {r25:.1f}, final {rfin:.1f}: it keeps improving slowly"))
+    b = _row(doc, "full", "baseline", 1e-4)
+    col = next(s for s in doc["study"] if s["variant"] == "spec (slope 1)" and s["lr"] == 1e-4)
+    ok = all(c is not None and c <= 5000 for c in b["conv_eval"]) and col["n_collapsed"] == 0
+    out.append(("2. At lr 1e-4 the baseline variant is stable in about 2,500 episodes", "reproduced" if ok else
+                "not reproduced",
+                f"evaluation convergence per seed: {_eps(b['conv_eval'])} episodes, no seed collapses "
+                f"({col['n_collapsed']} of {len(col['collapsed'])}); the exploring training return converges "
+                f"later ({_eps(b['conv_train'])}): it keeps creeping up as sigma shrinks, which is not the "
+                f"compensator improving"))
     # 3: REINFORCE at 1e-5 has not converged after 15,000 episodes
-    r = _row(doc, full, "reinforce", 1e-5)
-    late = [e is None or e > 15000 for e in r["convergence_episode"]]
-    r15, r20 = _mean(r["return_at"].get("15000", [])), _mean(r["return_at"].get("20000", []))
-    verdict = "reproduced" if all(late) else ("partly" if any(late) else "not reproduced")
-    out.append(("3. REINFORCE at lr 1e-5 has not converged after 15,000 episodes", verdict,
-                f"90 % convergence episode per seed {r['convergence_episode']} (None: no improvement); smoothed "
-                f"return at 15,000 {r15:.1f}, at 20,000 {r20:.1f}"))
-    # 4 and 5: evaluation with and without disturbance, for both trainings
+    r = _row(doc, "full", "reinforce", 1e-5)
+    late = [c is None or c > 15000 for c in r["conv_eval"]]
+    late_t = [c is None or c > 15000 for c in r["conv_train"]]
+    still = r["still_improving_15000"]
+    out.append(("3. REINFORCE at lr 1e-5 has not converged after 15,000 episodes", _verdict(late),
+                f"evaluation convergence per seed: {_eps(r['conv_eval'])} ({sum(late)} of {len(late)} after 15,000); "
+                f"training curve {_eps(r['conv_train'])} ({sum(late_t)} after 15,000); still improving after "
+                f"15,000 (last 1,000 episodes > 5 % better than episodes 14,001-15,000): {sum(bool(s) for s in still)} "
+                f"of {len(still)}; final cut of FL's error only {r['final_eval_cut_ci'][0]:.2f}"))
+    # 4 and 5: evaluation with and without disturbance
     for key, claim in (("evaluation", "4. FL + compensator tracks better than FL alone, with similar control effort"),
                        ("robustness", "5. The compensator keeps its benefit under the injected disturbance "
                                       "without retraining")):
         parts, verdicts = [], []
         for t in ("paper", "full"):
-            ev_ = doc["trainings"][t][key]
-            seeds = ev_["per_seed"]
+            seeds = doc[key][t]["per_seed"]
             better = [s["fl_rl"]["rmse_steady"] < s["fl"]["rmse_steady"] for s in seeds]
             effort = [abs(s["fl_rl"]["rms_voltage"] / s["fl"]["rms_voltage"] - 1) <= 0.1 for s in seeds]
             ratio = [s["fl_rl"]["rmse_steady"] / s["fl"]["rmse_steady"] for s in seeds]
-            ok = all(better) and (key == "robustness" or all(effort))
-            some = any(better)
-            verdicts.append("reproduced" if ok else ("partly" if some else "not reproduced"))
+            verdicts.append(_verdict([a and (key == "robustness" or e) for a, e in zip(better, effort)]))
             dv = _mean([s["fl_rl"]["rms_voltage"] / s["fl"]["rms_voltage"] - 1 for s in seeds]) * 100
-            parts.append(f"{TRAINING_TITLES[t]}: steady RMS error of FL + RL / FL = "
-                         f"{min(ratio):.2f} to {max(ratio):.2f} over {len(seeds)} seeds "
-                         f"({sum(better)}/{len(seeds)} better), RMS voltage {dv:+.1f} %")
-        v = verdicts[0] if verdicts[0] == verdicts[1] else "partly"
-        out.append((claim, v, "; ".join(parts)))
+            parts.append(f"{TITLES[t]}: steady RMS error FL + RL / FL = {min(ratio):.2f} to {max(ratio):.2f} "
+                         f"({sum(better)}/{len(seeds)} seeds better), RMS voltage {dv:+.1f} %")
+        out.append((claim, verdicts[0] if verdicts[0] == verdicts[1] else "partly", "; ".join(parts)))
+    # 6: robustness to parameter variations (abstract)
+    pr = doc["param_robustness"]
+    adv = [row["fl"]["rmse_steady"] / row["fl_rl_rmse_steady"][0] for row in pr]
+    better = [row["fl_rl_rmse_steady"][2] < row["fl"]["rmse_steady"] for row in pr]
+    desc = "; ".join(f"S = {row['param_spread']:.1f}{' + d(t)' if row['disturbance'] else ''}: "
+                     f"{row['fl']['rmse_steady']:.4f} vs {row['fl_rl_rmse_steady'][0]:.4f} rad ({a:.1f}x)"
+                     for row, a in zip(pr, adv))
+    out.append(("6. Strong robustness to parameter variations (abstract)", "partly" if all(better) and adv[-2] < 0.5 * adv[0]
+                else _verdict(better), f"steady RMS error FL vs FL + RL (5 seeds x 100 runs), true plant within "
+                f"+-S of Table 1: {desc}. Better at every S, but the advantage shrinks from {adv[0]:.0f}x to "
+                f"{min(adv):.1f}x"))
     return out
 
 
-def _conv(row) -> str:
-    n = sum(c is not None for c in row["convergence_episode"])
-    if n == 0:
-        return "never (no seed improved)"
-    txt = _ci(row["convergence_ci"], "{:.0f}") if n > 1 else f"{row['convergence_ci'][0]:.0f}"
-    return txt if n == len(row["convergence_episode"]) else f"{txt} ({n} of {len(row['convergence_episode'])} seeds improved)"
+TITLES = {"paper": "paper protocol (--preset paper)", "full": "full horizon (20,000 episodes, no stopping)"}
 
 
-def _collapse(doc) -> str:
-    row = _row(doc, "full", "baseline", 1e-3)
-    bad = [i for i, f in enumerate(row["final_return"]) if f < -1000]
-    c = doc["collapse_check"]
-    at2500 = ", ".join(f"{x:.0f}" for x in row["return_at"]["2500"])
-    finals = ", ".join(f"{row['final_return'][i]:.0f}" for i in bad)
-    return ("- **Late collapse of REINFORCE-with-baseline at lr 1e-3.** "
-            f"{len(bad)} of {len(row['final_return'])} seeds first reach returns near the best of any setting "
-            f"(smoothed return at 2,500: {at2500}) and then fall to a final return of {finals} without recovering. "
-            f"The deterministic policy of seed {c['seed']} at the end outputs a mean |d_hat| of "
-            f"{c['mean_abs_d_hat']:.2f} rad/s^2 (bound 10) and leaves a steady error of {c['rmse_steady']:.3f} rad "
-            f"(FL alone: {c['fl_rmse_steady']:.3f}). Our reading: with a large step the mean is pushed deep into the "
-            "saturated part of the bound mu = 10 tanh(raw / 10), where its gradient is small, and the normalised "
-            "advantages (which always have unit scale, however small the real differences) keep pushing; vanilla "
-            "REINFORCE at 1e-3 does not collapse in any seed. The paper's single run per setting would not show "
-            "this; its claim 1 fails at 1e-3 for this reason.")
+# ------------------------------------------------------------------ sections
+
+def _readings(doc) -> list[str]:
+    rd, budget = doc["readings"], doc["budget"]
+    lines = ["## 1. Readings of the reward and the return", "",
+             "The paper does not say at which rate the reward (15) is collected or which return the stopping "
+             "rule sees. Both are parameters (`--reward-rate control|substeps`, `--stop-return "
+             "discounted|undiscounted|eval`). Return ranges: *untrained* = the range over the 30 runs of the mean "
+             "of their first 100 episodes (FL + exploration with sigma = 1); *best* = the best run's mean over "
+             "its last 100 episodes (full-horizon trainings, exploration on). Stop episodes of the literal rule "
+             "(window 400, patience 400, absolute delta 500), applied afterwards to the full-horizon returns "
+             "(exact: a run is identical up to its stop), range over the 5 seeds.", "",
+             "| reward rate | return | untrained | best learned | " + " | ".join(
+                 f"{SHORT[a]} {lr:g}" for a in ("baseline", "reinforce") for lr in LRS) + " |",
+             "|---|---|---|---|" + "---|" * 6]
+    for rg, st in zip(rd["ranges"], rd["delta500"]):
+        cells = [_range(st["stops"][f"{a} {lr:g}"], budget) for a in ("baseline", "reinforce") for lr in LRS]
+        lines.append(f"| {rg['reward_rate']} | {rg['return']} | {rg['untrained'][0]:.0f} to {rg['untrained'][1]:.0f} | "
+                     f"{rg['best']:.1f} | " + " | ".join(cells) + " |")
+    at800 = []
+    for rg, st in zip(rd["ranges"], rd["delta500"]):
+        v = [budget if x is None else x for xs in st["stops"].values() for x in xs]
+        at800.append(f"{rg['reward_rate']}/{rg['return']}: {sum(x == 800 for x in v)} of {len(v)} runs at 800, "
+                     f"the latest at {max(v)}")
+    lines += ["", "Summed over the substeps the reward is about 10 times larger, and the returns with it, but a "
+              "400-episode window still almost never moves by 500: the literal rule stops runs at episode 800, the "
+              "earliest it can (window + patience), whatever they have learned (" + "; ".join(at800) + ").", "",
+              "### Which rule reacts to learning", "",
+              "Every candidate rule applied afterwards to the same full-horizon trainings: stop episodes (range over "
+              "5 seeds; 'never' = trains the whole budget) and the median cut of FL's steady error (deterministic "
+              "evaluation) at the stop. A rule that reacts to learning stops slow learners later than fast ones "
+              "and stops near the final cut.", "",
+              "| rule (window, patience in episodes) | " + " | ".join(
+                  f"{SHORT[a]} {lr:g}" for a in ("baseline", "reinforce") for lr in LRS) + " |",
+              "|---|" + "---|" * 6]
+    for rule in rd["rules"]:
+        cells = []
+        for a in ("baseline", "reinforce"):
+            for lr in LRS:
+                rows = rule["settings"][f"{a} {lr:g}"]
+                cuts = sorted(r["cut_at_stop"] for r in rows)
+                cells.append(f"{_range([r['stop'] for r in rows], budget)} (cut {cuts[len(cuts) // 2]:.2f})")
+        lines.append(f"| {rule['name']} | " + " | ".join(cells) + " |")
+    finals = {f"{a} {lr:g}": sorted(r["final_cut"] for r in rd["rules"][0]["settings"][f"{a} {lr:g}"])
+              for a in ("baseline", "reinforce") for lr in LRS}
+    lines += ["| (cut after all 20,000 episodes) | " + " | ".join(
+        f"{v[len(v) // 2]:.2f}" for v in finals.values()) + " |", "",
+        "Rules on the training returns (absolute, relative or spread thresholds, discounted or not) all fire early "
+        "and at scattered episodes: the reference is re-drawn every 400 episodes (the window), and the window "
+        "means of a converged run scatter by more than exploration noise explains, so window-to-window changes are "
+        "reference draws, not learning. The periodic deterministic evaluation (mean policy, 8 fixed initial "
+        "conditions, nominal reference) changes only when the policy does. **Default** (`make sweep`, "
+        "`python -m aerojax.sweep`, `aerojax.train`): the rule on the evaluation's G_0 every 200 episodes, window "
+        "2,000, patience 2,000, relative delta 0.01 (a window must beat the best one by 1 % of its level in W1); "
+        "its row in the table: " + _default_summary(rd, budget) + ". Shorter windows on the evaluations stop runs "
+        "during the noisy early phase. The literal rule stays available as `--preset paper`.", ""]
+    return lines
 
 
-def _training_section(doc, t) -> list[str]:
-    tr = doc["trainings"][t]
-    conv = t == "full"  # over 800 episodes the convergence episode is not meaningful
-    lines = [f"### Training: {TRAINING_TITLES[t]}", "", f"![Fig. 3 analogue](results/fig3_{t}.png)", "",
-             "| algorithm | lr | episodes trained (per seed) | final return, mean [95 % CI] |"
-             + (" 90 % convergence episode, mean [95 % CI] |" if conv else ""),
-             "|---|---|---|---|" + ("---|" if conv else "")]
-    for row in tr["settings"]:
-        lines.append(f"| {NAMES[row['algo']]} | {row['lr']:g} | {', '.join(map(str, row['episodes']))} | "
-                     f"{_ci(row['final_return_ci'])} |" + (f" {_conv(row)} |" if conv else ""))
-    lines += ["", "Final return: mean return G_0 of each seed's last 100 trained episodes (exploration on). "
-              "Convergence episode: first episode where the 100-episode moving average has covered 90 % of "
-              "the way from its start to its final level (mean of the last 500 smoothed values).", ""]
+def _default_summary(rd, budget) -> str:
+    rule = next(r for r in rd["rules"] if "(default)" in r["name"])
+    parts = []
+    for a in ("baseline", "reinforce"):
+        for lr in LRS:
+            rows = rule["settings"][f"{a} {lr:g}"]
+            stops = [budget if r["stop"] is None else r["stop"] for r in rows]
+            parts.append(f"{SHORT[a]} {lr:g} stops at {sum(stops) / len(stops):.0f} episodes on average")
+    return "; ".join(parts)
+
+
+def _training(doc, t) -> list[str]:
+    conv = t == "full"
+    lines = [f"### Training: {TITLES[t]}", "", f"![Fig. 3 analogue](results/fig3_{t}.png)", "",
+             "| algorithm | lr | episodes (per seed) | final return [95 % CI] | final cut of FL's error [95 % CI] |"
+             + (" convergence, training curve (per seed; mean, censored) | convergence, evaluations |" if conv else ""),
+             "|---|---|---|---|---|" + ("---|---|" if conv else "")]
+    for row in doc["trainings"][t]["settings"]:
+        eps = sorted(set(row["episodes"]))
+        line = (f"| {NAMES[row['algo']]} | {row['lr']:g} | {', '.join(map(str, eps))} | {_ci(row['final_return_ci'])} | "
+                f"{_ci(row['final_eval_cut_ci'], '{:.2f}')} |")
+        if conv:
+            line += (f" {_eps(row['conv_train'])}; {row['conv_train_rmst']:.0f} | "
+                     f"{_eps(row['conv_eval'])}; {row['conv_eval_rmst']:.0f} |")
+        lines.append(line)
+    lines.append("")
+    return lines
+
+
+def _slope_pct(col, which) -> str:
+    """d mu / d raw relative to its value at zero, 1 - tanh(x)^2, at the largest/smallest raw / bound."""
+    import math
+    xs = [d["final_policy"]["median_raw_over_bound"] for d in col]
+    x = max(xs) if which == "max" else min(xs)
+    return f"{100 * (1 - math.tanh(x) ** 2):.0f}"
+
+
+def _collapse(doc) -> list[str]:
+    c = doc["collapse"]
+    dg = c["diagnosis"]
+    n = sum(d["collapsed"] for d in dg)
+    lines = ["## 3. The late collapse of REINFORCE-with-baseline at lr 1e-3", "",
+             f"In the full-horizon training {n} of {len(dg)} seeds of REINFORCE-with-baseline at lr 1e-3 collapse "
+             "(their last evaluation leaves a larger steady error than FL alone). Which settings collapse: " +
+             "; ".join(f"{k}: {sum(v)}/{len(v)}" for k, v in c["contrast"].items()) + ".", "",
+             "Per seed (`python experiments/collapse.py experiments/runs/full`): the evaluations' steady RMSE, "
+             "then the per-episode diagnostics averaged over the 1,000 episodes before the onset (for a seed that "
+             "does not collapse: before its best evaluation + 1,000) and over the last 1,000, and one training "
+             "episode of the final policy.", "",
+             "| seed | collapse onset | eval steady RMSE FL / best / final (rad) | phase | log sigma | mean, max abs mu "
+             "(rad/s^2) | critic RMS error | actor, critic gradient norm | final policy: std of GAE advantages, "
+             "median abs raw / bound |", "|---|---|---|---|---|---|---|---|---|"]
+    for d in dg:
+        fp = d["final_policy"]
+        for k, ph in enumerate(("before", "last")):
+            p = d[ph]
+            head = (f"| {d['seed']} | {d['onset_episode'] if d['collapsed'] else 'none'} | "
+                    f"{d['fl_eval_rmse']:.4f} / {d['best_eval_rmse']:.4f} / {d['final_eval_rmse']:.4f} |") if k == 0 \
+                else "| | | |"
+            tail = f" {fp['adv_std']:.1f}, {fp['median_raw_over_bound']:.2f} |" if k == 0 else " |"
+            lines.append(f"{head} {ph} | {p['log_std']:+.2f} | {p['mu_abs_mean']:.2f}, {p['mu_abs_max']:.2f} | "
+                         f"{p['critic_rmse']:.1f} | {p['grad_norm_actor']:.0f}, {p['grad_norm_critic']:.3f} |{tail}")
+    col = [d for d in dg if d["collapsed"]]
+    ok = [d for d in dg if not d["collapsed"]]
+    lines += ["", "**Mechanism.** "
+              f"(i) It is not a collapse of exploration: log sigma stays at {min(d['last']['log_std'] for d in dg):+.2f} "
+              "or above. (ii) It is not a saturated tanh trap either: the collapsed mean sits at "
+              f"{min(d['last']['mu_abs_mean'] for d in col):.1f}-{max(d['last']['mu_abs_mean'] for d in col):.1f} rad/s^2, "
+              f"raw output {min(d['final_policy']['median_raw_over_bound'] for d in col):.1f}-"
+              f"{max(d['final_policy']['median_raw_over_bound'] for d in col):.1f} bounds, where the slope of the bound "
+              f"is still {_slope_pct(col, 'max')}-{_slope_pct(col, 'min')} % of its value at zero. "
+              f"(iii) The actor's gradient is clipped in every episode of every run (smallest norm before clipping "
+              f"{c['min_grad_norm_actor']:.1f} against the clip {c['max_grad_norm']}), so each update is a "
+              "fixed-length step whatever the advantages say: a floor on the advantage normalisation, or any "
+              "rescaling of the weights, cannot change a single update (their direction is unchanged). "
+              "(iv) The critic is the weak link: before the onset its RMS error is "
+              f"{min(d['before']['critic_rmse'] for d in col):.0f}-{max(d['before']['critic_rmse'] for d in col):.0f} "
+              f"in collapsing seeds against {min(d['last']['critic_rmse'] for d in ok):.0f}-"
+              f"{max(d['last']['critic_rmse'] for d in ok):.0f} in the seeds that converge; after it, "
+              f"{min(d['last']['critic_rmse'] for d in col):.0f}-{max(d['last']['critic_rmse'] for d in col):.0f}, "
+              "the size of the returns themselves. With lr 1e-3 one bad step raises |mu| and the return drops by "
+              "hundreds; V(s) cannot follow, because in that regime the return-to-go depends on the time left "
+              "(r = -|eta| ln(1 + t)) and the critic sees no time. The GAE advantages (beta = 0.98) then carry the "
+              "critic's error rather than the action's effect; the normalised, clipped steps follow them further, "
+              "and the policy settles on a large constant d_hat. Vanilla REINFORCE, whose weights are the "
+              "unbiased G_t, does not collapse.", "",
+              "### Remedies (options; the paper's specification stays the default)", "",
+              "REINFORCE-with-baseline, 5 seeds, 20,000 episodes without stopping. `critic_time`: the critic sees "
+              "t / duration as a fifth input (`--critic-time`); `value_scale 1000`: the critic's output scale 1000 "
+              "instead of 100 (`--value-scale 1000`), so it follows large returns 10x faster; `slope S`: "
+              "mu = 10 tanh(S raw / 10) (`--mean-slope S`, section 5). Collapsed seeds, the mean episode to a 90 % "
+              "cut of FL's steady error (censored at 20,000), and the median final cut.", "",
+              "![collapse study](results/collapse_study.png)", "",
+              "| variant | lr | collapsed | episodes to a 90 % cut (per seed; mean) | final cut (median) | "
+              "prevents the collapse without hurting lr 1e-4? |", "|---|---|---|---|---|---|"]
+    spec = {s["lr"]: s for s in doc["study"] if s["variant"] == "spec (slope 1)"}
+    for s in doc["study"]:
+        verdict = ""
+        if s["lr"] == 1e-3 and s["variant"] != "spec (slope 1)":
+            at4 = next(x for x in doc["study"] if x["variant"] == s["variant"] and x["lr"] == 1e-4)
+            prevents = s["n_collapsed"] == 0
+            hurts = at4["n_collapsed"] > 0 or at4["final_cut_median"] < spec[1e-4]["final_cut_median"] - 0.01 \
+                or at4["cut90_rmst"] > 1.5 * spec[1e-4]["cut90_rmst"]
+            verdict = ("**yes**" if prevents and not hurts else
+                       ("prevents it, but hurts lr 1e-4" if prevents else "no"))
+        lines.append(f"| {s['variant']} | {s['lr']:g} | {s['n_collapsed']}/{len(s['collapsed'])} | "
+                     f"{_eps(s['cut90_episode'])}; {s['cut90_rmst']:.0f} | {s['final_cut_median']:.3f} | {verdict} |")
+    lines.append("")
+    return lines
+
+
+def _slope(doc) -> list[str]:
+    rows = [s for s in doc["study"] if s["variant"] in ("spec (slope 1)", "slope 3", "slope 10")]
+    lines = ["## 5. How the mean is bounded: slope x learning rate", "",
+             "mu = 10 tanh(slope raw / 10): slope 1 (our specification reading, unit slope at zero), 3 and 10 "
+             "(= 10 tanh(raw)); REINFORCE-with-baseline, 5 seeds, 20,000 episodes, deterministic evaluation every "
+             "100 episodes.", "", "| slope | lr | episodes to a 90 % cut (mean, censored) | final cut (median) | "
+             "collapsed |", "|---|---|---|---|---|"]
+    for s in rows:
+        lines.append(f"| {s['variant'].replace('spec (slope 1)', '1').replace('slope ', '')} | {s['lr']:g} | "
+                     f"{s['cut90_rmst']:.0f} | {s['final_cut_median']:.3f} | {s['n_collapsed']}/{len(s['collapsed'])} |")
+    by = {(s["variant"], s["lr"]): s for s in rows}
+    one = "spec (slope 1)"
+    best_final = all(by[(one, lr)]["final_cut_median"] >= max(by[(v, lr)]["final_cut_median"] for v in ("slope 3", "slope 10"))
+                     for lr in (1e-4, 1e-5))
+    fewest = by[(one, 1e-3)]["n_collapsed"] <= min(by[(v, 1e-3)]["n_collapsed"] for v in ("slope 3", "slope 10"))
+    lines += ["", "A steeper slope reaches a 90 % cut sooner (lr 1e-5: "
+              f"{by[(one, 1e-5)]['cut90_rmst']:.0f} episodes at slope 1, {by[('slope 3', 1e-5)]['cut90_rmst']:.0f} at 3, "
+              f"{by[('slope 10', 1e-5)]['cut90_rmst']:.0f} at 10), which is why it wins short trainings, but ends "
+              f"{'lower' if best_final else 'no higher'} over the full budget (final cut at lr 1e-4: "
+              f"{by[(one, 1e-4)]['final_cut_median']:.3f}, {by[('slope 3', 1e-4)]['final_cut_median']:.3f}, "
+              f"{by[('slope 10', 1e-4)]['final_cut_median']:.3f}) and does not prevent the collapse at lr 1e-3 "
+              f"({by[(one, 1e-3)]['n_collapsed']}, {by[('slope 3', 1e-3)]['n_collapsed']}, "
+              f"{by[('slope 10', 1e-3)]['n_collapsed']} of 5). "
+              + ("**Default: slope 1**, the best final cut with the paper's budget and no more collapses; "
+                 "`--mean-slope 10` for budgets of a few hundred episodes." if best_final and fewest else
+                 "The evidence does not single out slope 1; see the table."), ""]
     return lines
 
 
 def _eval_section(doc, t, key) -> list[str]:
-    ev = doc["trainings"][t][key]
+    ev = doc[key][t]
     fig = "fig4" if key == "evaluation" else "fig5"
     what = "random initial conditions" if key == "evaluation" else "random initial conditions and injected disturbance"
-    lines = [f"#### {TRAINING_TITLES[t]}, {what}", "", f"![{fig}](results/{fig}_{t}.png)", "",
+    lines = [f"#### {TITLES[t]}, {what}", "", f"![{fig}](results/{fig}_{t}.png)", "",
              "| metric | FL alone (100 runs, mean [95 % CI]) | FL + RL, seed 0 (100 runs) | "
              "FL + RL across seeds (mean [95 % CI] of seed means) |", "|---|---|---|---|"]
     s0 = next(s for s in ev["per_seed"] if s["seed"] == 0)
@@ -149,53 +332,74 @@ def _eval_section(doc, t, key) -> list[str]:
         fl = (s0["fl"][m], 0, *s0["fl"]["ci95"][m])
         rl = (s0["fl_rl"][m], 0, *s0["fl_rl"]["ci95"][m])
         lines.append(f"| {m} | {_ci(fl, '{:.4f}')} | {_ci(rl, '{:.4f}')} | {_ci(ev['fl_rl_across_seeds'][m], '{:.4f}')} |")
-    lines += ["", "Per seed (rmse_steady in rad, rms_voltage in V): " + "; ".join(
-        f"seed {s['seed']}: {s['fl_rl']['rmse_steady']:.4f} rad, {s['fl_rl']['rms_voltage']:.2f} V" for s in ev["per_seed"])
-        + f" (FL alone: {s0['fl']['rmse_steady']:.4f} rad, {s0['fl']['rms_voltage']:.2f} V).", ""]
+    lines.append("")
+    return lines
+
+
+def _param_robustness(doc) -> list[str]:
+    lines = ["## 4. Robustness to parameter variations", "",
+             "`python -m aerojax.evaluate --param-spread S` (and `experiments/robustness.py`): per evaluation run "
+             "the true plant's I_p, M_b, D_m, K_v, D_t are drawn uniformly within +-S of Table 1 (seeded); the "
+             "controller keeps the nominal model and the compensator trained on Table 1 (full horizon, "
+             "REINFORCE-with-baseline, lr 1e-4). FL: mean over the 100 runs (FL does not depend on the seed); "
+             "FL + RL: mean over 5 seeds of the 100-run means, 95 % interval over seeds.", "",
+             "| S | disturbance | FL steady RMSE (rad) | FL + RL steady RMSE (rad) [95 % CI] | FL RMS voltage (V) | "
+             "FL + RL RMS voltage (V) [95 % CI] |", "|---|---|---|---|---|---|"]
+    for r in doc["param_robustness"]:
+        a, v = r["fl_rl_rmse_steady"], r["fl_rl_rms_voltage"]
+        lines.append(f"| {r['param_spread']:.1f} | {'yes' if r['disturbance'] else 'no'} | {r['fl']['rmse_steady']:.4f} | "
+                     f"{a[0]:.4f} [{a[1]:.4f}, {a[2]:.4f}] | {r['fl']['rms_voltage']:.2f} | {v[0]:.2f} [{v[1]:.2f}, {v[2]:.2f}] |")
+    lines += ["", "The compensator learned Table 1's particular mismatch between the true plant and the nominal "
+              "model, not a robust correction: its advantage over FL shrinks quickly as the true plant moves away "
+              "from the one it was trained on.", ""]
     return lines
 
 
 def render(doc) -> str:
     t = doc["timing"]
+    tr = ", ".join(f"{k} {v / 60:.1f}" for k, v in t["train_s"].items())
     lines = ["# aerojax: reproduction of the paper's experiments", "",
-             "Generated by `make reproduce` (experiments/reproduce.py) from experiments/results/results.json; "
-             "do not edit by hand. Paper: Lima and Bessa, *Learning-based control of a single-DOF Aero system* "
-             "(`../shared/paper.tex`, section 4).", "",
-             f"Run on {doc['date']}, {doc['machine']}: training {t['train_paper_s'] / 60:.1f} min (paper protocol) + "
-             f"{t['train_full_s'] / 60:.1f} min (full horizon), evaluation and analysis {t['analysis_s'] / 60:.1f} min; "
-             f"`make reproduce` took {t['total_s'] / 60:.1f} min in all.", "",
+             "Generated by `make reproduce` (experiments/reproduce.py, analysis in experiments/analysis.py) from "
+             "experiments/results/results.json; do not edit by hand. Paper: Lima and Bessa, *Learning-based control "
+             "of a single-DOF Aero system* (`../shared/paper.tex`, section 4).", "",
+             f"Run on {doc['date']}, {doc['machine']}: trainings (min) {tr}; evaluation and analysis "
+             f"{t['analysis_s'] / 60:.1f} min; `make reproduce` took {t['total_s'] / 60:.1f} min in all.", "",
              "## The claims", "", "| claim | verdict | our numbers |", "|---|---|---|"]
     for c, v, e in claims(doc):
         lines.append(f"| {c} | **{v}** | {e} |")
-    best = max(r["final_return_ci"][0] for r in doc["trainings"]["full"]["settings"])
-    diffs = [DIFFERENCES[0].replace("{best}", f"{best:.0f}")] + DIFFERENCES[1:]
-    lines += ["", "## What differs from the paper, and why we think so", ""] + diffs + [_collapse(doc), ""]
-    lines += ["## Training (Fig. 3 analogues)", "",
+    lines += ["", "Criteria. *Convergence*: the first episode at which a curve's trailing mean has covered 90 % of the "
+              "way from its first full window to its final level (training curve: 100-episode mean of G_0, final "
+              "level = mean of its last 500 values; evaluations: G_0 of the deterministic evaluation every 100 "
+              "episodes, mean of 5, final level = mean of the last 10); a run that never gets there is censored at "
+              "the budget and counts there (restricted mean), never dropped. *Faster* (claim 1): a smaller "
+              "restricted mean on both curves; *higher*: separated 95 % intervals of the final return. *Stable in "
+              "about 2,500 episodes* (claim 2): every seed's evaluations converge by 5,000 episodes and no seed "
+              "collapses. *Not converged after 15,000* (claim 3): evaluation convergence after 15,000 episodes (or "
+              "never). *Cut*: 1 - steady RMSE of the deterministic evaluation / FL's. *Collapse*: the last "
+              "evaluation's steady RMSE is above FL's.", "",
+              "Why the curves of the paper and ours differ: the paper shows one run per setting; with 5 seeds the "
+              "spread between seeds is often as large as the gap between settings, so orderings are judged on "
+              "intervals. The exploring training return mixes sigma with the compensator's quality (it keeps rising "
+              "as sigma shrinks), so every claim is also judged on the deterministic evaluations.", ""]
+    lines += _readings(doc)
+    lines += ["## 2. Training curves (Fig. 3 analogues)", "",
               f"Both algorithms x lr {{1e-3, 1e-4, 1e-5}} x {doc['seeds']} seeds (seed s shares initial networks and "
               "initial conditions across settings). Curves: 100-episode moving average of G_0, mean over seeds, "
-              "band from the worst to the best seed.", ""]
-    for name in ("paper", "full"):
-        lines += _training_section(doc, name)
-    lines += ["### Where the stopping rule would stop, by delta", "",
-              "From the full-horizon returns (exact: a run is identical up to its stop). Window 400, patience 400; "
-              "mean over seeds of the stop episode ('-' = never within 20,000 episodes).", "",
-              "| algorithm | lr | " + " | ".join(f"delta {d:g}" for d in doc["deltas"]) + " |",
-              "|---|---|" + "---|" * len(doc["deltas"])]
-    for row in doc["trainings"]["full"]["settings"]:
-        cells = []
-        for d in doc["deltas"]:
-            eps = row["stop_episode_by_delta"][str(d)]
-            never = sum(e is None for e in eps)
-            m = _mean(eps)
-            cells.append("-" if m is None else f"{m:.0f}" + (f" ({never} never)" if never else ""))
-        lines.append(f"| {NAMES[row['algo']]} | {row['lr']:g} | " + " | ".join(cells) + " |")
-    lines += ["", "## Evaluation (Fig. 4 analogue) and robustness (Fig. 5 analogue)", "",
+              "band from the worst to the best seed. Final return: mean G_0 of each seed's last 100 trained "
+              "episodes (exploration on); final cut: of FL's steady error, the run's last deterministic "
+              "evaluation.", ""]
+    lines += _training(doc, "paper") + _training(doc, "full")
+    lines += ["Deterministic evaluations of the full-horizon training (steady RMSE, median over seeds):", "",
+              "![evaluations](results/eval_full.png)", ""]
+    lines += _collapse(doc)
+    lines += _param_robustness(doc)
+    lines += _slope(doc)
+    lines += ["## Evaluation (Fig. 4 analogue) and robustness to the injected disturbance (Fig. 5 analogue)", "",
               "100 simulations, alpha(0) ~ U(pi/6, pi/3), alpha_dot(0) ~ U(-0.1, 0.1) (seed 0), nominal reference; "
               "FL alone vs FL + the deterministic compensator (Eq. (14)) of REINFORCE-with-baseline at lr 1e-4. "
-              "Robustness: the same initial conditions plus d(t) = A_d [sin + cos + 0.2 sin cos](w_d t) with "
-              "A_d ~ U(0.1, 0.5) rad/s^2, w_d ~ U(0.5, 2.0) rad/s per run, no retraining. Intervals over the 100 "
-              "simulations are Student-t 95 % intervals of the mean; 'across seeds' is the interval over the 5 "
-              "seed means. Figures: seed 0, mean +- 1 std over the 100 runs.", ""]
+              "Disturbance: d(t) = A_d [sin + cos + 0.2 sin cos](w_d t) with A_d ~ U(0.1, 0.5) rad/s^2, "
+              "w_d ~ U(0.5, 2.0) rad/s per run, no retraining. The state does not contain d(t), and training never "
+              "saw it, so the compensator reacts to it only through the state's response.", ""]
     for key in ("evaluation", "robustness"):
         for name in ("paper", "full"):
             lines += _eval_section(doc, name, key)
@@ -203,39 +407,19 @@ def render(doc) -> str:
     return "\n".join(lines) + "\n"
 
 
-DIFFERENCES = [
-    "- **The stopping threshold.** With the reward (15) sampled at 10 Hz, G_0 (the discounted sum of Eq. (6)) lies between about -300 "
-    "(untrained) and {best} (the best setting's final return), so no 400-episode window ever moves by a "
-    "Wasserstein distance of delta = 500 and the literal rule "
-    "stops every run at episode 800, the earliest it can (window + patience). The paper's Fig. 3 has runs "
-    "going past 15,000 episodes, so its return scale must be larger than ours by one to two orders of "
-    "magnitude (a reward summed at the 100 Hz plant rate, an undiscounted sum or a different time unit "
-    "would each change it); the paper does not say. We therefore also trained every run for the full "
-    "20,000 episodes and judge claims 1-3 on those curves; the delta table shows where the rule fires "
-    "for thresholds that fit our scale.",
-    "- **Single runs vs seeds.** The paper shows one run per curve; with 5 seeds the spread between seeds "
-    "of one setting is often as large as the gap between settings (bands in the figures), so claims "
-    "about orderings are judged on intervals, not on single curves.",
-    "- **The disturbance is not observed.** The state s = (alpha, alpha_dot, alpha_d, alpha_d_dot) does "
-    "not contain d(t) or its phase, and training never saw a disturbance, so the compensator can react to "
-    "d(t) only through the state's response to it (the learned d_hat acts partly as extra state "
-    "feedback). Its benefit survives (claim 5) but is a smaller fraction than without disturbance "
-    "(compare the rmse_steady ratios of claims 4 and 5, and d_hat with d(t) in Fig. 5).",
-]
-
 CHOICES = [
     "| activation, input scaling | tanh hidden layers; no input scaling (the state is O(1) rad and rad/s) |",
     "| initialisation | orthogonal, gain sqrt 2; actor output gain 0.01 (initial d_hat ~ 0); log sigma = 0 (paper) |",
-    "| bounded mean | mu = 10 tanh(raw / 10) in [-10, 10] rad/s^2 (paper's bound) |",
-    "| critic output scale | V = 100 x network output; critic loss = Eq. (12) / 100^2 |",
+    "| bounded mean | mu = 10 tanh(raw / 10) in [-10, 10] rad/s^2 (`--mean-slope`, section 5) |",
+    "| critic | V(s), output scale 100; critic loss = Eq. (12) / 100^2 (`--critic-time`, `--value-scale`, section 3) |",
     "| optimisers | one Adam per network, each after its own global-norm clip at 0.5; lr kappa (1 - u / 20,000) |",
     "| loss reduction | Eq. (11) summed over the 600 steps; weights normalised over the episode |",
     "| REINFORCE | Eq. (11) with normalised G_t; the critic's loss weight is 0 |",
-    "| reward time | r_k = -abs(eta(t_{k+1})) ln(1 + t_{k+1}), t in seconds, at 10 Hz |",
+    "| reward | r_k = -abs(eta(t_{k+1})) ln(1 + t_{k+1}), t in seconds, once per 0.1 s (`--reward-rate`, section 1) |",
     "| end of episode | the 60 s limit is terminal: V(s_T) = 0, G_T = 0 |",
-    "| logged return | G_0, discounted with gamma = 0.999 (Eq. (6)) |",
-    "| early stopping reading | improvement = mean rises and W1(current window, best window) >= delta; stop after "
-    "patience episodes without one (aerojax/stopping.py) |",
+    "| early stopping | W1 rule of aerojax/stopping.py on the deterministic evaluation's G_0 every 200 episodes, "
+    "window 2,000, patience 2,000, relative delta 0.01 (section 1); `--preset paper`: 400, 400, absolute 500 on "
+    "each episode's G_0 |",
     "| reference randomisation | A and omega uniform within +-20 % of pi/4 and pi/5, redrawn every 400 episodes |",
     "| disturbance ranges | A_d ~ U(0.1, 0.5) rad/s^2, w_d ~ U(0.5, 2.0) rad/s |",
     "| input saturation | none (as the paper; FL asks for up to about 40 V) |",

@@ -18,10 +18,10 @@ import numpy as np
 
 from aerojax import curves, rundir, stopping
 
-READINGS = [("discounted", stopping.StopRule(400, 400, 500.0)),
-            ("undiscounted", stopping.StopRule(400, 400, 500.0)),
-            ("discounted", stopping.StopRule(400, 400, 5.0)),
-            ("discounted", stopping.StopRule(400, 400, 1.0)),
+READINGS = [("discounted", stopping.StopRule(400, 400, 500.0, "absolute")),
+            ("undiscounted", stopping.StopRule(400, 400, 500.0, "absolute")),
+            ("discounted", stopping.StopRule(400, 400, 5.0, "absolute")),
+            ("discounted", stopping.StopRule(400, 400, 1.0, "absolute")),
             ("discounted", stopping.StopRule(400, 400, 0.02, "relative")),
             ("discounted", stopping.StopRule(400, 400, 0.005, "relative")),
             ("undiscounted", stopping.StopRule(400, 400, 0.02, "relative")),

@@ -17,5 +17,5 @@ def test_committed_report_is_rendered_from_the_committed_json():
 
 
 def test_committed_figures_exist():
-    for name in ("fig3_paper", "fig3_full", "fig4_paper", "fig4_full", "fig5_paper", "fig5_full"):
+    for name in report.FIGURES:
         assert (ROOT / "experiments" / "results" / f"{name}.png").stat().st_size > 10_000

@@ -102,3 +102,12 @@ def test_relative_threshold_by_hand():
         for v in np.concatenate([base, up]):
             s = stopping.update(rule, s, jnp.float32(v))
         assert int(s.n_best) == n_best, (delta, int(s.n_best))
+
+
+def test_the_batched_rule_equals_the_rule_run_by_run():
+    rng = np.random.default_rng(3)
+    rows = np.cumsum(rng.normal(0.05, 2.0, (4, 600)), axis=1) - 300
+    rule = stopping.StopRule(window=50, patience=60, delta=1.0, delta_mode="absolute")
+    got = stopping.stop_episodes(rows, rule)
+    assert got == [stopping.stop_episode(r, rule) for r in rows]
+    assert len(set(got)) > 1  # the rows stop at different episodes

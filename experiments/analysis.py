@@ -1,0 +1,233 @@
+"""The analysis behind REPORT.md: from the training directories of experiments/reproduce.py to the
+JSON that experiments/report.py renders. Every number is computed here from the runs; nothing is
+typed in.
+
+Definitions used throughout (also stated in REPORT.md):
+- training convergence: curves.convergence_episode on the 100-episode trailing mean of G_0
+  (90 % of the way from its first full window to its final level, the mean of its last 500
+  values); evaluation convergence: the same on the periodic deterministic evaluations' G_0 (every
+  100 episodes; trailing mean of 5 evaluations, final level = mean of the last 10). A run that does
+  not converge within its budget is censored at the budget (curves.convergence_times).
+- cut: 1 - steady RMSE / FL's steady RMSE of the deterministic evaluation (FL's = the evaluation
+  before training, d_hat ~ 0); the episode to a 90 % cut is the first evaluation with a cut >= 0.9
+  (censored at the budget).
+- collapse: the last evaluation's steady RMSE is above FL's (collapse.collapsed): the compensator
+  ends worse than none.
+"""
+
+from __future__ import annotations
+
+import json
+import pathlib
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import collapse  # noqa: E402  (experiments/collapse.py)
+import robustness  # noqa: E402
+from aerojax import curves, evaluate, metrics, plots, rundir, stopping, train  # noqa: E402
+
+LRS = (1e-3, 1e-4, 1e-5)
+ALGOS = ("baseline", "reinforce")
+BUDGET = 20000
+EVAL_E = 100  # evaluation period of the full-horizon trainings
+DEFAULT = stopping.StopRule()  # aerojax's default rule, applied to evaluations every 200 episodes
+DEFAULT_EVAL_EVERY = train.TrainConfig().eval_every
+CANDIDATES = [  # (name, what the rule sees, rule, evaluation period or None for training episodes)
+    ("paper: absolute 500 on G_0", "return", stopping.PAPER, None),
+    ("absolute 5 on G_0", "return", stopping.StopRule(400, 400, 5.0, "absolute"), None),
+    ("relative 0.02 on G_0", "return", stopping.StopRule(400, 400, 0.02, "relative"), None),
+    ("spread 0.5 on G_0", "return", stopping.StopRule(400, 400, 0.5, "spread"), None),
+    ("relative 0.02 on the undiscounted sum", "return_sum", stopping.StopRule(400, 400, 0.02, "relative"), None),
+    ("eval, W 400, P 400, relative 0.01", "eval_return", stopping.StopRule(400, 400, 0.01, "relative"), 100),
+    ("eval, W 1000, P 1000, relative 0.01", "eval_return", stopping.StopRule(1000, 1000, 0.01, "relative"), 100),
+    ("eval, W 2000, P 2000, relative 0.01 (default)", "eval_return", DEFAULT, DEFAULT_EVAL_EVERY),
+    ("eval, W 2000, P 2000, spread 0.5", "eval_return", stopping.StopRule(2000, 2000, 0.5, "spread"), 200),
+]
+
+
+def load(d: pathlib.Path) -> dict:
+    cfg, runs, _, _ = rundir.read_config(d)
+    return {"dir": d, "cfg": cfg, "runs": runs, "h": dict(np.load(d / "history.npz")),
+            "summ": rundir.read_summaries(d)}
+
+
+def _idx(t, algo, lr):
+    return [i for i, r in enumerate(t["runs"]) if r["algo"] == algo and r["lr"] == lr]
+
+
+def cut(t, i) -> np.ndarray:
+    """Cut of every evaluation of run i (1 - steady RMSE / the first evaluation's)."""
+    ev = t["h"]["eval_steady_rmse"][i]
+    return 1.0 - ev / ev[0]
+
+
+def _stops(t, idx, which, rule, every) -> list[int | None]:
+    """Exact stop episodes of `rule` on runs idx of a training trained to its budget (None: never):
+    on the per-episode column `which`, or (every = an evaluation period) on the evaluations."""
+    if every is None:
+        return stopping.stop_episodes(t["h"][which][idx], rule)
+    step = every // EVAL_E
+    x = t["h"][which][idx][:, step::step]  # evaluations after every, 2 every, ... episodes
+    es = stopping.stop_episodes(x, train.eval_rule(train.TrainConfig(stop=rule, eval_every=every, stop_return="eval")))
+    return [None if e is None or e * every >= BUDGET else e * every for e in es]
+
+
+def readings(full, sub) -> dict:
+    """Return ranges and delta = 500 stops under each reading; the candidate rules on `full`."""
+    ranges, d500 = [], []
+    for rate, t in (("control", full), ("substeps", sub)):
+        for which, name in (("return", "discounted"), ("return_sum", "undiscounted")):
+            x = t["h"][which]
+            first, last = x[:, :100].mean(1), x[:, -100:].mean(1)
+            b = int(np.argmax(last))
+            ranges.append({"reward_rate": rate, "return": name, "untrained": [float(first.min()), float(first.max())],
+                           "best": float(last[b]), "best_run": t["runs"][b]})
+            stops = {f"{a} {lr:g}": _stops(t, _idx(t, a, lr), which, stopping.PAPER, None) for a in ALGOS for lr in LRS}
+            d500.append({"reward_rate": rate, "return": name, "stops": stops})
+    rules = []
+    for name, which, rule, every in CANDIDATES:
+        per = {}
+        for a in ALGOS:
+            for lr in LRS:
+                rows = []
+                idx = _idx(full, a, lr)
+                for i, s in zip(idx, _stops(full, idx, which, rule, every)):
+                    ep = s if s is not None else BUDGET
+                    c = cut(full, i)
+                    rows.append({"stop": s, "cut_at_stop": float(c[ep // EVAL_E]), "final_cut": float(c[-1])})
+                per[f"{a} {lr:g}"] = rows
+        rules.append({"name": name, "sees": which, "rule": rule.__dict__, "eval_every": every, "settings": per})
+    return {"ranges": ranges, "delta500": d500, "rules": rules}
+
+
+def _conv_eval(t, i):
+    """Evaluation convergence episode of run i (None: did not converge)."""
+    e = curves.convergence_episode(t["h"]["eval_return"][i][1:], width=5, final=10)
+    return None if e is None else e * EVAL_E
+
+
+def settings(t, with_conv: bool) -> list[dict]:
+    out = []
+    for a in ALGOS:
+        for lr in LRS:
+            idx = _idx(t, a, lr)
+            ret = t["h"]["return"][idx]
+            finals = [float(r[np.isfinite(r)][-100:].mean()) for r in ret]
+            row = {"algo": a, "lr": lr, "episodes": [t["summ"][i]["episodes"] for i in idx],
+                   "final_return": finals, "final_return_ci": list(metrics.mean_ci95(np.array(finals))),
+                   "final_eval_cut": [float(cut(t, i)[np.isfinite(cut(t, i))][-1]) for i in idx]}
+            row["final_eval_cut_ci"] = list(metrics.mean_ci95(np.array(row["final_eval_cut"])))
+            if with_conv:
+                tt, ok = curves.convergence_times(ret, BUDGET)
+                row["conv_train"] = [int(x) if k else None for x, k in zip(tt, ok)]
+                row["conv_train_rmst"] = curves.restricted_mean_time(tt, BUDGET)
+                ce = [_conv_eval(t, i) for i in idx]
+                row["conv_eval"] = ce
+                row["conv_eval_rmst"] = curves.restricted_mean_time([BUDGET if c is None else c for c in ce], BUDGET)
+                row["still_improving_15000"] = [curves.still_improving(r, 15000) for r in ret]
+                row["return_at"] = {str(n): [float(curves.smooth(r, 100)[n - 1]) for r in ret] for n in (2500, 15000, 20000)}
+                row["smoothed"] = _band(ret)
+            out.append(row)
+    return out
+
+
+def _band(ret, width=100, every=100):
+    s = np.stack([curves.smooth(r, width) for r in ret])
+    keep = np.arange(width - 1, s.shape[1], every)
+    sub = s[:, keep]
+    return {"episode": (keep + 1).tolist(), "mean": np.nanmean(sub, 0).round(2).tolist()}
+
+
+def study(studies: dict[str, dict], lrs_of: dict[str, tuple]) -> list[dict]:
+    """Per variant and lr (baseline): collapses, episodes to a 90 % cut (censored), final cut."""
+    rows = []
+    for name, t in studies.items():
+        for lr in lrs_of[name]:
+            idx = _idx(t, "baseline", lr)
+            c90, fin, col = [], [], []
+            for i in idx:
+                c = cut(t, i)
+                hit = np.nonzero(c >= 0.9)[0]
+                c90.append(int(t["h"]["eval_episode"][hit[0]]) if hit.size else None)
+                fin.append(float(c[-1]))
+                col.append(collapse.collapsed(t["h"]["eval_steady_rmse"][i]))
+            times = [BUDGET if x is None else x for x in c90]
+            rows.append({"variant": name, "lr": lr, "cut90_episode": c90,
+                         "cut90_rmst": curves.restricted_mean_time(times, BUDGET), "final_cut": fin,
+                         "final_cut_median": float(np.median(fin)), "collapsed": col, "n_collapsed": int(sum(col)),
+                         "final_eval_rmse": [float(t["h"]["eval_steady_rmse"][i][-1]) for i in idx]})
+    return rows
+
+
+def study_figure(studies: dict[str, dict], path: pathlib.Path) -> None:
+    """Deterministic-evaluation steady RMSE of every seed at lr 1e-3 and 1e-4, one panel per variant."""
+    fig, axes = plt.subplots(2, len(studies), figsize=(3.2 * len(studies), 5.5), sharex=True, sharey=True)
+    for j, (name, t) in enumerate(studies.items()):
+        for k, lr in enumerate((1e-3, 1e-4)):
+            ax = axes[k, j]
+            for i in _idx(t, "baseline", lr):
+                ax.semilogy(t["h"]["eval_episode"], t["h"]["eval_steady_rmse"][i], lw=0.8)
+            ax.axhline(t["h"]["eval_steady_rmse"][0][0], color="k", ls="--", lw=0.8)
+            ax.set_title(f"{name}, lr {lr:g}", fontsize=9)
+            ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("episode")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("eval steady RMSE (rad)")
+    fig.suptitle("REINFORCE-with-baseline, 5 seeds; dashed: FL alone", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def evaluate_seeds(t, disturbance: bool, figure: pathlib.Path | None) -> dict:
+    """FL vs FL + compensator (100 runs) for every baseline lr 1e-4 seed; figure for seed 0."""
+    cfg = evaluate.EvalConfig(runs=100, seed=0, disturbance=disturbance)
+    per_seed = []
+    for i in _idx(t, "baseline", 1e-4):
+        fn, params, _ = evaluate.load_policy(t["dir"], i)
+        res = evaluate.evaluate(cfg, {"fl": (evaluate.zero_compensator, None), "fl_rl": (fn, params)})
+        doc = evaluate.metrics_json(res, cfg)
+        seed = t["runs"][i]["seed"]
+        per_seed.append({"seed": seed, "run": i,
+                         **{n: {m: doc[n][m] for m in metrics.METRIC_NAMES} | {"ci95": doc[n]["ci95"]}
+                            for n in ("fl", "fl_rl")}})
+        if figure is not None and seed == 0:
+            what = "with injected disturbance" if disturbance else "random initial conditions"
+            plots.response(res, figure, title=f"100 runs, seed 0, {what}")
+    across = {m: list(metrics.mean_ci95(np.array([s["fl_rl"][m] for s in per_seed]))) for m in metrics.METRIC_NAMES}
+    return {"per_seed": per_seed, "fl_rl_across_seeds": across, "fl": per_seed[0]["fl"]}
+
+
+def analyse(runs_dir: pathlib.Path, results: pathlib.Path, seeds: int) -> dict:
+    """Everything REPORT.md shows, as one JSON-able dict; writes the figures into `results`."""
+    t = {name: load(runs_dir / name) for name in ("paper", "full", "full_substeps", "slope3", "slope10",
+                                                 "critic_time", "value_scale")}
+    full = t["full"]
+    for name in ("paper", "full"):
+        plots.returns_figure(t[name]["h"]["return"], t[name]["runs"], results / f"fig3_{name}.png")
+    plots.eval_figure(full["h"]["eval_episode"], full["h"]["eval_steady_rmse"], full["runs"], results / "eval_full.png")
+    studies = {"spec (slope 1)": full, "critic_time": t["critic_time"], "value_scale 1000": t["value_scale"],
+               "slope 3": t["slope3"], "slope 10": t["slope10"]}
+    lrs_of = {"spec (slope 1)": LRS, "critic_time": (1e-3, 1e-4), "value_scale 1000": (1e-3, 1e-4),
+              "slope 3": LRS, "slope 10": LRS}
+    study_figure(studies, results / "collapse_study.png")
+    doc = {"seeds": seeds, "budget": BUDGET,
+           "readings": readings(full, t["full_substeps"]),
+           "trainings": {"paper": {"config": t["paper"]["cfg"].__class__.__name__,
+                                   "settings": settings(t["paper"], False)},
+                         "full": {"settings": settings(full, True)}},
+           "collapse": {"diagnosis": collapse.diagnose(full["dir"], "baseline", 1e-3),
+                        "contrast": {f"{a} {lr:g}": [collapse.collapsed(full["h"]["eval_steady_rmse"][i])
+                                                     for i in _idx(full, a, lr)] for a in ALGOS for lr in LRS},
+                        "min_grad_norm_actor": float(np.nanmin(full["h"]["grad_norm_actor"])),
+                        "max_grad_norm": full["cfg"].max_grad_norm},
+           "study": study(studies, lrs_of),
+           "evaluation": {n: evaluate_seeds(t[n], False, results / f"fig4_{n}.png") for n in ("paper", "full")},
+           "robustness": {n: evaluate_seeds(t[n], True, results / f"fig5_{n}.png") for n in ("paper", "full")},
+           "param_robustness": robustness.table(full["dir"], "baseline", 1e-4)}
+    return json.loads(json.dumps(doc))  # plain JSON types only
