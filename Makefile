@@ -37,6 +37,7 @@ reproduce: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py
+	$(PY) benchmarks/repack.py | tail -1 > benchmarks/results/repack.json
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -108,8 +108,14 @@ def test_a_diverging_run_is_frozen_and_leaves_the_others_bit_identical():
     bad = [{"algo": "baseline", "lr": 1e-3, "seed": 0}, {"algo": "baseline", "lr": 1e4, "seed": 1},
            {"algo": "reinforce", "lr": 1e-4, "seed": 2}]
     good = [bad[0], {"algo": "baseline", "lr": 1e-4, "seed": 1}, bad[2]]
-    st_b, prog_b, summ_b = sweep.run(CFG, bad, devices=1, host=QUIET)
-    st_g, prog_g, summ_g = sweep.run(CFG, good, devices=1, host=QUIET)
+    # bit for bit in one plain program (all runs in every chunk); repacking (the default) moves the
+    # others into a smaller batch once the bad run stops, which changes them by float32 rounding only
+    plain = sweep.HostConfig(progress=False, repack=False)
+    st_b, prog_b, summ_b = sweep.run(CFG, bad, devices=1, host=plain)
+    st_g, prog_g, summ_g = sweep.run(CFG, good, devices=1, host=plain)
+    _, prog_p, summ_p = sweep.run(CFG, bad, devices=1, host=QUIET)
+    assert [s["stop_episode"] for s in summ_p] == [s["stop_episode"] for s in summ_b]
+    np.testing.assert_allclose(prog_p.history[:, :, 0], prog_b.history[:, :, 0], rtol=2e-5, atol=1e-4)
     assert summ_b[1]["non_finite"] and summ_b[1]["stop_reason"] == "diverged"
     stop = summ_b[1]["stop_episode"]
     assert np.all(np.isnan(prog_b.history[1, stop:, 0]))

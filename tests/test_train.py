@@ -184,6 +184,56 @@ def test_the_diagnostics_are_the_gradients_before_clipping():
         h = prog.history[i, 0]
         assert h[col["grad_norm_actor"]] == pytest.approx(float(optax.tree.norm(grads["actor"])), rel=1e-3)
         assert h[col["grad_norm_critic"]] == pytest.approx(float(optax.tree.norm(grads["critic"])), rel=1e-3, abs=1e-12)
-        assert h[col["critic_rmse"]] == pytest.approx(float(diag[0]), rel=1e-3)
+        if r["algo"] == "baseline":
+            assert h[col["critic_rmse"]] == pytest.approx(float(diag[0]), rel=1e-3)
+        else:  # the REINFORCE program has no critic (sweep.Packed): no critic error to log
+            assert np.isnan(h[col["critic_rmse"]])
         assert (h[col["grad_norm_critic"]] == 0.0) == (r["algo"] == "reinforce")
         assert np.all(prog.history[i, :10, col["mu_abs_max"]] <= CFG.net.mean_bound)
+
+
+PLAIN = sweep.HostConfig(progress=False, repack=False)
+
+
+def test_per_algorithm_programs_change_no_result():
+    """Repacking with one program per algorithm (REINFORCE without the critic) gives every run the
+    same returns, outputs and parameters, bit for bit, as one plain program of the same per-device
+    batch size (here 1 run per device) that computes the critic for every run."""
+    cfg = train.TrainConfig(**{**CFG.__dict__, "episodes": 30, "stop": stopping.StopRule(10, 100, 5.0, "absolute")})
+    mixed = sweep.grid(["baseline", "reinforce"], [1e-3, 1e-4], 1)
+    st, prog, _ = sweep.run(cfg, mixed, devices=2, host=QUIET)
+    crit = train.OUTPUTS.index("critic_rmse")
+    for algo in ("baseline", "reinforce"):
+        runs = [r for r in mixed if r["algo"] == algo]
+        ref_st, ref, _ = sweep.run(cfg, runs, devices=2, host=PLAIN)
+        for j, r in enumerate(runs):
+            i = mixed.index(r)
+            keep = [k for k in range(len(train.OUTPUTS)) if not (algo == "reinforce" and k == crit)]
+            np.testing.assert_array_equal(prog.history[i][:, keep], ref.history[j][:, keep])
+            np.testing.assert_array_equal(prog.evals[i], ref.evals[j])
+            for x, y in zip(jax.tree.leaves(_params(st, i)), jax.tree.leaves(_params(ref_st, j))):
+                np.testing.assert_array_equal(x, y)
+            if algo == "reinforce":
+                assert np.all(np.isnan(prog.history[i][:, crit])) and np.all(np.isfinite(ref.history[j][:, crit]))
+
+
+def test_repacking_trains_only_running_runs_and_agrees_with_the_plain_program():
+    """Runs that stop early leave the batch: later chunks train only the runs still running in
+    smaller bucketed programs. Every run agrees with the plain program (all runs, all chunks) to
+    float32 rounding, stops at the same episode, and stopped runs stay frozen."""
+    cfg = train.TrainConfig(**{**CFG.__dict__, "episodes": 60})
+    runs = sweep.grid(["baseline", "reinforce"], [1e-3, 1e-4], 2)
+    st, a, sa = sweep.run(cfg, runs, devices=2, host=QUIET)
+    _, b, sb = sweep.run(cfg, runs, devices=2, host=PLAIN)
+    stops = [s["stop_episode"] for s in sa]
+    assert stops == [s["stop_episode"] for s in sb] and min(stops) < max(stops), stops  # some stop early
+    np.testing.assert_allclose(a.history[:, :, 0], b.history[:, :, 0], rtol=2e-5, atol=1e-4)
+    assert np.array_equal(np.isnan(a.history[:, :, 0]), np.isnan(b.history[:, :, 0]))
+
+
+def test_buckets_are_few_and_hold_the_runs():
+    for n in range(1, 70):
+        for part, size in sweep.calls(list(range(n)), 2, 16):
+            assert len(part) <= size <= 2 * 16 and size % 2 == 0 and 2 * size <= 3 * len(part) + 2 * 2
+    sizes = {sweep.bucket(n, 2, 16) for n in range(1, 33)}
+    assert sizes == {2, 4, 6, 8, 12, 16, 24, 32}

@@ -49,6 +49,11 @@ class HostConfig:
     progress: bool = param(True, "show the progress line")
     tensorboard: str | None = param(None, "also write TensorBoard event files (return, steady RMSE, log sigma "
                                           "of every run) into DIR", metavar="DIR")
+    repack: bool = param(True, "repack the runs still training into each algorithm's own program at every chunk "
+                               "(stopped runs cost nothing, REINFORCE runs skip the critic); results agree with "
+                               "one program over all runs to float32 rounding")
+    group: int = param(16, "most runs per device in one program call; larger sweeps make several calls per chunk "
+                           "(default 16)", POSITIVE_INT)
 
 
 def grid(algos, lrs, seeds: int, seed0: int = 0) -> list[dict]:
@@ -64,11 +69,12 @@ def make_mesh(devices: int) -> Mesh:
     return Mesh(np.array(avail[:devices]), ("runs",))
 
 
-@functools.lru_cache(maxsize=8)
-def chunk_program(cfg: train.TrainConfig, devices: int):
-    """The jitted chunk over all runs: state -> (state, outputs (runs, chunk, len(OUTPUTS)))."""
+@functools.lru_cache(maxsize=16)
+def chunk_program(cfg: train.TrainConfig, devices: int, critic: bool = True):
+    """The jitted chunk over a batch of runs: state -> (state, outputs (runs, chunk, len(OUTPUTS)));
+    critic = False: the program of REINFORCE runs, without the critic (train.update)."""
     mesh = make_mesh(devices)
-    body = jax.vmap(functools.partial(train.run_chunk, cfg))
+    body = jax.vmap(functools.partial(train.run_chunk, cfg, critic=critic))
     sharded = jax.shard_map(body, mesh=mesh, in_specs=P("runs"), out_specs=P("runs"), check_vma=False)
     return jax.jit(sharded, donate_argnums=0), mesh
 
@@ -101,8 +107,8 @@ def shard(state: train.TrainState, cfg: train.TrainConfig, devices: int) -> trai
     return jax.device_put(state, NamedSharding(mesh, P("runs")))
 
 
-def init_states(cfg: train.TrainConfig, runs: list[dict], devices: int) -> tuple[train.TrainState, int]:
-    """Initial batched state (padded runs frozen), sharded over the mesh; returns (state, padded size)."""
+def init_host_state(cfg: train.TrainConfig, runs: list[dict], devices: int) -> train.TrainState:
+    """Initial batched state as numpy arrays, padded to a multiple of the devices (pads frozen)."""
     n = train.padded_size(len(runs), devices)
     spec, pad = train.run_specs(runs, n)
     # One jitted init per run, stacked on the host: a vmapped init hangs in XLA:CPU (jax 0.10.2)
@@ -110,8 +116,77 @@ def init_states(cfg: train.TrainConfig, runs: list[dict], devices: int) -> tuple
     init_one = _init_program(cfg)
     states = [init_one(jax.tree.map(lambda x: x[i], spec)) for i in range(n)]
     state = jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *states)
-    state = state.replace(reason=np.where(pad, train.BUDGET, state.reason).astype(np.int32))
-    return shard(state, cfg, devices), n
+    return state.replace(reason=np.where(pad, train.BUDGET, state.reason).astype(np.int32))
+
+
+def bucket(n: int, devices: int, group: int) -> int:
+    """Batch size of a call that trains n runs (n <= devices * group): per device the smallest size
+    of the ladder 1, 2, 3, 4, 6, 8, 12, 16, 24, ... (2^k and 3 2^k) that holds them, at most
+    `group`. At most a third of a batch is padding, and a sweep compiles at most about
+    2 log2(group) programs per algorithm."""
+    per = -(-n // devices)
+    return devices * min(next(b for b in LADDER if b >= per) if per <= LADDER[-1] else per, group)
+
+
+LADDER = tuple(sorted({2 ** i for i in range(12)} | {3 * 2 ** i for i in range(11)}))
+"""Per-device batch sizes of the repacked programs: 1, 2, 3, 4, 6, 8, 12, 16, 24, ..."""
+
+
+def calls(indices: list[int], devices: int, group: int) -> list[tuple[list[int], int]]:
+    """Split run indices into program calls: (the runs of the call, its padded batch size)."""
+    size = devices * group
+    parts = [indices[k:k + size] for k in range(0, len(indices), size)]
+    return [(p, bucket(len(p), devices, group)) for p in parts]
+
+
+class Packed:
+    """The repacking scheduler: the batched state lives on the host; every chunk, each algorithm's
+    still-running runs are gathered into bucketed batches (`calls`), trained by that algorithm's
+    program, and scattered back. Stopped runs are never computed."""
+
+    def __init__(self, cfg: train.TrainConfig, runs: list[dict], devices: int, group: int):
+        self.cfg, self.runs, self.devices, self.group = cfg, runs, devices, group
+        self.by_algo = {a: [i for i, r in enumerate(runs) if r["algo"] == a] for a in train.ALGOS}
+        self.mesh = make_mesh(devices)
+
+    def _gather(self, state, take: list[int], n: int):
+        sub = jax.tree.map(lambda x: x[take], state)
+        sub = sub.replace(reason=np.where(np.arange(len(take)) < n, sub.reason, train.BUDGET).astype(np.int32))
+        return jax.device_put(sub, NamedSharding(self.mesh, P("runs")))
+
+    @staticmethod
+    def _scatter(state, new, part: list[int]):
+        for dst, src in zip(jax.tree.leaves(state), jax.tree.leaves(new)):
+            dst[part] = np.asarray(src)[: len(part)]
+
+    def chunk(self, state: train.TrainState) -> tuple[train.TrainState, np.ndarray]:
+        """One chunk of every running run: (state, outputs (padded runs, chunk, len(OUTPUTS)))."""
+        running = np.asarray(state.reason) == train.RUNNING
+        outs = np.full((state.reason.shape[0], self.cfg.chunk, len(train.OUTPUTS)), np.nan, np.float32)
+        for algo, members in self.by_algo.items():
+            program, _ = chunk_program(self.cfg, self.devices, critic=algo == "baseline")
+            for part, size in calls([i for i in members if running[i]], self.devices, self.group):
+                new, o = program(self._gather(state, part + [part[-1]] * (size - len(part)), len(part)))
+                self._scatter(state, new, part)
+                outs[part] = np.asarray(o)[: len(part)]
+        return state, outs
+
+    def evaluate(self, state: train.TrainState, active: np.ndarray, decide: bool) -> tuple[train.TrainState, np.ndarray]:
+        """The periodic evaluation of the `active` runs: (state, evaluations (padded runs, len(EVAL_OUTPUTS)),
+        NaN for the others)."""
+        ev = np.full((state.reason.shape[0], len(train.EVAL_OUTPUTS)), np.nan, np.float32)
+        program = eval_program(self.cfg, self.devices)
+        for part, size in calls([int(i) for i in np.nonzero(active)[0]], self.devices, self.group):
+            new, e = program(self._gather(state, part + [part[-1]] * (size - len(part)), len(part)), np.asarray(decide))
+            self._scatter(state, new, part)
+            ev[part] = np.asarray(e)[: len(part)]
+        return state, ev
+
+
+def init_states(cfg: train.TrainConfig, runs: list[dict], devices: int) -> tuple[train.TrainState, int]:
+    """Initial batched state (padded runs frozen), sharded over the mesh; returns (state, padded size)."""
+    state = init_host_state(cfg, runs, devices)
+    return shard(state, cfg, devices), int(state.reason.shape[0])
 
 
 @dataclasses.dataclass
@@ -179,9 +254,9 @@ class Recorder:
     metrics.csv, TensorBoard scalars and checkpoints every `ckpt_chunks` chunks (0: none)."""
 
     def __init__(self, cfg: train.TrainConfig, runs: list[dict], prog: Progressed, out: pathlib.Path | None,
-                 host: HostConfig, label: str, devices: int, writer_factory: Callable | None = None):
+                 host: HostConfig, label: str, evaluator: Callable, writer_factory: Callable | None = None):
         self.cfg, self.runs, self.prog, self.out = cfg, runs, prog, out
-        self.evaluate = eval_program(cfg, devices) if cfg.eval_every else None
+        self.evaluate = evaluator if cfg.eval_every else None
         self.eval_index = {e: j for j, e in enumerate(train.eval_episodes(cfg))}
         every = host.checkpoint_every
         self.ckpt_chunks = max(1, math.ceil(every / cfg.chunk)) if every else 0
@@ -198,7 +273,8 @@ class Recorder:
         when episodes > 0. A no-op when none is due."""
         if self.evaluate is None or episodes not in self.eval_index:
             return state
-        state, ev = self.evaluate(state, np.asarray(episodes > 0))
+        pad = np.zeros(np.asarray(state.reason).shape[0] - len(self.runs), bool)
+        state, ev = self.evaluate(state, np.concatenate([active, pad]), episodes > 0)
         ev = np.asarray(ev)[: len(self.runs)]
         self.prog.evals[:, self.eval_index[episodes]] = np.where(active[:, None], ev, np.nan)
         return state
@@ -263,35 +339,44 @@ def run(cfg: train.TrainConfig, runs: list[dict], devices: int, out_dir=None, *,
     KeyboardInterrupt after saving when interrupted by Ctrl-C.
     """
     out = pathlib.Path(out_dir) if out_dir is not None else None
-    program, _ = chunk_program(cfg, devices)
     if cfg.eval_every % cfg.chunk and cfg.eval_every < cfg.episodes:
         raise ValueError(f"eval_every ({cfg.eval_every}) must be a multiple of the chunk ({cfg.chunk})")
     if cfg.stop_return == "eval" and (not cfg.eval_every or cfg.stop.window % cfg.eval_every
                                       or cfg.stop.patience % cfg.eval_every):
         raise ValueError(f"stop_return 'eval' needs eval_every > 0 dividing window ({cfg.stop.window}) and "
                          f"patience ({cfg.stop.patience}); got eval_every {cfg.eval_every}")
+    if host.repack:
+        packed = Packed(cfg, runs, devices, host.group)
+        step, evaluator, place = packed.chunk, packed.evaluate, (lambda st: st)
+    else:
+        program, _ = chunk_program(cfg, devices)
+        step, place = (lambda st: program(st)), (lambda st: shard(st, cfg, devices))
+
+        def evaluator(st, active, decide):
+            st, ev = eval_program(cfg, devices)(st, np.asarray(decide))
+            return st, np.asarray(ev)
     rec = None
     if resume:
         st, history, evals, next_chunk = rundir.load_state(out, cfg, runs, devices)
-        state, prog = shard(st, cfg, devices), Progressed(history=history, evals=evals, next_chunk=next_chunk)
+        state, prog = place(st), Progressed(history=history, evals=evals, next_chunk=next_chunk)
         rundir.rewrite_metrics_csv(out, runs, history, min(next_chunk * cfg.chunk, cfg.episodes), cfg.chunk)
     else:
-        state, _ = init_states(cfg, runs, devices)
+        state = place(init_host_state(cfg, runs, devices))
         prog = Progressed.empty(cfg, len(runs))
-        rec = Recorder(cfg, runs, prog, out, host, label, devices)
+        rec = Recorder(cfg, runs, prog, out, host, label, evaluator)
         state = rec.evaluation(state, 0, np.ones(len(runs), bool))  # the untrained policy: FL with d_hat ~ 0
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
             rundir.write_config(out, cfg, runs, devices, host.checkpoint_every)
             (out / "metrics.csv").unlink(missing_ok=True)
     n_chunks = math.ceil(cfg.episodes / cfg.chunk)
-    rec = rec or Recorder(cfg, runs, prog, out, host, label, devices)
+    rec = rec or Recorder(cfg, runs, prog, out, host, label, evaluator)
     with InterruptGuard(label) as guard:
         chunks_done = 0
         while prog.next_chunk < n_chunks and not guard.requested and active_runs(state, len(runs)):
             if max_chunks is not None and chunks_done >= max_chunks:
                 break
-            state, outs = program(state)
+            state, outs = step(state)
             state = rec.chunk(state, np.asarray(outs)[: len(runs)])
             chunks_done += 1
         if guard.requested and out is not None:

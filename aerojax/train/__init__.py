@@ -228,16 +228,37 @@ def loss_fn(cfg: TrainConfig, params: dict, w_baseline: jax.Array,
     return la + w_baseline * lc, (g[0], jax.lax.stop_gradient(diag))
 
 
+def actor_only_loss(cfg: TrainConfig, actor_params: dict,
+                    traj: rollout.Trajectory) -> tuple[jax.Array, tuple[jax.Array, jax.Array]]:
+    """Vanilla REINFORCE's loss without the critic it does not use: the actor loss (11) with the
+    normalised G_t. The same numbers as `loss_fn` with w_baseline = 0 (0 * A + G = G, and the
+    critic term has no actor gradient), at the cost of the actor alone; the critic's RMS error in
+    the diagnostics is NaN (a REINFORCE run has no trained critic)."""
+    mu, log_std = networks.actor_apply(cfg.net, actor_params, traj.obs)
+    g = returns.discounted_returns(traj.reward, cfg.gamma)
+    la = losses.actor_loss(losses.gaussian_log_prob(traj.d_hat, mu, log_std),
+                           jax.lax.stop_gradient(returns.normalise(g)))
+    diag = jnp.stack([jnp.full((), jnp.nan, g.dtype), jnp.mean(jnp.abs(mu)), jnp.max(jnp.abs(mu))])
+    return la, (g[0], jax.lax.stop_gradient(diag))
+
+
 def _finite(tree) -> jax.Array:
     return jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(tree)]))
 
 
-def update(cfg: TrainConfig, s: TrainState) -> tuple[TrainState, rollout.Trajectory, jax.Array, jax.Array]:
+def update(cfg: TrainConfig, s: TrainState,
+           critic: bool = True) -> tuple[TrainState, rollout.Trajectory, jax.Array, jax.Array]:
     """Episode s.episode of a run and one optimiser step: (state with new parameters and Adam
     states, the episode's trajectory, its return G_0, the diagnostics of OUTPUTS[4:]). Stopping
-    state and status are unchanged."""
+    state and status are unchanged. critic = False (static; only for REINFORCE runs, w_baseline =
+    0) skips the critic's forward and backward pass: its gradient is then the exact zero that
+    w_baseline = 0 gives, and Adam still sees it, so every result is the same."""
     traj = collect(cfg, s.params["actor"], s.key, s.episode)
-    grads, (g0, diag) = jax.grad(lambda p: loss_fn(cfg, p, s.w_baseline, traj), has_aux=True)(s.params)
+    if critic:
+        grads, (g0, diag) = jax.grad(lambda p: loss_fn(cfg, p, s.w_baseline, traj), has_aux=True)(s.params)
+    else:
+        g_actor, (g0, diag) = jax.grad(lambda p: actor_only_loss(cfg, p, traj), has_aux=True)(s.params["actor"])
+        grads = {"actor": g_actor, "critic": jax.tree.map(jnp.zeros_like, s.params["critic"])}
     norms = jnp.stack([optax.tree.norm(grads["actor"]), optax.tree.norm(grads["critic"])])
     opt = optimiser(s.kappa, cfg)
     upd_a, opt_a = opt.update(grads["actor"], s.opt_actor, s.params["actor"])
@@ -272,10 +293,10 @@ def summary(cfg: TrainConfig, traj: rollout.Trajectory, g0: jax.Array, s: TrainS
     return jnp.concatenate([jnp.stack([g0, steady_rmse, s.params["actor"]["log_std"], jnp.sum(traj.reward)]), diag])
 
 
-def train_episode(cfg: TrainConfig, s: TrainState) -> tuple[TrainState, jax.Array]:
+def train_episode(cfg: TrainConfig, s: TrainState, critic: bool = True) -> tuple[TrainState, jax.Array]:
     """One episode and one update of one run; returns (new state, outputs (len(OUTPUTS),)).
-    A run that had already stopped is returned unchanged, with NaN outputs."""
-    updated, traj, g0, diag = update(cfg, s)
+    A run that had already stopped is returned unchanged, with NaN outputs. `critic`: see update."""
+    updated, traj, g0, diag = update(cfg, s, critic)
     new = decide(cfg, s, updated, traj, g0)
     out = summary(cfg, traj, g0, new, diag)
     frozen = s.reason != RUNNING
@@ -334,6 +355,6 @@ def eval_decide(cfg: TrainConfig, s: TrainState, ev: jax.Array) -> TrainState:
     return s.replace(stop_eval=se, stop=stop, reason=jnp.where(fire, EARLY_STOP, s.reason).astype(jnp.int32))
 
 
-def run_chunk(cfg: TrainConfig, s: TrainState) -> tuple[TrainState, jax.Array]:
-    """cfg.chunk episodes of one run: (state, outputs (chunk, len(OUTPUTS)))."""
-    return jax.lax.scan(lambda st, _: train_episode(cfg, st), s, None, length=cfg.chunk)
+def run_chunk(cfg: TrainConfig, s: TrainState, critic: bool = True) -> tuple[TrainState, jax.Array]:
+    """cfg.chunk episodes of one run: (state, outputs (chunk, len(OUTPUTS))). `critic`: see update."""
+    return jax.lax.scan(lambda st, _: train_episode(cfg, st, critic), s, None, length=cfg.chunk)
