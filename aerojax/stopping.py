@@ -55,10 +55,13 @@ class StopRule:
 
 @struct.dataclass
 class StopState:
-    """ring: last W returns (slot i % W holds episode i); best: sorted reference window;
-    n: episodes seen; n_best: n at the last improvement; stopped; stop_episode (-1 while running)."""
+    """ring: last W returns (slot i % W holds episode i); window: the same returns sorted (+inf in
+    the slots not yet filled), kept sorted by one removal and one insertion per episode (O(W)
+    vector work instead of a sort); best: sorted reference window; n: episodes seen; n_best: n at
+    the last improvement; stopped; stop_episode (-1 while running)."""
 
     ring: jax.Array
+    window: jax.Array
     best: jax.Array
     n: jax.Array
     n_best: jax.Array
@@ -74,7 +77,18 @@ def init(rule: StopRule) -> StopState:
     """Empty state for one run."""
     z = jnp.zeros((rule.window,), jnp.float32)
     i = jnp.zeros((), jnp.int32)
-    return StopState(ring=z, best=z, n=i, n_best=i, stopped=jnp.zeros((), bool), stop_episode=i - 1)
+    return StopState(ring=z, window=jnp.full((rule.window,), jnp.inf, jnp.float32), best=z, n=i, n_best=i,
+                     stopped=jnp.zeros((), bool), stop_episode=i - 1)
+
+
+def _replace_sorted(s: jax.Array, old: jax.Array, new: jax.Array) -> jax.Array:
+    """The sorted array s with one element equal to `old` removed and `new` inserted, sorted."""
+    k = jnp.arange(s.shape[0])
+    inf = jnp.full((1,), jnp.inf, s.dtype)
+    gone = jnp.argmax(s == old)
+    s = jnp.where(k < gone, s, jnp.concatenate([s[1:], inf]))
+    pos = jnp.sum(s < new)
+    return jnp.where(k < pos, s, jnp.where(k == pos, new, jnp.concatenate([inf, s[:-1]])))
 
 
 def wasserstein1(sorted_a: jax.Array, sorted_b: jax.Array) -> jax.Array:
@@ -93,16 +107,19 @@ def threshold(rule: StopRule, best: jax.Array) -> jax.Array:
 
 def update(rule: StopRule, s: StopState, ret: jax.Array) -> StopState:
     """Account for the return of one more episode; sets `stopped` when the rule fires."""
-    ring = s.ring.at[s.n % rule.window].set(ret.astype(jnp.float32))
+    slot = s.n % rule.window
+    x = ret.astype(jnp.float32)
+    leaving = jnp.where(s.n >= rule.window, s.ring[slot], jnp.inf)
+    ring = s.ring.at[slot].set(x)
+    cur = _replace_sorted(s.window, leaving, x)  # = sort(ring) once the ring is full
     n = s.n + 1
-    cur = jnp.sort(ring)
     first = n == rule.window
     improved = (n > rule.window) & (jnp.mean(cur) > jnp.mean(s.best)) & (wasserstein1(cur, s.best) >= threshold(rule, s.best))
     take = first | improved
     best = jnp.where(take, cur, s.best)
     n_best = jnp.where(take, n, s.n_best)
     fire = (n > rule.window) & ~take & (n - n_best >= rule.patience) & ~s.stopped
-    return StopState(ring=ring, best=best, n=n, n_best=n_best, stopped=s.stopped | fire,
+    return StopState(ring=ring, window=cur, best=best, n=n, n_best=n_best, stopped=s.stopped | fire,
                      stop_episode=jnp.where(fire, n, s.stop_episode))
 
 

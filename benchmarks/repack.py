@@ -39,7 +39,7 @@ def main(argv=None) -> int:
 
     chunk = 100
     cfg = train.TrainConfig(episodes=args.episodes, chunk=chunk, eval_every=0, stop_return="discounted",
-                            stop=stopping.StopRule(args.episodes, args.episodes, 0.0, "absolute"))
+                            stop=stopping.StopRule(10, 10 ** 6, 0.0, "absolute"))  # never fires; short window
     half = args.runs // 2
     runs = sweep.grid(["baseline"], [1e-4], half) + sweep.grid(["reinforce"], [1e-4], args.runs - half, seed0=half)
     n_chunks = args.episodes // chunk

@@ -111,3 +111,18 @@ def test_the_batched_rule_equals_the_rule_run_by_run():
     got = stopping.stop_episodes(rows, rule)
     assert got == [stopping.stop_episode(r, rule) for r in rows]
     assert len(set(got)) > 1  # the rows stop at different episodes
+
+
+def test_the_window_is_kept_sorted_without_sorting():
+    """The incrementally maintained window equals sort(ring) after every episode once the ring is
+    full, with ties (repeated values) and a signed range."""
+    rule = stopping.StopRule(window=7, patience=1000, delta=1.0, delta_mode="absolute")
+    rng = np.random.default_rng(5)
+    xs = np.round(rng.normal(0.0, 3.0, 200), 0).astype(np.float32)  # many ties
+    s = stopping.init(rule)
+    for n, x in enumerate(xs):
+        s = stopping.update(rule, s, jnp.asarray(x))
+        if n + 1 >= rule.window:
+            np.testing.assert_array_equal(np.asarray(s.window), np.sort(np.asarray(s.ring)))
+        else:
+            assert np.sum(np.isinf(np.asarray(s.window))) == rule.window - n - 1
