@@ -28,7 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aerojax import cli, losses, networks, returns, rundir, train
+from aerojax import cli, networks, returns, rollout, rundir, train
 
 PHASE = 1000
 
@@ -51,7 +51,7 @@ def final_episode_stats(cfg: train.TrainConfig, params: dict, key: jax.Array, ep
     """Advantage spread, saturation and raw output of one training episode of the final policy."""
     traj = train.collect(cfg, params["actor"], key, jnp.asarray(episode))
     mu, _ = networks.actor_apply(cfg.net, params["actor"], traj.obs)
-    tau = jnp.arange(cfg.spec.steps) * cfg.spec.control_dt / cfg.spec.duration
+    tau = rollout.control_times(cfg.spec) / cfg.spec.duration  # as train.loss_fn
     values = networks.critic_apply(cfg.net, params["critic"], traj.obs, tau)
     adv = returns.gae(traj.reward, values, cfg.gamma, cfg.gae_beta)
     g = returns.discounted_returns(traj.reward, cfg.gamma)
