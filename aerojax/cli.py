@@ -274,40 +274,67 @@ def _settings(out: pathlib.Path, cfg: train.TrainConfig, summaries: list[dict]) 
     """summary.csv, and the settings table printed when the grid has more than one setting."""
     rows = rundir.settings_table(summaries, cfg)
     rundir.write_summary_csv(out, rows)
-    if len(rows) < 2:
-        return
-    varied = [k for k in train.HYPER if len({r[k] for r in rows}) > 1]
+    if len(rows) >= 2:
+        _print_settings(rows)
+
+
+def _print_settings(rows: list[dict], shapes: tuple[str, ...] = ()) -> None:
+    varied = [*shapes, *(k for k in train.HYPER if len({r[k] for r in rows}) > 1)]
+
+    def cell(v):
+        return f"{_value_text(v):>17s}" if isinstance(v, (tuple, list)) else f"{v:17.6g}"
+
     print("rank  eval  algo       lr     " + "".join(f"{k:>17s}" for k in varied)
           + "  seeds  final mean return [95 % CI]        eval steady RMSE (rad) [95 % CI]")
     for r in rows:
         print(f"{r['rank']:4d}  {r['eval_rank']:4d}  {r['algo']:9s}  {r['lr']:.0e}"
-              + "".join(f"{r[k]:17.6g}" for k in varied)
+              + "".join(cell(r[k]) for k in varied)
               + f"  {r['seeds']:5d}  {r['final_mean_return']:9.2f} [{r['return_ci95_lo']:9.2f}, {r['return_ci95_hi']:9.2f}]"
               + f"   {r['final_eval_steady_rmse']:.4f} [{r['eval_ci95_lo']:.4f}, {r['eval_ci95_hi']:.4f}]")
 
 
+def _grid_field(name: str) -> dataclasses.Field:
+    path = {**train.HYPER_PATHS, **train.SHAPES}[name]
+    return dict(fields.documented(train.TrainConfig))[path]
+
+
 def _hyper_domain(name: str) -> fields.Domain:
-    path = "stop.delta" if name == "delta" else name
-    return dict((p, f.metadata.get("domain")) for p, f in fields.documented(train.TrainConfig))[path]
+    return _grid_field(name).metadata.get("domain")
 
 
-def parse_grid(items: list[str]) -> dict[str, list[float]]:
-    """--grid NAME=V1,V2,...: values per HYPER name, each checked against its field's domain."""
+GRID_NAMES = (*train.HYPER, *train.SHAPES)
+
+
+def _grid_value(name: str, text: str):
+    """One value of a --grid list: a float for HYPER names; for SHAPES the field's type (a width
+    list written 64x64x64); None when it does not parse or is outside the field's domain."""
+    f = _grid_field(name)
+    dom = f.metadata.get("domain")
+    tup = isinstance(f.default, tuple)
+    kind = float if name in train.HYPER else type(f.default[0] if tup else f.default)
+    try:
+        parts = [kind(t) for t in (text.split("x") if tup else [text])]
+    except ValueError:
+        return None
+    if dom is not None and not all(dom.contains(x) for x in parts):
+        return None
+    return tuple(parts) if tup else parts[0]
+
+
+def parse_grid(items: list[str]) -> dict[str, list]:
+    """--grid NAME=V1,V2,...: values per name (train.HYPER: traced, one program; train.SHAPES: one
+    program per value), each checked against its field's domain."""
     out = {}
     for item in items:
         name, _, text = item.partition("=")
-        if name not in train.HYPER or not text:
-            raise UsageError("--grid", item, f"NAME=V1,V2,... with NAME one of {', '.join(train.HYPER)}")
-        dom = _hyper_domain(name)
-        vals = []
-        for t in text.split(","):
-            try:
-                v = float(t)
-            except ValueError:
-                v = None
-            if v is None or (dom is not None and not dom.contains(v)):
-                raise UsageError("--grid", item, f"{name} values that are each {dom.describe() if dom else 'a number'}")
-            vals.append(v)
+        if name not in GRID_NAMES or not text:
+            raise UsageError("--grid", item, f"NAME=V1,V2,... with NAME one of {', '.join(GRID_NAMES)}")
+        vals = [_grid_value(name, t) for t in text.split(",")]
+        if any(v is None for v in vals):
+            dom = _hyper_domain(name)
+            what = dom.describe() if dom else "a number"
+            raise UsageError("--grid", item, f"{name} values that are each {what}"
+                                             + (" (widths written 64x64x64)" if name == "hidden" else ""))
         out[name] = vals
     return out
 
@@ -465,26 +492,105 @@ def sweep_main(argv: list[str] | None = None) -> int:
     p.add_argument("--merge", default=None, metavar="DIR",
                    help="merge the parts of a finished multi-process sweep in DIR into its outputs, and do nothing else")
     p.add_argument("--grid", nargs="+", default=None, metavar="NAME=V1,V2",
-                   help=f"also vary these hyperparameters, full factorial, in the same program (NAME one of "
-                        f"{', '.join(train.HYPER)}; delta is the stopping threshold)")
+                   help=f"also vary these values, full factorial: {', '.join(train.HYPER)} in the same program "
+                        f"(delta is the stopping threshold); {', '.join(train.SHAPES)} (widths written 64x64x64) "
+                        "change shapes: one program and sub-directory per combination, one after the other")
     p.add_argument("--sample", nargs="+", default=None, metavar="N NAME=lo:hi[:log]",
                    help="also vary these hyperparameters over N settings drawn at random (seeded by --seed), "
                         "uniformly or log-uniformly within each range")
     args = parse_training(p, argv)
     if args.merge is not None:
         return merge_main(args.merge)
+    if args.resume is not None and (pathlib.Path(args.resume) / SHAPES_FILE).is_file():
+        return run_shapes(args, None, [])
     try:
-        settings = None
+        settings, shapes = None, []
         if args.grid and args.sample:
             raise UsageError("--sample", " ".join(args.sample), "either --grid or --sample, not both")
         if args.grid:
-            settings = sweep.factorial(parse_grid(args.grid))
+            values = parse_grid(args.grid)
+            settings = sweep.factorial({k: v for k, v in values.items() if k in train.HYPER}) or None
+            shapes = sweep.factorial({k: v for k, v in values.items() if k in train.SHAPES}, cast=None)
         elif args.sample:
             n, ranges = parse_sample(args.sample)
             settings = sweep.sample(n, ranges, args.seed)
     except UsageError as err:
         die(err)
-    return run_training(args, sweep.grid(args.algos, args.lrs, args.seeds, args.seed, settings), "sweep")
+    runs = sweep.grid(args.algos, args.lrs, args.seeds, args.seed, settings)
+    if len(shapes) > 1:
+        return run_shapes(args, runs, shapes)
+    if shapes:  # one value of each: as its flag would set it
+        args = _shape_args(args, shapes[0], None, False)
+    return run_training(args, runs, "sweep")
+
+
+SHAPES_FILE = "shapes.json"
+"""In the output directory of a grid over train.SHAPES: the sub-directory and values of each shape."""
+
+
+def _value_text(v) -> str:
+    return "x".join(map(str, v)) if isinstance(v, (tuple, list)) else f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _shape_dir(values: dict) -> str:
+    return "_".join(f"{k}-{_value_text(v)}" for k, v in values.items())
+
+
+def _shape_args(args: argparse.Namespace, values: dict, top: pathlib.Path | None,
+                resume: bool) -> argparse.Namespace:
+    """args with the shape values as their flags would set them, into top's sub-directory (top
+    None: the same output directory)."""
+    ns = argparse.Namespace(**vars(args))
+    for name, v in values.items():
+        setattr(ns, "train__" + train.SHAPES[name].replace(".", "__"), tuple(v) if isinstance(v, list) else v)
+    if top is not None:
+        sub = str(top / _shape_dir(values))
+        ns.out, ns.resume = sub, (sub if resume else None)
+    return ns
+
+
+def run_shapes(args: argparse.Namespace, runs: list[dict] | None, shapes: list[dict]) -> int:
+    """A grid over train.SHAPES: one sweep (one program, its own sub-directory) per combination of
+    the static values, one after the other; then the settings of all of them ranked together in
+    the top directory's summary.csv. --resume on the top directory continues each in turn."""
+    resume = args.resume is not None
+    top = pathlib.Path(args.resume if resume else args.out)
+    try:
+        if distributed.resolve(config_from_args(distributed.ProcessConfig, args, "proc")).active:
+            raise UsageError("--grid", " ".join(args.grid or []), f"no shape values ({', '.join(train.SHAPES)}) "
+                             "with several processes: run one sweep per shape")
+        if resume:
+            doc = json.loads((top / SHAPES_FILE).read_text())
+            shapes, runs = doc["shapes"], doc["runs"]
+        else:
+            host = config_from_args(sweep.HostConfig, args, "host")
+            for st in shapes:  # every shape's flags are checked before the first compilation
+                check_training(_shape_args(args, st, top, False), host)
+            writable_dir(top)
+            (top / SHAPES_FILE).write_text(json.dumps({"shapes": shapes, "runs": runs}, indent=1))
+    except (UsageError, distributed.DistributedError) as err:
+        die(err)
+    except (OSError, ValueError, KeyError) as err:
+        die(UsageError("--resume", args.resume, f"a readable {SHAPES_FILE} ({err})"))
+    print(f"[sweep] the grid changes shapes ({', '.join(shapes[0])}): {len(shapes)} programs, compiled and "
+          f"trained one after the other, {len(runs)} runs each -> {', '.join(_shape_dir(s) for s in shapes)} in {top}",
+          file=sys.stderr)
+    rows = []
+    for k, st in enumerate(shapes):
+        ns = _shape_args(args, st, top, resume and (top / _shape_dir(st) / "config.json").is_file())
+        print(f"[sweep] shape {k + 1} of {len(shapes)}: {_shape_dir(st)}", file=sys.stderr)
+        code = run_training(ns, runs, "sweep")
+        if code:
+            if code == 130:
+                print(f"[sweep] interrupted: continue the whole grid with --resume {top}", file=sys.stderr)
+            return code
+        d = pathlib.Path(ns.out)
+        rows += [{**st, **r} for r in rundir.settings_table(rundir.read_summaries(d), rundir.read_config(d)[0])]
+    rows = rundir.rank_rows(rows)
+    rundir.write_summary_csv(top, rows, extra=tuple(shapes[0]))
+    print(f"[sweep] all {len(shapes)} shapes: every setting ranked together in {top}/summary.csv", file=sys.stderr)
+    _print_settings(rows, tuple(shapes[0]))
+    return 0
 
 
 # ---------------------------------------------------------------- evaluation
@@ -563,7 +669,8 @@ def export_main(argv: list[str] | None = None) -> int:
     setup_jax(devices=1, cache_dir="")
     try:
         _, actor, info = evaluate.load_policy(args.checkpoint, args.run)
-        cfg = rundir.read_config(pathlib.Path(args.checkpoint))[0]
+        cfg, runs, _, _ = rundir.read_config(pathlib.Path(args.checkpoint))
+        cfg = train.run_config(cfg, runs[info["index"]])  # the run's own values of a --grid
     except (checkpoint.CheckpointError, ValueError, KeyError, TypeError) as err:
         die(UsageError("--checkpoint", args.checkpoint, f"a training output directory ({err})"))
     source = {"checkpoint": str(args.checkpoint), **{k: info[k] for k in ("index", "algo", "lr", "seed", "episodes",

@@ -157,6 +157,12 @@ def settings_table(summaries: list[dict], cfg: train.TrainConfig) -> list[dict]:
             m, _, a, b = metrics.mean_ci95(v) if v.size else (np.nan,) * 4
             row.update({name: float(m), lo: float(a), hi: float(b)})
         rows.append(row)
+    return rank_rows(rows)
+
+
+def rank_rows(rows: list[dict]) -> list[dict]:
+    """The rows of settings_table (of one sweep, or of several: a grid over shapes) ranked by the
+    final mean return (rank, best first) and by the evaluation's steady RMSE (eval_rank)."""
     order = sorted(range(len(rows)), key=lambda i: -np.nan_to_num(rows[i]["final_mean_return"], nan=-np.inf))
     for r, i in enumerate(order):
         rows[i]["rank"] = r + 1
@@ -166,12 +172,16 @@ def settings_table(summaries: list[dict], cfg: train.TrainConfig) -> list[dict]:
     return [rows[i] for i in order]
 
 
-def write_summary_csv(out: pathlib.Path, rows: list[dict]) -> None:
-    """summary.csv: the settings table (settings_table), best final mean return first."""
+def write_summary_csv(out: pathlib.Path, rows: list[dict], extra: tuple[str, ...] = ()) -> None:
+    """summary.csv: the settings table (settings_table), best final mean return first; `extra`
+    columns first (a grid's shape values; a width list written 64x64x64)."""
+    def text(v):
+        return "x".join(map(str, v)) if isinstance(v, (tuple, list)) else v
+
     with open(pathlib.Path(out) / "summary.csv", "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(SUMMARY_COLUMNS)
-        w.writerows([[row[c] for c in SUMMARY_COLUMNS] for row in rows])
+        w.writerow((*extra, *SUMMARY_COLUMNS))
+        w.writerows([[text(row[c]) for c in (*extra, *SUMMARY_COLUMNS)] for row in rows])
 
 
 def _csv_rows(runs: list[dict], e0: int, outs: np.ndarray):

@@ -29,7 +29,7 @@ import numpy as np
 
 from aerojax import baselines
 from aerojax import disturbance as dist_mod
-from aerojax import env, metrics, networks, plots, rundir, rollout, sensors
+from aerojax import env, metrics, networks, plots, rundir, rollout, sensors, train
 from aerojax import reference as ref_mod
 from aerojax import plant
 from aerojax.fields import FINITE, FRACTION, NONNEG, NONNEG_INT, POSITIVE_INT, param
@@ -269,4 +269,4 @@ def load_policy(train_dir, run: int | None = None) -> tuple[MeanFn, object, dict
         raise ValueError(f"--run {run} is out of range: the checkpoint has runs 0..{len(runs) - 1}")
     params = rundir.load_params(d, cfg, len(runs))
     actor = jax.tree.map(lambda x: jnp.asarray(x[run]), params["actor"])
-    return learned_mean_fn(cfg.net), actor, summaries[run]
+    return learned_mean_fn(train.run_config(cfg, runs[run]).net), actor, summaries[run]

@@ -67,11 +67,12 @@ def grid(algos, lrs, seeds: int, seed0: int = 0, settings: list[dict] | None = N
             for a in algos for lr in lrs for st in (settings or [{}]) for s in range(seeds)]
 
 
-def factorial(values: dict[str, list[float]]) -> list[dict]:
-    """Every combination of the values (full factorial), the first name varying slowest."""
+def factorial(values: dict[str, list], cast=float) -> list[dict]:
+    """Every combination of the values (full factorial), the first name varying slowest; each value
+    passed through `cast` (None: as it is)."""
     out = [{}]
     for name, vs in values.items():
-        out = [{**o, name: float(v)} for o in out for v in vs]
+        out = [{**o, name: v if cast is None else cast(v)} for o in out for v in vs]
     return out
 
 

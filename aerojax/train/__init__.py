@@ -96,37 +96,56 @@ class TrainConfig:
     spec: env.EpisodeSpec = env.EpisodeSpec()
 
 
-HYPER = ("gamma", "gae_beta", "max_grad_norm", "lam", "reward_time_unit", "delta")
-"""The scalar hyperparameters that are per-run traced values (a sweep may vary them in one
-program, `runs` dicts carry them by these names; absent: the TrainConfig's): gamma, GAE beta,
-the clip norm, lambda of (4) (1/s), the reward's time unit (s) and the stopping threshold delta
-(TrainConfig.stop.delta)."""
+HYPER_PATHS = {"gamma": "gamma", "gae_beta": "gae_beta", "max_grad_norm": "max_grad_norm", "lam": "lam",
+               "reward_time_unit": "reward_time_unit", "delta": "stop.delta", "ref_spread": "ref_spread",
+               "mean_bound": "net.mean_bound", "mean_slope": "net.mean_slope", "log_std_init": "net.log_std_init",
+               "value_scale": "net.value_scale", "actor_out_gain": "net.actor_out_gain"}
+"""The scalar hyperparameters a sweep may vary in one program, by name (the config field's own name;
+`delta` is the stopping threshold TrainConfig.stop.delta), and where each lives in TrainConfig:
+gamma, GAE beta, the clip norm, lambda of (4) (1/s), the reward's time unit (s), delta, the
+reference's spread, and the networks' scalars: the mean bound (rad/s^2), the mean's slope, the
+initial log sigma, the critic's value scale and the gain of the actor's last initial layer. None
+changes an array shape; the shapes (widths, episode length, window, patience) stay static."""
+HYPER = tuple(HYPER_PATHS)
+SHAPES = {"hidden": "net.hidden", "duration": "spec.duration", "control_dt": "spec.control_dt",
+          "substeps": "spec.substeps", "window": "stop.window", "patience": "stop.patience"}
+"""The static values a sweep's grid may also vary (they change array shapes or loop lengths: the
+networks' widths, the episode's length and steps, the stopping rule's buffers): one program per
+combination, compiled and trained one after the other (aerojax.cli)."""
+
+Hyper = dict
+"""One run's traced values (float32 arrays) of the HYPER names that some run of the sweep sets; the
+others stay the TrainConfig's compile-time constants."""
 
 
-@struct.dataclass
-class Hyper:
-    """One run's values of HYPER (float32)."""
+def _get(cfg, path: str):
+    for part in path.split("."):
+        cfg = getattr(cfg, part)
+    return cfg
 
-    gamma: jax.Array
-    gae_beta: jax.Array
-    max_grad_norm: jax.Array
-    lam: jax.Array
-    reward_time_unit: jax.Array
-    delta: jax.Array
+
+def _set(cfg, path: str, value):
+    head, _, rest = path.partition(".")
+    return dataclasses.replace(cfg, **{head: _set(getattr(cfg, head), rest, value) if rest else value})
 
 
 def hyper_of(cfg: "TrainConfig", run: dict | None = None) -> dict[str, float]:
-    """A run's hyperparameter values: its dict's where given, else cfg's."""
-    base = {"gamma": cfg.gamma, "gae_beta": cfg.gae_beta, "max_grad_norm": cfg.max_grad_norm, "lam": cfg.lam,
-            "reward_time_unit": cfg.reward_time_unit, "delta": cfg.stop.delta}
-    return {k: float((run or {}).get(k, v)) for k, v in base.items()}
+    """A run's values of every HYPER name: its dict's where given, else cfg's."""
+    return {k: float((run or {}).get(k, _get(cfg, path))) for k, path in HYPER_PATHS.items()}
 
 
-def with_hyper(cfg: "TrainConfig", h: Hyper) -> "TrainConfig":
-    """cfg with the run's traced values in place of its static ones (inside a traced function only:
-    the result is not hashable)."""
-    return dataclasses.replace(cfg, gamma=h.gamma, gae_beta=h.gae_beta, max_grad_norm=h.max_grad_norm, lam=h.lam,
-                               reward_time_unit=h.reward_time_unit, stop=dataclasses.replace(cfg.stop, delta=h.delta))
+def with_hyper(cfg: "TrainConfig", h: "Hyper | dict") -> "TrainConfig":
+    """cfg with the values of h (HYPER names) in place of its own. With traced values (inside a
+    traced function) the result is not hashable; with Python floats (`run_config`) it is."""
+    for name, value in h.items():
+        cfg = _set(cfg, HYPER_PATHS[name], value)
+    return cfg
+
+
+def run_config(cfg: "TrainConfig", run: dict) -> "TrainConfig":
+    """The static configuration one run of a sweep was trained with: cfg with the run's HYPER values
+    (what evaluation and export of that run use)."""
+    return with_hyper(cfg, {k: float(run[k]) for k in HYPER if k in run})
 
 
 @struct.dataclass
@@ -163,14 +182,15 @@ def padded_size(n_runs: int, devices: int) -> int:
 
 def run_specs(runs: list[dict], pad_to: int, cfg: "TrainConfig | None" = None) -> tuple[RunSpec, np.ndarray]:
     """Stacked RunSpec of the runs ({algo, lr, seed} dicts, and any of HYPER) padded by repeating
-    the last run to `pad_to`, and the boolean pad mask. When a run sets one of HYPER (and cfg is
-    given) every run carries its traced values (hyper_of); otherwise hyper is None and the
-    programs keep cfg's values as constants (the numbers of a sweep without a grid are unchanged)."""
+    the last run to `pad_to`, and the boolean pad mask. The HYPER names that some run sets (with cfg
+    given) become traced values of every run (hyper_of); the others, and all of them when no run
+    sets one (hyper None), stay cfg's constants (the numbers of a sweep without a grid are unchanged)."""
     padded = runs + [runs[-1]] * (pad_to - len(runs))
+    names = [k for k in HYPER if any(k in r for r in runs)] if cfg is not None else []
     hyper = None
-    if cfg is not None and any(k in r for r in runs for k in HYPER):
+    if names:
         values = [hyper_of(cfg, r) for r in padded]
-        hyper = Hyper(**{k: jnp.asarray([v[k] for v in values], jnp.float32) for k in HYPER})
+        hyper = {k: jnp.asarray([v[k] for v in values], jnp.float32) for k in names}
     spec = RunSpec(kappa=jnp.asarray([r["lr"] for r in padded], jnp.float32),
                    w_baseline=jnp.asarray([ALGOS[r["algo"]] for r in padded], jnp.float32),
                    seed=jnp.asarray([r["seed"] for r in padded], jnp.uint32), hyper=hyper)
@@ -190,7 +210,7 @@ class TrainState:
     kappa: jax.Array
     w_baseline: jax.Array
     reason: jax.Array  # RUNNING, EARLY_STOP, BUDGET or DIVERGED
-    hyper: Hyper | None = None  # the run's HYPER values, traced (None: the TrainConfig's, constants)
+    hyper: Hyper | None = None  # the run's traced HYPER values (the others, or None: the TrainConfig's constants)
 
     @property
     def episode(self) -> jax.Array:
@@ -207,9 +227,10 @@ def optimiser(kappa: jax.Array, cfg: TrainConfig) -> optax.GradientTransformatio
 def init_state(cfg: TrainConfig, run: RunSpec) -> TrainState:
     """Fresh state of one run: networks from PRNGKey(seed), the data key split from it."""
     k_init, k_data = jax.random.split(jax.random.PRNGKey(run.seed))
+    hyper = None if run.hyper is None else jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), run.hyper)
+    cfg = cfg if hyper is None else with_hyper(cfg, hyper)  # the initial log sigma, the last layer's gain
     params = networks.init_params(k_init, cfg.net)
     opt = optimiser(run.kappa, cfg)
-    hyper = None if run.hyper is None else jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), run.hyper)
     return TrainState(params=params, opt_actor=opt.init(params["actor"]), opt_critic=opt.init(params["critic"]),
                       stop=stopping.init(cfg.stop), stop_eval=stopping.init(eval_rule(cfg)), key=k_data,
                       kappa=jnp.asarray(run.kappa, jnp.float32), w_baseline=jnp.asarray(run.w_baseline, jnp.float32),
