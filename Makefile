@@ -16,7 +16,7 @@ PRESET ?=
 # PROCESSES=N: make sweep as N processes on this machine (aerojax.launch; the cores split between them)
 PROCESSES ?=
 
-.PHONY: install test evaluate sweep bench reproduce clean
+.PHONY: install test evaluate sweep bench reproduce sensitivity clean
 
 install: $(STAMP)
 
@@ -37,6 +37,10 @@ sweep: $(STAMP)
 
 reproduce: $(STAMP)
 	$(PY) experiments/reproduce.py $(if $(REUSE),--reuse)
+
+# gamma x beta x lr for REINFORCE-with-baseline, 5 seeds, one program (issue 14; not part of reproduce)
+sensitivity: $(STAMP)
+	$(PY) experiments/sensitivity.py $(if $(REUSE),--reuse)
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet -e '.[bench]'

@@ -15,7 +15,7 @@ LRS = (1e-3, 1e-4, 1e-5)
 NAMES = {"baseline": "REINFORCE-with-baseline", "reinforce": "REINFORCE"}
 SHORT = {"baseline": "baseline", "reinforce": "REINFORCE"}
 FIGURES = ("fig3_paper", "fig3_full", "eval_full", "collapse_study", "fig4_paper", "fig4_full", "fig5_paper",
-           "fig5_full")
+           "fig5_full", "sensitivity")
 
 
 def _row(doc, training, algo, lr):
@@ -434,6 +434,94 @@ def _controllers(doc) -> list[str]:
     return lines
 
 
+def _sensitivity(doc) -> list[str]:
+    """Section 7 from doc["sensitivity"] (experiments/sensitivity.py, `make sensitivity`)."""
+    sv = doc.get("sensitivity")
+    if sv is None:
+        return []
+    g = sv["grid"]
+    n_runs = len(sv["runs"])
+    stopped = sum(r["reason"] == "early_stop" for r in sv["runs"])
+    lines = ["## 7. Sensitivity to gamma, GAE beta and the learning rate (issue 14)", "",
+             f"`make sensitivity` (experiments/sensitivity.py, not part of `make reproduce`; run on {sv['date']}, "
+             f"training {sv['train_s'] / 60:.1f} min): REINFORCE-with-baseline, gamma "
+             f"{{{', '.join(map(str, g['gamma']))}}} x beta {{{', '.join(map(str, g['gae_beta']))}}} x lr "
+             f"{{{', '.join(f'{x:g}' for x in g['lr'])}}} x {g['seeds']} seeds = {n_runs} runs in one program "
+             "(`--grid`), aerojax's default protocol (20,000-episode budget, the default stopping rule on the "
+             f"evaluations: {stopped} of {n_runs} runs stopped early). A run is judged by its last deterministic "
+             "evaluation (what it would deploy): steady RMSE, geometric mean over seeds; *vs paper*: the paired "
+             "ratio (same seeds) to the paper's gamma 0.999, beta 0.98 at the same lr, with its 95 % interval. "
+             f"FL alone: {sv['fl_rmse']:.4f} rad.", "",
+             "![sensitivity](results/sensitivity.png)", "",
+             "| lr | gamma | beta | steady RMSE (rad), geometric mean | mean [95 % CI] | vs paper [95 % CI] | "
+             "undiscounted eval return | episodes |", "|---|---|---|---|---|---|---|---|"]
+    for r in sv["settings"]:
+        vp = r.get("vs_paper")
+        vs = "(paper)" if vp is None else f"{vp[0]:.2f} [{vp[1]:.2f}, {vp[2]:.2f}]" + (" *" if vp[2] < 1 or vp[1] > 1 else "")
+        m, _, lo, hi = r["rmse_ci"]
+        lines.append(f"| {r['lr']:g} | {r['gamma']} | {r['gae_beta']} | {r['rmse_geo']:.4f} | {m:.4f} [{lo:.4f}, "
+                     f"{hi:.4f}] | {vs} | {r['eval_return_sum_ci'][0]:.1f} | {_range(r['episodes'], 20000)} |")
+    lines += ["", "\\* the interval excludes 1: the setting differs from the paper's at that lr.", "",
+              "Main effects (geometric mean of the final steady RMSE over the other two factors and the seeds): "
+              + "; ".join(f"{name} " + ", ".join(f"{e['level']:g}: {e['rmse_geo']:.4f}" for e in effs)
+                          for name, effs in sv["effects"].items()) + ".", ""]
+    lines += [_sensitivity_verdict(sv), "",
+              "A likely reason for gamma's effect (a reading, not tested here): the reward (15) weights the error by "
+              "ln(1 + t), so with gamma 0.999 (an effective horizon of 1,000 steps, longer than the 600-step "
+              "episode) the return of every step is dominated by the late, heavily weighted errors; with gamma 0.99 "
+              "(100 steps, 10 s) it reflects the response to the compensator's recent actions, a lower-variance "
+              "signal for a compensator that is a function of the current state.", ""]
+    return lines
+
+
+def _sensitivity_verdict(sv) -> str:
+    """Which of the paper's fixed choices matter, from the paired intervals."""
+    better = [r for r in sv["settings"] if r.get("vs_paper") and r["vs_paper"][2] < 1]
+    worse = [r for r in sv["settings"] if r.get("vs_paper") and r["vs_paper"][1] > 1]
+
+    def names(rs):
+        return ", ".join(f"gamma {r['gamma']} / beta {r['gae_beta']} at lr {r['lr']:g} "
+                         f"({r['vs_paper'][0]:.2f}x)" for r in rs) or "none"
+
+    eff = {k: max(e["rmse_geo"] for e in v) / min(e["rmse_geo"] for e in v) for k, v in sv["effects"].items()}
+    order = sorted(eff, key=eff.get, reverse=True)
+    n_cmp = sum("vs_paper" in r for r in sv["settings"])
+    early = ", ".join(f"lr {lr:g}: {sum(r['episodes'] == sv['earliest_stop'] for r in sv['runs'] if r['lr'] == lr)} "
+                      f"of {sum(r['lr'] == lr for r in sv['runs'])}" for lr in sv["grid"]["lr"])
+    return ("Which choices matter: the largest main effect (ratio of the worst to the best level's geometric "
+            "mean) is " + ", then ".join(f"{k} ({eff[k]:.1f}x)" for k in order) + ". Settings significantly "
+            f"better than the paper's at the same lr: {names(better)}. Significantly worse: {names(worse)}. "
+            f"These are {n_cmp} comparisons at 5 % each, so about {0.05 * n_cmp:.0f} could be flagged by chance; "
+            "what carries weight is a direction that holds across the grid. The learning rate's effect is that of "
+            "the whole protocol, stopping included: runs stopped at the earliest episode the rule allows "
+            f"(window + patience = {sv['earliest_stop']}): {early}; a run that stops there has had its learning "
+            f"rate decayed by only {100 * sv['earliest_stop'] / sv['budget']:.0f} %. " + _paper_levels(sv))
+
+
+def _paper_levels(sv) -> str:
+    """Where the paper's gamma and beta stand among the levels of the main effects."""
+    out = []
+    for name, label in (("gamma", "gamma"), ("gae_beta", "beta")):
+        effs = sorted(sv["effects"][name], key=lambda e: e["rmse_geo"])
+        v = sv["grid"]["paper"][name]
+        k = next(i for i, e in enumerate(effs) if e["level"] == v)
+        place = "worst" if k == len(effs) - 1 else ("best" if k == 0 else f"number {k + 1}")
+        out.append(f"{label} {v:g} is the {place} of {len(effs)} levels ({effs[k]['rmse_geo'] / effs[0]['rmse_geo']:.1f}x "
+                   f"the best, {label} {effs[0]['level']:g})")
+    return "Of the paper's fixed choices, " + "; ".join(out) + "."
+
+
+def with_sensitivity(doc: dict) -> dict:
+    """doc with results/sensitivity.json (when `make sensitivity` has run) as doc["sensitivity"]."""
+    sens = HERE / "results" / "sensitivity.json"
+    return {**doc, "sensitivity": json.loads(sens.read_text())} if sens.is_file() else doc
+
+
+def load() -> dict:
+    """results.json with the sensitivity study: what REPORT.md is rendered from."""
+    return with_sensitivity(json.loads((HERE / "results" / "results.json").read_text()))
+
+
 def render(doc) -> str:
     t = doc["timing"]
     tr = ", ".join(f"{k} {v / 60:.1f}" for k, v in t["train_s"].items())
@@ -474,6 +562,7 @@ def render(doc) -> str:
     lines += _param_robustness(doc)
     lines += _controllers(doc)
     lines += _slope(doc)
+    lines += _sensitivity(doc)
     lines += ["## Evaluation (Fig. 4 analogue) and robustness to the injected disturbance (Fig. 5 analogue)", "",
               "100 simulations, alpha(0) ~ U(pi/6, pi/3), alpha_dot(0) ~ U(-0.1, 0.1) (seed 0), nominal reference; "
               "FL alone vs FL + the deterministic compensator (Eq. (14)) of REINFORCE-with-baseline at lr 1e-4. "
@@ -517,4 +606,4 @@ def write(doc) -> None:
 
 
 if __name__ == "__main__":
-    write(json.loads((HERE / "results" / "results.json").read_text()))
+    write(load())

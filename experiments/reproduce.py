@@ -117,7 +117,7 @@ def main(argv=None) -> int:
     doc["machine"] = f"{os.cpu_count()} cores"
     doc["date"] = time.strftime("%Y-%m-%d")
     (RESULTS / "results.json").write_text(json.dumps(doc, indent=1))
-    report.write(doc)
+    report.write(report.with_sensitivity(doc))  # section 7 stays: `make sensitivity` is not rerun here
     print(f"[reproduce] wrote {RESULTS}/results.json, figures and {HERE}/REPORT.md "
           f"in {doc['timing']['total_s'] / 60:.1f} min", flush=True)
     return 0

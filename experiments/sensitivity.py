@@ -1,0 +1,198 @@
+"""How sensitive is REINFORCE-with-baseline to gamma, GAE beta and the learning rate? `make sensitivity`.
+
+One program (`python -m aerojax.sweep --grid ...`, issue 14) trains REINFORCE-with-baseline on the
+grid gamma {0.99, 0.995, 0.999} x beta {0.9, 0.95, 0.98} x lr {1e-3, 1e-4, 1e-5} x 5 seeds (135 runs,
+the paper's values are gamma 0.999, beta 0.98) with aerojax's default protocol: the 20,000-episode
+budget of the linear decay and the default early-stopping rule on the deterministic evaluations
+(every 200 episodes). Seed s shares its initial networks and first episode across settings.
+
+What a setting is judged by: the last deterministic evaluation of each run (the mean policy,
+Eq. (14), from the fixed initial conditions; what the run would deploy), its steady RMSE (rad) and
+its undiscounted return (comparable across gammas, unlike the discounted G_0). Effects are
+ratios of steady RMSE, on a log scale: per factor level the geometric mean over the other two
+factors and the seeds; against the paper's (gamma, beta) at the same lr the paired ratio over the
+5 seeds with its Student-t 95 % interval. A choice *matters* when that interval excludes 1.
+
+Outputs: experiments/runs/sensitivity (the sweep), experiments/results/sensitivity.json and
+sensitivity.png, and the section of experiments/REPORT.md (experiments/report.py). Not part of
+`make reproduce`; `--reuse` keeps a finished training of exactly these flags.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+HERE = pathlib.Path(__file__).resolve().parent
+ROOT = HERE.parent
+RUNS = HERE / "runs"
+RESULTS = HERE / "results"
+sys.path.insert(0, str(HERE))
+
+GAMMAS = (0.99, 0.995, 0.999)
+BETAS = (0.9, 0.95, 0.98)
+LRS = (1e-3, 1e-4, 1e-5)
+PAPER = {"gamma": 0.999, "gae_beta": 0.98}
+SEEDS = 5
+ARGS = ["--algos", "baseline", "--lrs", *(f"{x:g}" for x in LRS), "--seeds", str(SEEDS),
+        "--grid", "gamma=" + ",".join(map(str, GAMMAS)), "gae_beta=" + ",".join(map(str, BETAS))]
+
+
+def train(out: pathlib.Path, reuse: bool, extra: list[str]) -> float:
+    """Run the sweep into `out` (or reuse it when it finished with the same flags); wall seconds."""
+    args = [*ARGS, *extra]
+    stamp = out / "sensitivity_args.json"
+    wall = out / "wall_s.txt"
+    if reuse and stamp.is_file() and wall.is_file() and (out / "runs.json").is_file() \
+            and json.loads(stamp.read_text()) == args:
+        print(f"[sensitivity] reusing {out} (trained in {float(wall.read_text()):.0f} s)", flush=True)
+        return float(wall.read_text())
+    cmd = [sys.executable, "-m", "aerojax.sweep", *args, "--out", str(out)]
+    print(f"[sensitivity] {' '.join(cmd[1:])}", flush=True)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, cwd=ROOT)
+    elapsed = time.perf_counter() - t0
+    wall.write_text(f"{elapsed:.1f}\n")
+    stamp.write_text(json.dumps(args))
+    return elapsed
+
+
+def _last(x: np.ndarray) -> float:
+    ok = np.isfinite(x)
+    return float(x[ok][-1]) if ok.any() else float("nan")
+
+
+def _ratio_ci(log_ratios: np.ndarray) -> list[float]:
+    """Geometric mean ratio and its 95 % interval from per-seed log ratios."""
+    from aerojax import metrics
+
+    m, _, lo, hi = metrics.mean_ci95(log_ratios)
+    return [float(np.exp(m)), float(np.exp(lo)), float(np.exp(hi))]
+
+
+def analyse(out: pathlib.Path) -> dict:
+    """The per-run readings, the per-setting table, the factor effects and the paired comparisons."""
+    from aerojax import metrics, rundir
+
+    cfg, runs, _, _ = rundir.read_config(out)
+    h = np.load(out / "history.npz")
+    summ = rundir.read_summaries(out)
+    per_run = []
+    for i, r in enumerate(runs):
+        per_run.append({"lr": r["lr"], "gamma": r["gamma"], "gae_beta": r["gae_beta"], "seed": r["seed"],
+                        "rmse": _last(h["eval_steady_rmse"][i]), "eval_return_sum": _last(h["eval_return_sum"][i]),
+                        "first_rmse": float(h["eval_steady_rmse"][i][0]),
+                        "episodes": summ[i]["episodes"], "reason": summ[i]["stop_reason"]})
+
+    def pick(**kw):
+        return [p for p in per_run if all(p[k] == v for k, v in kw.items())]
+
+    settings = []
+    for lr in LRS:
+        for g in GAMMAS:
+            for b in BETAS:
+                ps = sorted(pick(lr=lr, gamma=g, gae_beta=b), key=lambda p: p["seed"])
+                rmse = np.array([p["rmse"] for p in ps])
+                paper = sorted(pick(lr=lr, **PAPER), key=lambda p: p["seed"])
+                row = {"lr": lr, "gamma": g, "gae_beta": b, "rmse": rmse.tolist(),
+                       "rmse_geo": float(np.exp(np.mean(np.log(rmse)))),
+                       "rmse_ci": list(metrics.mean_ci95(rmse)),
+                       "eval_return_sum_ci": list(metrics.mean_ci95(np.array([p["eval_return_sum"] for p in ps]))),
+                       "episodes": [p["episodes"] for p in ps], "reasons": [p["reason"] for p in ps]}
+                if (g, b) != (PAPER["gamma"], PAPER["gae_beta"]):
+                    row["vs_paper"] = _ratio_ci(np.log(rmse) - np.log([p["rmse"] for p in paper]))
+                settings.append(row)
+    effects = {}
+    for name, levels in (("gamma", GAMMAS), ("gae_beta", BETAS), ("lr", LRS)):
+        effects[name] = [{"level": v, "rmse_geo": float(np.exp(np.mean(np.log([p["rmse"] for p in pick(**{name: v})]))))}
+                         for v in levels]
+    fl = float(np.median([p["first_rmse"] for p in per_run]))  # the untrained policy is FL plus d_hat ~ 0
+    return {"grid": {"gamma": GAMMAS, "gae_beta": BETAS, "lr": LRS, "seeds": SEEDS, "paper": PAPER},
+            "args": ARGS, "runs": per_run, "settings": settings, "effects": effects, "fl_rmse": fl,
+            "earliest_stop": cfg.stop.window + cfg.stop.patience, "budget": cfg.episodes}
+
+
+def figure(doc: dict, out: pathlib.Path, runs_dir: pathlib.Path) -> None:
+    """Heat maps of the geometric-mean final steady RMSE (gamma x beta) per lr, and the evaluation
+    curves at lr 1e-4 for the three gammas (beta 0.98)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+
+    from aerojax import rundir
+
+    vals = np.array([s["rmse_geo"] for s in doc["settings"]])
+    norm = LogNorm(vmin=vals.min(), vmax=max(vals.max(), doc["fl_rmse"]))
+    fig, axes = plt.subplots(1, 4, figsize=(19, 4.6), gridspec_kw={"width_ratios": [1, 1, 1, 1.5]},
+                             layout="constrained")
+    for ax, lr in zip(axes, LRS):
+        m = np.array([[next(s["rmse_geo"] for s in doc["settings"] if (s["lr"], s["gamma"], s["gae_beta"]) == (lr, g, b))
+                       for b in BETAS] for g in GAMMAS])
+        im = ax.imshow(m, norm=norm, cmap="viridis_r", origin="lower")
+        for i in range(len(GAMMAS)):
+            for j in range(len(BETAS)):
+                paper = (GAMMAS[i], BETAS[j]) == (PAPER["gamma"], PAPER["gae_beta"])
+                ax.text(j, i, f"{m[i, j]:.4f}" + ("\n(paper)" if paper else ""), ha="center", va="center",
+                        fontsize=8, color="white" if m[i, j] > np.sqrt(norm.vmin * norm.vmax) else "black")
+        ax.set_xticks(range(len(BETAS)), [str(b) for b in BETAS])
+        ax.set_yticks(range(len(GAMMAS)), [str(g) for g in GAMMAS])
+        ax.set_xlabel("GAE beta")
+        ax.set_ylabel("gamma")
+        ax.set_title(f"lr {lr:g}")
+    fig.colorbar(im, ax=axes[:3], shrink=0.9, pad=0.02, label="final steady RMSE (rad), geometric mean of 5 seeds")
+    fig.suptitle("REINFORCE-with-baseline: the last deterministic evaluation's steady RMSE per (gamma, beta, lr)")
+    _, runs, _, _ = rundir.read_config(runs_dir)
+    h = np.load(runs_dir / "history.npz")
+    ep = h["eval_episode"]
+    ax = axes[3]
+    for g, c in zip(GAMMAS, ("tab:blue", "tab:orange", "tab:green")):
+        idx = [i for i, r in enumerate(runs) if r["lr"] == 1e-4 and r["gamma"] == g and r["gae_beta"] == 0.98]
+        for k, i in enumerate(idx):
+            ax.semilogy(ep, h["eval_steady_rmse"][i], color=c, lw=0.7, alpha=0.8, label=f"gamma {g}" if k == 0 else None)
+    ax.axhline(doc["fl_rmse"], color="k", ls=":", lw=0.8, label="FL alone (first evaluation)")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("evaluation steady RMSE (rad)")
+    ax.set_title("lr 1e-4, beta 0.98, every seed (a curve ends at its stop)")
+    ax.legend(fontsize=8)
+    fig.savefig(out, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--reuse", action="store_true", help="reuse a finished training of the same flags")
+    p.add_argument("--out", default=str(RUNS / "sensitivity"), help="the sweep's output directory")
+    p.add_argument("--results", default=str(RESULTS),
+                   help="where sensitivity.json and the figure go (REPORT.md is rendered only for the default)")
+    p.add_argument("extra", nargs="*", help="more flags for the sweep (after --), e.g. -- --episodes 400")
+    args = p.parse_args(argv)
+    out, results = pathlib.Path(args.out), pathlib.Path(args.results)
+    wall = train(out, args.reuse, args.extra)
+    from aerojax import cli
+
+    cli.setup_jax(devices=1, cache_dir="")
+    import report
+
+    doc = analyse(out)
+    doc.update({"train_s": wall, "date": time.strftime("%Y-%m-%d"), "extra_args": args.extra})
+    results.mkdir(parents=True, exist_ok=True)
+    (results / "sensitivity.json").write_text(json.dumps(doc, indent=1))
+    figure(doc, results / "sensitivity.png", out)
+    wrote = f"{results}/sensitivity.json, sensitivity.png"
+    if results.resolve() == RESULTS.resolve():
+        report.write(report.load())
+        wrote += f" and {HERE}/REPORT.md"
+    print(f"[sensitivity] wrote {wrote} (training {wall / 60:.1f} min)", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
