@@ -27,9 +27,14 @@ HERE = pathlib.Path(__file__).resolve().parent
 MIXED = {"gamma": [0.99, 0.995, 0.999], "gae_beta": [0.9, 0.95, 0.98], "max_grad_norm": [0.25, 0.5]}
 """--mixed: the settings (full factorial, 18) the runs cycle through, so that every run's gamma,
 beta and clip norm are traced values (issue 14)."""
+MIXED_ALL = {"lam": [2.5, 3.0], "reward_time_unit": [1.0, 2.0], "delta": [0.01, 0.02], "ref_spread": [0.2, 0.1],
+             "mean_bound": [10.0, 8.0], "mean_slope": [1.0, 2.0], "log_std_init": [0.0, -0.5],
+             "value_scale": [100.0, 50.0], "actor_out_gain": [0.01, 0.02]}
+"""--mixed all: besides MIXED, run i takes value i % 2 of each of these, so every name of
+train.HYPER is a traced value."""
 
 
-def point(runs: int, devices: int, chunk: int, calls: int, group: int, plain: bool, mixed: bool = False) -> dict:
+def point(runs: int, devices: int, chunk: int, calls: int, group: int, plain: bool, mixed: str | None = None) -> dict:
     """Measure one (runs, devices) point in this process."""
     from aerojax import cli
 
@@ -46,6 +51,8 @@ def point(runs: int, devices: int, chunk: int, calls: int, group: int, plain: bo
     if mixed:
         settings = sweep.factorial(MIXED)
         grid = [{**r, **settings[i % len(settings)]} for i, r in enumerate(grid)]
+        if mixed == "all":
+            grid = [{**r, **{k: v[i % len(v)] for k, v in MIXED_ALL.items()}} for i, r in enumerate(grid)]
     state = sweep.init_host_state(cfg, grid, devices)
     if plain:
         step, _ = sweep.chunk_program(cfg, devices)
@@ -86,14 +93,15 @@ def main(argv=None) -> int:
     p.add_argument("--calls", type=int, default=5, help="timed calls after warm-up (default 5)")
     p.add_argument("--group", type=int, default=16, help="most runs per device in one program call (default 16)")
     p.add_argument("--plain", action="store_true", help="the old single program over all runs")
-    p.add_argument("--mixed", action="store_true", help="every run with its own gamma, beta and clip norm "
-                                                         "(a hyperparameter grid in one program, issue 14)")
+    p.add_argument("--mixed", nargs="?", const="grid", choices=("grid", "all"), default=None,
+                   help="every run with its own gamma, beta and clip norm (a hyperparameter grid in one program, "
+                        "issue 14); --mixed all: every name of train.HYPER traced")
     p.add_argument("--json", action="store_true", help="print the point as one JSON line (last line)")
     args = p.parse_args(argv)
     res = point(args.runs, args.devices, args.chunk, args.calls, args.group, args.plain, args.mixed)
     if not args.json:
         print(f"{res['episodes_per_s']:.0f} episodes/s ({res['runs']} runs, {res['devices']} devices, {res['scheduler']}"
-              f"{', mixed grid' if res['mixed'] else ''})")
+              f"{', mixed ' + res['mixed'] if res['mixed'] else ''})")
     print(json.dumps(res))
     return 0
 
