@@ -278,11 +278,12 @@ def _settings(out: pathlib.Path, cfg: train.TrainConfig, summaries: list[dict]) 
         _print_settings(rows)
 
 
-def _print_settings(rows: list[dict], shapes: tuple[str, ...] = ()) -> None:
-    varied = [*shapes, *(k for k in train.HYPER if len({r[k] for r in rows}) > 1)]
+def _print_settings(rows: list[dict], static: tuple[str, ...] = ()) -> None:
+    varied = [*static, *(k for k in train.HYPER if len({r[k] for r in rows}) > 1)]
 
     def cell(v):
-        return f"{_value_text(v):>17s}" if isinstance(v, (tuple, list)) else f"{v:17.6g}"
+        number = isinstance(v, (int, float)) and not isinstance(v, bool)
+        return f"{v:17.6g}" if number else f"{_value_text(v):>17s}"
 
     print("rank  eval  algo       lr     " + "".join(f"{k:>17s}" for k in varied)
           + "  seeds  final mean return [95 % CI]        eval steady RMSE (rad) [95 % CI]")
@@ -294,7 +295,7 @@ def _print_settings(rows: list[dict], shapes: tuple[str, ...] = ()) -> None:
 
 
 def _grid_field(name: str) -> dataclasses.Field:
-    path = {**train.HYPER_PATHS, **train.SHAPES}[name]
+    path = {**train.HYPER_PATHS, **train.STATIC}[name]
     return dict(fields.documented(train.TrainConfig))[path]
 
 
@@ -302,27 +303,35 @@ def _hyper_domain(name: str) -> fields.Domain:
     return _grid_field(name).metadata.get("domain")
 
 
-GRID_NAMES = (*train.HYPER, *train.SHAPES)
+GRID_NAMES = (*train.HYPER, *train.STATIC)
+
+
+_BAD = object()
 
 
 def _grid_value(name: str, text: str):
-    """One value of a --grid list: a float for HYPER names; for SHAPES the field's type (a width
-    list written 64x64x64); None when it does not parse or is outside the field's domain."""
+    """One value of a --grid list: a float for HYPER names; for STATIC the field's type (a width
+    list written 64x64x64, a flag true or false, none for a field whose default is None); _BAD
+    when it does not parse or is outside the field's domain."""
     f = _grid_field(name)
     dom = f.metadata.get("domain")
+    if isinstance(f.default, bool):
+        return {"true": True, "false": False}.get(text.lower(), _BAD)
+    if f.default is None and text.lower() == "none":
+        return None
     tup = isinstance(f.default, tuple)
-    kind = float if name in train.HYPER else type(f.default[0] if tup else f.default)
+    kind = float if name in train.HYPER else dom.kind if dom is not None else type(f.default[0] if tup else f.default)
     try:
         parts = [kind(t) for t in (text.split("x") if tup else [text])]
     except ValueError:
-        return None
+        return _BAD
     if dom is not None and not all(dom.contains(x) for x in parts):
-        return None
+        return _BAD
     return tuple(parts) if tup else parts[0]
 
 
 def parse_grid(items: list[str]) -> dict[str, list]:
-    """--grid NAME=V1,V2,...: values per name (train.HYPER: traced, one program; train.SHAPES: one
+    """--grid NAME=V1,V2,...: values per name (train.HYPER: traced, one program; train.STATIC: one
     program per value), each checked against its field's domain."""
     out = {}
     for item in items:
@@ -330,9 +339,11 @@ def parse_grid(items: list[str]) -> dict[str, list]:
         if name not in GRID_NAMES or not text:
             raise UsageError("--grid", item, f"NAME=V1,V2,... with NAME one of {', '.join(GRID_NAMES)}")
         vals = [_grid_value(name, t) for t in text.split(",")]
-        if any(v is None for v in vals):
+        if any(v is _BAD for v in vals):
             dom = _hyper_domain(name)
-            what = dom.describe() if dom else "a number"
+            f = _grid_field(name)
+            what = ("true or false" if isinstance(f.default, bool) else dom.describe() if dom else "a number") \
+                + (" or none" if f.default is None else "")
             raise UsageError("--grid", item, f"{name} values that are each {what}"
                                              + (" (widths written 64x64x64)" if name == "hidden" else ""))
         out[name] = vals
@@ -493,92 +504,93 @@ def sweep_main(argv: list[str] | None = None) -> int:
                    help="merge the parts of a finished multi-process sweep in DIR into its outputs, and do nothing else")
     p.add_argument("--grid", nargs="+", default=None, metavar="NAME=V1,V2",
                    help=f"also vary these values, full factorial: {', '.join(train.HYPER)} in the same program "
-                        f"(delta is the stopping threshold); {', '.join(train.SHAPES)} (widths written 64x64x64) "
-                        "change shapes: one program and sub-directory per combination, one after the other")
+                        f"(delta is the stopping threshold); {', '.join(train.STATIC)} (widths written 64x64x64) "
+                        "stay constants: one program and sub-directory per combination, one after the other")
     p.add_argument("--sample", nargs="+", default=None, metavar="N NAME=lo:hi[:log]",
                    help="also vary these hyperparameters over N settings drawn at random (seeded by --seed), "
                         "uniformly or log-uniformly within each range")
     args = parse_training(p, argv)
     if args.merge is not None:
         return merge_main(args.merge)
-    if args.resume is not None and (pathlib.Path(args.resume) / SHAPES_FILE).is_file():
-        return run_shapes(args, None, [])
+    if args.resume is not None and (pathlib.Path(args.resume) / STATIC_FILE).is_file():
+        return run_programs(args, None, [])
     try:
-        settings, shapes = None, []
+        settings, programs = None, []
         if args.grid and args.sample:
             raise UsageError("--sample", " ".join(args.sample), "either --grid or --sample, not both")
         if args.grid:
             values = parse_grid(args.grid)
             settings = sweep.factorial({k: v for k, v in values.items() if k in train.HYPER}) or None
-            shapes = sweep.factorial({k: v for k, v in values.items() if k in train.SHAPES}, cast=None)
+            static = {k: v for k, v in values.items() if k in train.STATIC}
+            # a static name with one value is as its flag; the others make one program per combination
+            args = _static_args(args, {k: v[0] for k, v in static.items() if len(v) == 1}, None, False)
+            programs = sweep.factorial({k: v for k, v in static.items() if len(v) > 1}, cast=None)
         elif args.sample:
             n, ranges = parse_sample(args.sample)
             settings = sweep.sample(n, ranges, args.seed)
     except UsageError as err:
         die(err)
     runs = sweep.grid(args.algos, args.lrs, args.seeds, args.seed, settings)
-    if len(shapes) > 1:
-        return run_shapes(args, runs, shapes)
-    if shapes:  # one value of each: as its flag would set it
-        args = _shape_args(args, shapes[0], None, False)
+    if len(programs) > 1:
+        return run_programs(args, runs, programs)
     return run_training(args, runs, "sweep")
 
 
-SHAPES_FILE = "shapes.json"
-"""In the output directory of a grid over train.SHAPES: the sub-directory and values of each shape."""
+STATIC_FILE = "programs.json"
+"""In the output directory of a grid over train.STATIC: the sub-directory and values of each program."""
 
 
 def _value_text(v) -> str:
     return "x".join(map(str, v)) if isinstance(v, (tuple, list)) else f"{v:g}" if isinstance(v, float) else str(v)
 
 
-def _shape_dir(values: dict) -> str:
+def _program_dir(values: dict) -> str:
     return "_".join(f"{k}-{_value_text(v)}" for k, v in values.items())
 
 
-def _shape_args(args: argparse.Namespace, values: dict, top: pathlib.Path | None,
-                resume: bool) -> argparse.Namespace:
-    """args with the shape values as their flags would set them, into top's sub-directory (top
+def _static_args(args: argparse.Namespace, values: dict, top: pathlib.Path | None,
+                 resume: bool) -> argparse.Namespace:
+    """args with the static values as their flags would set them, into top's sub-directory (top
     None: the same output directory)."""
     ns = argparse.Namespace(**vars(args))
     for name, v in values.items():
-        setattr(ns, "train__" + train.SHAPES[name].replace(".", "__"), tuple(v) if isinstance(v, list) else v)
+        setattr(ns, "train__" + train.STATIC[name].replace(".", "__"), tuple(v) if isinstance(v, list) else v)
     if top is not None:
-        sub = str(top / _shape_dir(values))
+        sub = str(top / _program_dir(values))
         ns.out, ns.resume = sub, (sub if resume else None)
     return ns
 
 
-def run_shapes(args: argparse.Namespace, runs: list[dict] | None, shapes: list[dict]) -> int:
-    """A grid over train.SHAPES: one sweep (one program, its own sub-directory) per combination of
+def run_programs(args: argparse.Namespace, runs: list[dict] | None, programs: list[dict]) -> int:
+    """A grid over train.STATIC: one sweep (one program, its own sub-directory) per combination of
     the static values, one after the other; then the settings of all of them ranked together in
     the top directory's summary.csv. --resume on the top directory continues each in turn."""
     resume = args.resume is not None
     top = pathlib.Path(args.resume if resume else args.out)
     try:
         if distributed.resolve(config_from_args(distributed.ProcessConfig, args, "proc")).active:
-            raise UsageError("--grid", " ".join(args.grid or []), f"no shape values ({', '.join(train.SHAPES)}) "
-                             "with several processes: run one sweep per shape")
+            raise UsageError("--grid", " ".join(args.grid or []), f"no static values ({', '.join(train.STATIC)}) "
+                             "with several processes: run one sweep per value")
         if resume:
-            doc = json.loads((top / SHAPES_FILE).read_text())
-            shapes, runs = doc["shapes"], doc["runs"]
+            doc = json.loads((top / STATIC_FILE).read_text())
+            programs, runs = doc["programs"], doc["runs"]
         else:
             host = config_from_args(sweep.HostConfig, args, "host")
-            for st in shapes:  # every shape's flags are checked before the first compilation
-                check_training(_shape_args(args, st, top, False), host)
+            for st in programs:  # every program's flags are checked before the first compilation
+                check_training(_static_args(args, st, top, False), host)
             writable_dir(top)
-            (top / SHAPES_FILE).write_text(json.dumps({"shapes": shapes, "runs": runs}, indent=1))
+            (top / STATIC_FILE).write_text(json.dumps({"programs": programs, "runs": runs}, indent=1))
     except (UsageError, distributed.DistributedError) as err:
         die(err)
     except (OSError, ValueError, KeyError) as err:
-        die(UsageError("--resume", args.resume, f"a readable {SHAPES_FILE} ({err})"))
-    print(f"[sweep] the grid changes shapes ({', '.join(shapes[0])}): {len(shapes)} programs, compiled and "
-          f"trained one after the other, {len(runs)} runs each -> {', '.join(_shape_dir(s) for s in shapes)} in {top}",
-          file=sys.stderr)
+        die(UsageError("--resume", args.resume, f"a readable {STATIC_FILE} ({err})"))
+    print(f"[sweep] the grid changes compile-time values ({', '.join(programs[0])}): {len(programs)} programs, "
+          f"compiled and trained one after the other, {len(runs)} runs each -> "
+          f"{', '.join(_program_dir(s) for s in programs)} in {top}", file=sys.stderr)
     rows = []
-    for k, st in enumerate(shapes):
-        ns = _shape_args(args, st, top, resume and (top / _shape_dir(st) / "config.json").is_file())
-        print(f"[sweep] shape {k + 1} of {len(shapes)}: {_shape_dir(st)}", file=sys.stderr)
+    for k, st in enumerate(programs):
+        ns = _static_args(args, st, top, resume and (top / _program_dir(st) / "config.json").is_file())
+        print(f"[sweep] program {k + 1} of {len(programs)}: {_program_dir(st)}", file=sys.stderr)
         code = run_training(ns, runs, "sweep")
         if code:
             if code == 130:
@@ -587,9 +599,9 @@ def run_shapes(args: argparse.Namespace, runs: list[dict] | None, shapes: list[d
         d = pathlib.Path(ns.out)
         rows += [{**st, **r} for r in rundir.settings_table(rundir.read_summaries(d), rundir.read_config(d)[0])]
     rows = rundir.rank_rows(rows)
-    rundir.write_summary_csv(top, rows, extra=tuple(shapes[0]))
-    print(f"[sweep] all {len(shapes)} shapes: every setting ranked together in {top}/summary.csv", file=sys.stderr)
-    _print_settings(rows, tuple(shapes[0]))
+    rundir.write_summary_csv(top, rows, extra=tuple(programs[0]))
+    print(f"[sweep] all {len(programs)} programs: every setting ranked together in {top}/summary.csv", file=sys.stderr)
+    _print_settings(rows, tuple(programs[0]))
     return 0
 
 

@@ -16,9 +16,10 @@ PLAIN = sweep.HostConfig(progress=False, repack=False)
 CFG = train.TrainConfig(episodes=60, chunk=20, eval_every=20, stop=stopping.StopRule(window=20, patience=20))
 SETTINGS = [{"gamma": 0.99, "gae_beta": 0.9, "max_grad_norm": 0.25, "mean_bound": 5.0, "log_std_init": -0.5},
             {"gamma": 0.999, "gae_beta": 0.98, "max_grad_norm": 0.5, "value_scale": 30.0, "mean_slope": 3.0},
-            {"gamma": 0.995, "gae_beta": 0.95, "max_grad_norm": 1.0, "lam": 2.0, "actor_out_gain": 0.1},
+            {"gamma": 0.995, "gae_beta": 0.95, "max_grad_norm": 1.0, "lam": 2.0, "actor_out_gain": 0.1,
+             "alpha_limit": 3.0},
             {"gamma": 0.999, "gae_beta": 0.98, "max_grad_norm": 0.5, "reward_time_unit": 2.0, "delta": 0.05,
-             "ref_spread": 0.05}]
+             "ref_spread": 0.05, "steady_after": 20.0}]
 
 
 def _static(setting: dict) -> train.TrainConfig:
@@ -187,7 +188,8 @@ def test_a_grid_over_shapes_resumes_where_it_was_interrupted(tmp_path, monkeypat
     assert (tmp_path / "a" / "summary.csv").read_text() == (tmp_path / "b" / "summary.csv").read_text()
 
 
-@pytest.mark.parametrize("grid", [["hidden=0"], ["hidden=8xa"], ["window=1.5"], ["substeps=0"]])
+@pytest.mark.parametrize("grid", [["hidden=0"], ["hidden=8xa"], ["window=1.5"], ["substeps=0"],
+                                  ["critic_time=maybe"], ["plant=mars"], ["v_max=-1"], ["reward_rate=often"]])
 def test_bad_shape_values_are_one_line_errors(grid, capsys, tmp_path):
     with pytest.raises(SystemExit) as exc:
         cli.sweep_main([*SHAPE_FLAGS, "--grid", *grid, "--out", str(tmp_path / "x")])
@@ -207,5 +209,16 @@ def test_every_shape_is_checked_before_anything_trains(capsys, tmp_path):
 def test_one_value_of_a_shape_is_the_same_as_its_flag(tmp_path):
     assert cli.sweep_main([*SHAPE_FLAGS, "--grid", "hidden=8", "gamma=0.99,0.999", "--out", str(tmp_path / "g")]) == 0
     assert cli.sweep_main([*SHAPE_FLAGS, "--grid", "gamma=0.99,0.999", "--hidden", "8", "--out", str(tmp_path / "f")]) == 0
-    assert not (tmp_path / "g" / cli.SHAPES_FILE).exists()
+    assert not (tmp_path / "g" / cli.STATIC_FILE).exists()
     np.testing.assert_array_equal(np.load(tmp_path / "g" / "returns.npy"), np.load(tmp_path / "f" / "returns.npy"))
+
+
+def test_a_grid_over_a_flag_and_a_preset_runs_one_program_each(tmp_path, capsys):
+    out = tmp_path / "c"
+    assert cli.sweep_main([*SHAPE_FLAGS, "--grid", "critic_time=false,true", "v_max=none", "--out", str(out)]) == 0
+    assert "2 programs" in capsys.readouterr().err
+    for sub, flag in (("critic_time-False", False), ("critic_time-True", True)):
+        saved = json.loads((out / sub / "config.json").read_text())["train"]
+        assert saved["net"]["critic_time"] is flag and saved["v_max"] is None  # one value: as its flag
+    lines = (out / "summary.csv").read_text().splitlines()
+    assert lines[0].startswith("critic_time,rank") and sorted(x.split(",")[0] for x in lines[1:]) == ["False", "True"]

@@ -98,20 +98,26 @@ class TrainConfig:
 
 HYPER_PATHS = {"gamma": "gamma", "gae_beta": "gae_beta", "max_grad_norm": "max_grad_norm", "lam": "lam",
                "reward_time_unit": "reward_time_unit", "delta": "stop.delta", "ref_spread": "ref_spread",
+               "alpha_limit": "alpha_limit", "steady_after": "steady_after",
                "mean_bound": "net.mean_bound", "mean_slope": "net.mean_slope", "log_std_init": "net.log_std_init",
                "value_scale": "net.value_scale", "actor_out_gain": "net.actor_out_gain"}
 """The scalar hyperparameters a sweep may vary in one program, by name (the config field's own name;
 `delta` is the stopping threshold TrainConfig.stop.delta), and where each lives in TrainConfig:
 gamma, GAE beta, the clip norm, lambda of (4) (1/s), the reward's time unit (s), delta, the
-reference's spread, and the networks' scalars: the mean bound (rad/s^2), the mean's slope, the
+reference's spread, the divergence bound (rad), the start of the logged steady window (s), and the
+networks' scalars: the mean bound (rad/s^2), the mean's slope, the
 initial log sigma, the critic's value scale and the gain of the actor's last initial layer. None
-changes an array shape; the shapes (widths, episode length, window, patience) stay static."""
+changes an array shape; what does stays static (STATIC)."""
 HYPER = tuple(HYPER_PATHS)
-SHAPES = {"hidden": "net.hidden", "duration": "spec.duration", "control_dt": "spec.control_dt",
-          "substeps": "spec.substeps", "window": "stop.window", "patience": "stop.patience"}
-"""The static values a sweep's grid may also vary (they change array shapes or loop lengths: the
-networks' widths, the episode's length and steps, the stopping rule's buffers): one program per
-combination, compiled and trained one after the other (aerojax.cli)."""
+STATIC = {"hidden": "net.hidden", "duration": "spec.duration", "control_dt": "spec.control_dt",
+          "substeps": "spec.substeps", "window": "stop.window", "patience": "stop.patience",
+          "critic_time": "net.critic_time", "plant": "plant", "v_max": "v_max", "reward_rate": "reward_rate",
+          "delta_mode": "stop.delta_mode"}
+"""The values a sweep's grid may also vary that stay compile-time constants: they change array
+shapes or loop lengths (the networks' widths and the critic's inputs, the episode's length and
+steps, the stopping rule's buffers) or the program's structure (the plant preset, the voltage
+limit, where the reward is collected, delta's unit). One program per combination, compiled and
+trained one after the other (aerojax.cli)."""
 
 Hyper = dict
 """One run's traced values (float32 arrays) of the HYPER names that some run of the sweep sets; the
