@@ -20,6 +20,7 @@ import json
 import os
 import pathlib
 import sys
+import uuid
 
 import jax
 
@@ -111,11 +112,12 @@ def config_from_args(cls, args: argparse.Namespace, dest: str):
 
 
 def writable_dir(path: str | os.PathLike, field: str = "--out") -> pathlib.Path:
-    """Create `path` if needed and check that a file can be written there."""
+    """Create `path` if needed and check that a file can be written there (the probe's name is
+    unique: the processes of one multi-process sweep check the same directory at once)."""
     p = pathlib.Path(path)
     try:
         p.mkdir(parents=True, exist_ok=True)
-        probe = p / ".write-test"
+        probe = p / f".write-test-{uuid.uuid4().hex}"
         probe.write_text("")
         probe.unlink()
     except OSError as exc:
