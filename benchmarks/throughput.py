@@ -29,7 +29,8 @@ MIXED = {"gamma": [0.99, 0.995, 0.999], "gae_beta": [0.9, 0.95, 0.98], "max_grad
 beta and clip norm are traced values (issue 14)."""
 MIXED_ALL = {"lam": [2.5, 3.0], "reward_time_unit": [1.0, 2.0], "delta": [0.01, 0.02], "ref_spread": [0.2, 0.1],
              "mean_bound": [10.0, 8.0], "mean_slope": [1.0, 2.0], "log_std_init": [0.0, -0.5],
-             "value_scale": [100.0, 50.0], "actor_out_gain": [0.01, 0.02]}
+             "value_scale": [100.0, 50.0], "actor_out_gain": [0.01, 0.02], "alpha_limit": [3.14159, 3.0],
+             "steady_after": [10.0, 20.0]}
 """--mixed all: besides MIXED, run i takes value i % 2 of each of these, so every name of
 train.HYPER is a traced value."""
 

@@ -495,7 +495,20 @@ def _sensitivity_verdict(sv) -> str:
             "what carries weight is a direction that holds across the grid. The learning rate's effect is that of "
             "the whole protocol, stopping included: runs stopped at the earliest episode the rule allows "
             f"(window + patience = {sv['earliest_stop']}): {early}; a run that stops there has had its learning "
-            f"rate decayed by only {100 * sv['earliest_stop'] / sv['budget']:.0f} %. " + _paper_levels(sv))
+            f"rate decayed by only {100 * sv['earliest_stop'] / sv['budget']:.0f} %. " + _paper_levels(sv) + " "
+            + _collapses(sv))
+
+
+def _collapses(sv) -> str:
+    """Runs whose last evaluation is worse than FL alone (the late collapse of section 3), per gamma and lr."""
+    bad = [r for r in sv["runs"] if not r["rmse"] <= sv["fl_rmse"]]
+    if not bad:
+        return "No run ends worse than FL alone."
+    cells = sorted({(r["gamma"], r["lr"]) for r in bad})
+    per = ", ".join(f"{sum((r['gamma'], r['lr']) == c for r in bad)} of "
+                    f"{sum((r['gamma'], r['lr']) == c for r in sv['runs'])} at gamma {c[0]:g}, lr {c[1]:g}" for c in cells)
+    return (f"Runs whose last evaluation is worse than FL alone (the collapse of section 3): {per}; none in the "
+            "other cells of the grid.")
 
 
 def _paper_levels(sv) -> str:
