@@ -688,7 +688,8 @@ def export_main(argv: list[str] | None = None) -> int:
     except (checkpoint.CheckpointError, ValueError, KeyError, TypeError) as err:
         die(UsageError("--checkpoint", args.checkpoint, f"a training output directory ({err})"))
     source = {"checkpoint": str(args.checkpoint), **{k: info[k] for k in ("index", "algo", "lr", "seed", "episodes",
-                                                                           "final_mean_return") if k in info}}
+                                                                           "final_mean_return") if k in info},
+              **{k: runs[info["index"]][k] for k in train.HYPER if k in runs[info["index"]]}}  # a --grid's values
     meta, arrays = export.document(cfg, actor, source, args.v_max)
     path = export.write(args.out, meta, arrays)
     print(f"wrote {path}: run {info.get('index')} ({info.get('algo')}, lr {info.get('lr')}, seed {info.get('seed')}), "

@@ -124,6 +124,7 @@ def test_the_cli_grid_writes_its_hyperparameters_and_ranks_the_settings(tmp_path
     assert cli.export_main(["--checkpoint", str(out), "--run", "0", "--out", str(policy)]) == 0
     meta = json.loads(str(np.load(policy)["meta"]))
     assert (meta["network"]["mean_bound"], meta["network"]["mean_slope"], meta["lam"]) == (5.0, 2.0, 2.5)
+    assert (meta["source"]["gamma"], meta["source"]["mean_bound"]) == (0.99, 5.0)  # the file says what it was trained with
     mean_fn, actor, _ = evaluate.load_policy(out, 0)
     s = jnp.array([0.0, 0.0, 0.0, 0.0])
     big = jax.tree.map(lambda x: 1e3 * x, actor)  # a saturated mean: the bound is the run's 5 rad/s^2
