@@ -171,10 +171,7 @@ def parse_training(p: argparse.ArgumentParser, argv: list[str] | None) -> argpar
         cfg = train.preset(known.preset)
         values = {}
         for path, _f in fields.documented(train.TrainConfig):
-            v = cfg
-            for part in path.split("."):
-                v = getattr(v, part)
-            values["train__" + path.replace(".", "__")] = v
+            values["train__" + path.replace(".", "__")] = fields.get(cfg, path)
         p.set_defaults(**values)
     return p.parse_args(argv)
 
@@ -522,7 +519,7 @@ def sweep_main(argv: list[str] | None = None) -> int:
             raise UsageError("--sample", " ".join(args.sample), "either --grid or --sample, not both")
         if args.grid:
             values = parse_grid(args.grid)
-            settings = sweep.factorial({k: v for k, v in values.items() if k in train.HYPER}) or None
+            settings = sweep.factorial({k: v for k, v in values.items() if k in train.HYPER})
             static = {k: v for k, v in values.items() if k in train.STATIC}
             # a static name with one value is as its flag; the others make one program per combination
             args = _static_args(args, {k: v[0] for k, v in static.items() if len(v) == 1}, None, False)
@@ -543,7 +540,7 @@ STATIC_FILE = "programs.json"
 
 
 def _value_text(v) -> str:
-    return "x".join(map(str, v)) if isinstance(v, (tuple, list)) else f"{v:g}" if isinstance(v, float) else str(v)
+    return f"{v:g}" if isinstance(v, float) else str(rundir.value_text(v))
 
 
 def _program_dir(values: dict) -> str:

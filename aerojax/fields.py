@@ -91,3 +91,16 @@ def documented(cls) -> list[tuple[str, dataclasses.Field]]:
         elif "help" in f.metadata:
             out.append((f.name, f))
     return out
+
+
+def get(cfg, path: str):
+    """The value at a dotted field path of a (nested) config dataclass: get(cfg, "stop.delta")."""
+    for part in path.split("."):
+        cfg = getattr(cfg, part)
+    return cfg
+
+
+def replace(cfg, path: str, value):
+    """cfg with the field at a dotted path replaced (the nested dataclasses rebuilt)."""
+    head, _, rest = path.partition(".")
+    return dataclasses.replace(cfg, **{head: replace(getattr(cfg, head), rest, value) if rest else value})

@@ -172,16 +172,18 @@ def rank_rows(rows: list[dict]) -> list[dict]:
     return [rows[i] for i in order]
 
 
+def value_text(v):
+    """A grid value as written in files: a width list as 64x64x64, anything else as it is."""
+    return "x".join(map(str, v)) if isinstance(v, (tuple, list)) else v
+
+
 def write_summary_csv(out: pathlib.Path, rows: list[dict], extra: tuple[str, ...] = ()) -> None:
     """summary.csv: the settings table (settings_table), best final mean return first; `extra`
-    columns first (a grid's shape values; a width list written 64x64x64)."""
-    def text(v):
-        return "x".join(map(str, v)) if isinstance(v, (tuple, list)) else v
-
+    columns first (a grid's static values, value_text)."""
     with open(pathlib.Path(out) / "summary.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow((*extra, *SUMMARY_COLUMNS))
-        w.writerows([[text(row[c]) for c in (*extra, *SUMMARY_COLUMNS)] for row in rows])
+        w.writerows([[value_text(row[c]) for c in (*extra, *SUMMARY_COLUMNS)] for row in rows])
 
 
 def _csv_rows(runs: list[dict], e0: int, outs: np.ndarray):

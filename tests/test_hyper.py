@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import cli, evaluate, networks, rundir, stopping, sweep, train
+from aerojax import cli, evaluate, fields, networks, rundir, stopping, sweep, train
 
 PLAIN = sweep.HostConfig(progress=False, repack=False)
 CFG = train.TrainConfig(episodes=60, chunk=20, eval_every=20, stop=stopping.StopRule(window=20, patience=20))
@@ -70,7 +70,7 @@ def test_without_a_grid_the_values_stay_constants():
 def test_every_hyper_name_is_a_scalar_field_of_the_config():
     for name, path in train.HYPER_PATHS.items():
         assert path.rsplit(".", 1)[-1] == name or (name, path) == ("delta", "stop.delta")
-        assert isinstance(train._get(CFG, path), float)
+        assert isinstance(fields.get(CFG, path), float)
     cfg = train.run_config(CFG, {"algo": "baseline", "seed": 0, "mean_bound": 4.0, "delta": 0.2, "gamma": 0.9})
     assert (cfg.net.mean_bound, cfg.stop.delta, cfg.gamma, cfg.gae_beta) == (4.0, 0.2, 0.9, CFG.gae_beta)
     hash(cfg)  # still a static configuration

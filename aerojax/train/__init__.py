@@ -37,7 +37,7 @@ import optax
 from flax import struct
 
 from aerojax import controller as ctl
-from aerojax import env, losses, metrics, networks, plant, returns, rollout, sensors, stopping
+from aerojax import env, fields, losses, metrics, networks, plant, returns, rollout, sensors, stopping
 from aerojax import reference as ref_mod
 from aerojax.fields import FRACTION, NONNEG_INT, POSITIVE, POSITIVE_INT, UNIT, one_of, param
 
@@ -124,27 +124,16 @@ Hyper = dict
 others stay the TrainConfig's compile-time constants."""
 
 
-def _get(cfg, path: str):
-    for part in path.split("."):
-        cfg = getattr(cfg, part)
-    return cfg
-
-
-def _set(cfg, path: str, value):
-    head, _, rest = path.partition(".")
-    return dataclasses.replace(cfg, **{head: _set(getattr(cfg, head), rest, value) if rest else value})
-
-
 def hyper_of(cfg: "TrainConfig", run: dict | None = None) -> dict[str, float]:
     """A run's values of every HYPER name: its dict's where given, else cfg's."""
-    return {k: float((run or {}).get(k, _get(cfg, path))) for k, path in HYPER_PATHS.items()}
+    return {k: float((run or {}).get(k, fields.get(cfg, path))) for k, path in HYPER_PATHS.items()}
 
 
 def with_hyper(cfg: "TrainConfig", h: "Hyper | dict") -> "TrainConfig":
     """cfg with the values of h (HYPER names) in place of its own. With traced values (inside a
     traced function) the result is not hashable; with Python floats (`run_config`) it is."""
     for name, value in h.items():
-        cfg = _set(cfg, HYPER_PATHS[name], value)
+        cfg = fields.replace(cfg, HYPER_PATHS[name], value)
     return cfg
 
 
