@@ -50,7 +50,7 @@ from aerojax import plant
 
 V_BOUND = 40.0
 """The bound on |V_m| over the operating range in the sliding-mode rule (V): FL on Table 1 asks for
-up to about 41 V; under a voltage limit the rule uses the limit instead (evaluate.smc_inputs)."""
+up to about 41 V; under a voltage limit the rule uses the limit instead (baselines.smc_for)."""
 
 
 @struct.dataclass
@@ -80,6 +80,15 @@ def smc_design(true: plant.PlantParams | None = None, nominal: plant.PlantParams
     k = (abs(float(m.omega0_sq) - float(mh.omega0_sq)) * math.sin(alpha_max) + abs(float(m.b) - float(mh.b)) * v_bound
          + d_ext_max)
     return SlidingMode(k=k, phi=k / (1.0 / control_dt - lam), lam=lam)
+
+
+def smc_for(params) -> SlidingMode:
+    """The sliding-mode rule for an environment (env.EnvParams, env.build): its simulated plant as
+    "true", its nominal model, lambda and control period, and under its voltage limit that limit
+    as the bound on |V|."""
+    v_bound = V_BOUND if params.v_max is None else min(V_BOUND, params.v_max)
+    return smc_design(true=params.plant, nominal=params.controller.nominal, lam=float(params.controller.lam),
+                      control_dt=params.timing.control_dt, v_bound=v_bound)
 
 
 @struct.dataclass
@@ -128,3 +137,9 @@ class Stateful:
 
 
 ESO_COMPENSATOR = Stateful(eso_init, eso_d_hat, eso_update)
+
+
+def eso_for(params) -> ESO:
+    """The observer's rule for an environment (env.EnvParams): its nominal model and its control
+    period (the observer runs at the episode's rate)."""
+    return eso_design(nominal=params.controller.nominal, control_dt=params.timing.control_dt)

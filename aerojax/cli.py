@@ -15,6 +15,7 @@ exit status 2 and one line on stderr: `error: --FLAG: got VALUE; expected WHAT`.
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import json
 import os
@@ -24,7 +25,8 @@ import uuid
 
 import jax
 
-from aerojax import baselines, calibrate, checkpoint, configio, distributed, evaluate, export, fields, rundir, sweep, train
+from aerojax import (calibrate, checkpoint, compensators, configio, distributed, env, evaluate, export, fields,
+                     rundir, sweep, train)
 
 ALGO_HELP = "baseline = REINFORCE-with-baseline, reinforce = vanilla REINFORCE"
 
@@ -606,21 +608,35 @@ def run_programs(args: argparse.Namespace, runs: list[dict] | None, programs: li
 
 # ---------------------------------------------------------------- evaluation
 
+def explicit_dests(p: argparse.ArgumentParser, argv: list[str] | None) -> set[str]:
+    """The dests of the flags given explicitly on the command line (parsed again with every default
+    replaced by a sentinel)."""
+    sentinel = object()
+    q = copy.deepcopy(p)
+    for action in q._actions:
+        action.default = sentinel
+    ns = q.parse_args(argv)
+    return {k for k, v in vars(ns).items() if v is not sentinel}
+
+
 def evaluate_main(argv: list[str] | None = None) -> int:
     """`python -m aerojax.evaluate [--checkpoint DIR [--run I]] [--runs N] [--disturbance] ...`."""
     p = Parser(prog="python -m aerojax.evaluate", description=evaluate.__doc__.split("\n\n")[0])
     p.add_argument("--out", default="runs/evaluate", help="output directory (default runs/evaluate)")
-    p.add_argument("--checkpoint", default=None, help="training output directory: add the learned controller")
+    p.add_argument("--checkpoint", default=None, help="training output directory: add the learned controller, "
+                                                     "in the environment the run was trained in (plant, lambda, "
+                                                     "voltage limit, sensors, timing) unless a flag overrides it")
     p.add_argument("--run", type=value_type(fields.NONNEG_INT), default=None,
                    help="which run of the checkpoint (default: the baseline run with the best final return)")
-    p.add_argument("--controller", nargs="+", choices=("fl", "fl_rl", "fl_smc", "fl_eso"), default=None,
+    p.add_argument("--controller", nargs="+", choices=compensators.NAMES, default=None,
                    help="controllers to evaluate on the same conditions: fl (feedback linearisation alone), "
                         "fl_rl (plus the learned compensator of --checkpoint), fl_smc (plus the smooth "
                         "sliding-mode term), fl_eso (plus the extended state observer's estimate), both of "
-                        "aerojax/baselines.py and designed by their rules (default: fl, and fl_rl with "
-                        "--checkpoint)")
+                        "aerojax/baselines.py and designed by their rules for the episode's plant, lambda and "
+                        "control period (default: fl, and fl_rl with --checkpoint)")
     add_config_flags(p, evaluate.EvalConfig, "eval")
     args = p.parse_args(argv)
+    given = explicit_dests(p, argv)
     names = args.controller or (["fl"] + (["fl_rl"] if args.checkpoint is not None else []))
     try:
         writable_dir(args.out)
@@ -630,35 +646,38 @@ def evaluate_main(argv: list[str] | None = None) -> int:
         die(err)
     cfg = config_from_args(evaluate.EvalConfig, args, "eval")
     setup_jax(devices=1)
-    controllers: dict[str, tuple[evaluate.MeanFn, object]] = {}
-    if "fl" in names:
-        controllers["fl"] = (evaluate.zero_compensator, None)
-    extra = {}
-    if "fl_smc" in names:
-        smc = baselines.smc_design(**evaluate.smc_inputs(cfg))
-        controllers["fl_smc"] = (baselines.smc_compensator, smc)
-        extra["fl_smc"] = {"k": float(smc.k), "phi": float(smc.phi), "lam": float(smc.lam)}
-    if "fl_eso" in names:
-        eso = baselines.eso_design()
-        controllers["fl_eso"] = (baselines.ESO_COMPENSATOR, eso)
-        extra["fl_eso"] = {"omega_o": float(eso.omega_o), "dt": eso.dt}
-    if "fl_rl" in names:
+    policy, extra = None, {}
+    if args.checkpoint is not None:
         try:
-            policy_fn, params, info = evaluate.load_policy(args.checkpoint, args.run)
-        except (checkpoint.CheckpointError, ValueError) as err:
+            policy = evaluate.checkpoint_policy(args.checkpoint, args.run)
+        except (checkpoint.CheckpointError, ValueError, KeyError, TypeError) as err:
             die(UsageError("--checkpoint", args.checkpoint, f"a training output directory ({err})"))
-        controllers["fl_rl"] = (policy_fn, params)
-        extra.update({"checkpoint": str(args.checkpoint), "checkpoint_run": info})
-    results = evaluate.evaluate(cfg, controllers)
+        extra.update({"checkpoint": str(args.checkpoint), "checkpoint_run": policy.info})
+    explicit = {pth for pth in evaluate.ENV_PATHS if "eval__" + pth.replace(".", "__") in given}
+    env_cfg, source = evaluate.environment(cfg, None if policy is None else policy.config, explicit)
+    params = env.build(env_cfg)
+    controllers, designs = compensators.build(
+        names, params, None if policy is None else (policy.mean_fn, policy.params))
+    extra.update(designs)
+    extra["environment"] = {k: {"value": configio.jsonable(v["value"]), "from": v["from"]} for k, v in source.items()}
+    print("environment: " + ", ".join(_source_text(k, v) for k, v in source.items()
+                                       if not k.startswith("sensor.") or env_cfg.sensor.enabled), file=sys.stderr)
+    results = evaluate.evaluate(cfg, controllers, params)
     doc = evaluate.write_outputs(args.out, results, cfg, extra)
     for name in controllers:
         m = doc[name]
         print(f"{name:6s} rmse {m['rmse']:.4f} rad  rmse_steady {m['rmse_steady']:.4f} rad  "
               f"iae {m['iae']:.3f} rad s  max|e|_steady {m['max_abs_error_steady']:.4f} rad  "
               f"rms V {m['rms_voltage']:.2f} V  max|V| {m['max_abs_voltage']:.2f} V"
-              + (f"  saturated {100 * m['saturation_fraction']:.1f} % of the time" if evaluate.env_params(cfg).v_max else ""))
+              + (f"  saturated {100 * m['saturation_fraction']:.1f} % of the time" if params.v_max else ""))
     print(f"wrote {args.out}/metrics.json, trajectories.npz, response.png")
     return 0
+
+
+def _source_text(path: str, v: dict) -> str:
+    flag = "--" + path.rsplit(".", 1)[-1].replace("_", "-")
+    where = {"flag": flag, "checkpoint": "checkpoint", "default": "default"}[v["from"]]
+    return f"{path.rsplit('.', 1)[-1]} {rundir.value_text(v['value'])} ({where})"
 
 
 # ---------------------------------------------------------------- export
@@ -679,9 +698,9 @@ def export_main(argv: list[str] | None = None) -> int:
         die(err)
     setup_jax(devices=1, cache_dir="")
     try:
-        _, actor, info = evaluate.load_policy(args.checkpoint, args.run)
-        cfg, runs, _, _ = rundir.read_config(pathlib.Path(args.checkpoint))
-        cfg = train.run_config(cfg, runs[info["index"]])  # the run's own values of a --grid
+        policy = evaluate.checkpoint_policy(args.checkpoint, args.run)
+        actor, info, cfg = policy.params, policy.info, policy.config  # the run's own values of a --grid
+        runs = [r.to_dict() for r in rundir.read_description(pathlib.Path(args.checkpoint))[1]]
     except (checkpoint.CheckpointError, ValueError, KeyError, TypeError) as err:
         die(UsageError("--checkpoint", args.checkpoint, f"a training output directory ({err})"))
     source = {"checkpoint": str(args.checkpoint), **{k: info[k] for k in ("index", "algo", "lr", "seed", "episodes",

@@ -29,3 +29,10 @@ def from_dict(cls, data: dict):
             v = tuple(v)
         kwargs[f.name] = v
     return cls(**kwargs)
+
+
+def jsonable(v):
+    """A config value (or nested dataclass) as JSON-able data."""
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        return to_dict(v)
+    return list(v) if isinstance(v, tuple) else v

@@ -54,7 +54,7 @@ import numpy as np
 from jax._src import distributed as jax_distributed  # the runtime's key-value store (no public API)
 
 from aerojax import rundir, train
-from aerojax.fields import NONNEG_INT, POSITIVE, POSITIVE_INT, param
+from aerojax.fields import NONNEG_INT, POSITIVE, POSITIVE_INT, param, validated
 
 ENV = {"coordinator": ("AEROJAX_COORDINATOR",), "num_processes": ("AEROJAX_NUM_PROCESSES", "SLURM_NTASKS"),
        "process_id": ("AEROJAX_PROCESS_ID", "SLURM_PROCID")}
@@ -72,6 +72,7 @@ class DistributedError(Exception):
         self.field, self.value, self.allowed = field, value, allowed
 
 
+@validated
 @dataclasses.dataclass(frozen=True)
 class ProcessConfig:
     """Where this process stands in a multi-process sweep (None coordinator: one process)."""

@@ -50,7 +50,7 @@ from aerojax import disturbance as dist_mod
 from aerojax import plant
 from aerojax import reference as ref_mod
 from aerojax import sensors
-from aerojax.fields import POSITIVE, POSITIVE_INT, param
+from aerojax.fields import POSITIVE, POSITIVE_INT, param, validated
 
 
 ALPHA0_RANGE = (math.pi / 6, math.pi / 3)
@@ -63,6 +63,7 @@ REWARD_TIME_UNIT = 1.0
 """t in seconds in the reward (15): r = -|eta| ln(1 + t / REWARD_TIME_UNIT)."""
 
 
+@validated
 @dataclasses.dataclass(frozen=True)
 class EpisodeSpec:
     """Static timing of an episode: duration (s), control period (s), RK4 substeps per period."""
@@ -134,6 +135,24 @@ def paper_params(timing: EpisodeSpec = EpisodeSpec(), **overrides) -> EnvParams:
     alpha_d = pi/4 sin(pi t / 5), no injected disturbance; `overrides` replace fields."""
     p = EnvParams(plant=plant.true_plant(), controller=ctl.default_controller(), timing=timing)
     return p.replace(**overrides)
+
+
+def build(cfg, scalars=None) -> EnvParams:
+    """THE environment of a run, from its description: `cfg` a run.TrainConfig (or anything with
+    its fields plant, v_max, sensor, spec, reward_rate), `scalars` the run's values of lam (1/s),
+    ref_spread, reward_time_unit (s) and alpha_limit (rad) (a resolved run.Hyper, traced inside a
+    program; default cfg's). The simulated plant of the cfg.plant preset (plant.PRESETS), the
+    paper's nominal model in the law (4) with gain lam, no injected disturbance, the voltage limit
+    cfg.v_max (else the preset's), the sensor model when enabled, the timing cfg.spec. Training,
+    the periodic evaluation, `evaluate --checkpoint`, the classical baselines and export all build
+    their environment here, so they cannot disagree."""
+    s = cfg if scalars is None else scalars
+    return EnvParams(plant=plant.PRESETS[cfg.plant].params(),
+                     controller=ctl.Controller(plant.nominal_plant(), s.lam),
+                     ref_spread=s.ref_spread, reward_time_unit=s.reward_time_unit,
+                     alpha_limit=s.alpha_limit, timing=cfg.spec, reward_rate=cfg.reward_rate,
+                     v_max=plant.preset_v_max(cfg.plant, cfg.v_max),
+                     sensor=cfg.sensor if cfg.sensor.enabled else None)
 
 
 def time_of(k: jax.Array, timing: EpisodeSpec) -> jax.Array:

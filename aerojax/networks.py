@@ -13,8 +13,11 @@ Choices the paper leaves open (each a field of `NetConfig`):
 - log sigma: one learnable scalar initialised to 0 (the paper), so sigma = 1 rad/s^2 at first;
 - critic output: V = value_scale * raw with value_scale = 100 (returns are O(-100) to O(-1000);
   an O(1) network output then reaches them within a few hundred Adam steps);
+- parameters: plain layers `layer_i` ({kernel, bias}), drawn by the Flax modules `Actor` and
+  `Critic` (which fix the architecture and the initialisers); every forward pass (training,
+  rollout trace and replay, evaluation, export) is `actor_forward` / `critic_apply` over them;
 - the update does not repeat the actor's forward pass: the rollout keeps the hidden activations
-  of every step (`actor_trace`, computed exactly as the Flax module computes them) and the loss
+  of every step (`actor_forward`'s `hidden`) and the loss
   differentiates through them (`actor_replay`, a custom VJP: the same backward pass, no second
   forward pass over the 600 states);
 - critic input: the state s only (the paper's V(s)); `critic_time` = True (an option against the
@@ -31,9 +34,10 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-from aerojax.fields import FINITE, POSITIVE, POSITIVE_INT, param
+from aerojax.fields import FINITE, POSITIVE, POSITIVE_INT, param, validated
 
 
+@validated
 @dataclasses.dataclass(frozen=True)
 class NetConfig:
     """Architecture of actor and critic (static, hashable)."""
@@ -59,97 +63,134 @@ def _torso(x: jax.Array, hidden: tuple[int, ...]) -> jax.Array:
 
 
 class Actor(nn.Module):
-    """mu_theta(s) in [-bound, bound] (rad/s^2) and the learnable scalar log sigma."""
+    """The actor's architecture and initialisers as a Flax module, used by `init_params` only
+    (its auto-named Dense_i layers fix the initial weights drawn from a key); every forward pass
+    after that is `actor_forward` over the plain layers (tests: equal to this module bit for bit).
+    The last layer is initialised with gain 1 and scaled by actor_out_gain in `init_params`."""
 
     cfg: NetConfig = NetConfig()
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
         x = _torso(obs / jnp.asarray(self.cfg.obs_scale, obs.dtype), self.cfg.hidden)
-        raw = nn.Dense(1, kernel_init=nn.initializers.orthogonal(self.cfg.actor_out_gain))(x)[..., 0]
-        mu = self.cfg.mean_bound * jnp.tanh(self.cfg.mean_slope * raw / self.cfg.mean_bound)
-        log_std = self.param("log_std", nn.initializers.constant(self.cfg.log_std_init), ())
-        return mu, log_std
+        raw = nn.Dense(1, kernel_init=nn.initializers.orthogonal(1.0))(x)[..., 0]
+        return _mean(self.cfg, raw), self.param("log_std", nn.initializers.zeros, ())
 
 
 class Critic(nn.Module):
-    """V(s) (or V(s, t) with cfg.critic_time), the state-value baseline (units of return); `tau`
-    is the elapsed fraction t / duration of the episode, used only with cfg.critic_time."""
+    """The critic's architecture and initialisers (V(s), or V(s, t) with cfg.critic_time), used by
+    `init_params` only; the forward pass is `critic_apply` over the plain layers."""
 
     cfg: NetConfig = NetConfig()
 
     @nn.compact
     def __call__(self, obs: jax.Array, tau: jax.Array | None = None) -> jax.Array:
-        x = obs / jnp.asarray(self.cfg.obs_scale, obs.dtype)
-        if self.cfg.critic_time:
-            x = jnp.concatenate([x, jnp.broadcast_to(tau, x.shape[:-1])[..., None].astype(x.dtype)], axis=-1)
+        x = _inputs(self.cfg, obs, tau)
         x = _torso(x, self.cfg.hidden)
         raw = nn.Dense(1, kernel_init=nn.initializers.orthogonal(1.0))(x)[..., 0]
         return self.cfg.value_scale * raw
 
 
-def init_params(key: jax.Array, cfg: NetConfig) -> dict:
-    """{'actor': ..., 'critic': ...} parameter pytrees for one agent."""
+def _plain(flax_params: dict) -> dict:
+    """Flax's Dense_i layers renamed layer_i (the same leaves in the same order)."""
+    return {(f"layer_{k[6:]}" if k.startswith("Dense_") else k): v for k, v in flax_params.items()}
+
+
+def init_params(key: jax.Array, cfg: NetConfig, scalars=None) -> dict:
+    """{'actor': {'layer_0', ..., 'layer_n', 'log_std'}, 'critic': {'layer_0', ..., 'layer_n'}}:
+    plain layers {'kernel' (in, out), 'bias' (out,)} for one agent, drawn by the Flax modules.
+    `scalars` (default cfg; anything with `log_std_init` and `actor_out_gain`, e.g. a resolved
+    run.Hyper with traced values) sets log sigma and the gain of the actor's last layer: orthogonal
+    init with gain g is g times the gain-1 draw, bit for bit."""
+    s = cfg if scalars is None else scalars
     k_a, k_c = jax.random.split(key)
     obs = jnp.zeros((4,), jnp.float32)
-    return {"actor": Actor(cfg).init(k_a, obs)["params"],
-            "critic": Critic(cfg).init(k_c, obs, jnp.zeros((), jnp.float32))["params"]}
+    actor = _plain(Actor(cfg).init(k_a, obs)["params"])
+    last = f"layer_{len(cfg.hidden)}"
+    kernel = actor[last]["kernel"]
+    actor[last] = {**actor[last], "kernel": jnp.asarray(s.actor_out_gain, kernel.dtype) * kernel}
+    actor["log_std"] = jnp.full((), s.log_std_init, jnp.float32)
+    critic = _plain(Critic(cfg).init(k_c, obs, jnp.zeros((), jnp.float32))["params"])
+    return {"actor": actor, "critic": critic}
 
 
-def actor_apply(cfg: NetConfig, actor_params, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """(mu, log_std) for obs of shape (..., 4)."""
-    return Actor(cfg).apply({"params": actor_params}, obs)
-
-
-def d_hat_train(cfg: NetConfig, actor_params, obs: jax.Array, xi: jax.Array) -> jax.Array:
-    """Eq. (13): d_hat ~ N(mu_theta(s), sigma^2), sampled as mu + sigma xi with xi ~ N(0, 1) (rad/s^2)."""
-    mu, log_std = actor_apply(cfg, actor_params, obs)
-    return mu + jnp.exp(log_std) * xi
-
-
-def d_hat_train_trace(cfg: NetConfig, actor_params, obs: jax.Array,
-                      xi: jax.Array) -> tuple[jax.Array, tuple[jax.Array, ...]]:
-    """(d_hat_train, the hidden activations of actor_trace): what the training rollout records."""
-    mu, log_std, hidden = actor_trace(cfg, actor_params, obs)
-    return mu + jnp.exp(log_std) * xi, hidden
-
-
-def d_hat_deploy(cfg: NetConfig, actor_params, obs: jax.Array) -> jax.Array:
-    """Eq. (14): the deployed, deterministic compensator d_hat = mu_theta(s) (rad/s^2)."""
-    return actor_apply(cfg, actor_params, obs)[0]
-
-
-def critic_apply(cfg: NetConfig, critic_params, obs: jax.Array, tau: jax.Array | None = None) -> jax.Array:
-    """V(s) for obs of shape (..., 4); with cfg.critic_time V(s, t) with tau = t / duration of
-    the shape of obs[..., 0] (required then)."""
-    if cfg.critic_time and tau is None:
-        raise ValueError("critic_time: the critic needs tau = t / duration")
-    return Critic(cfg).apply({"params": critic_params}, obs, tau)
+def layers(params: dict) -> list[dict]:
+    """The plain layers of an actor's or critic's parameters, input first."""
+    return [params[f"layer_{i}"] for i in range(sum(k.startswith("layer_") for k in params))]
 
 
 def _dense(layer: dict, x: jax.Array) -> jax.Array:
-    """One flax.linen.Dense layer (kernel (in, out), bias (out,)), the same operations as Flax's."""
+    """One dense layer (kernel (in, out), bias (out,)): the operations of flax.linen.Dense."""
     y = jax.lax.dot_general(x, layer["kernel"], (((x.ndim - 1,), (0,)), ((), ())))
     return y + jnp.reshape(layer["bias"], (1,) * (y.ndim - 1) + (-1,))
 
 
-def _layers(actor_params) -> list[dict]:
-    return [actor_params[f"Dense_{i}"] for i in range(len(actor_params) - 1)]
+def _mean(s, raw: jax.Array) -> jax.Array:
+    """The bounded mean (14): mu = bound tanh(slope raw / bound), rad/s^2."""
+    return s.mean_bound * jnp.tanh(s.mean_slope * raw / s.mean_bound)
 
 
-def _mean(cfg: NetConfig, raw: jax.Array) -> jax.Array:
-    return cfg.mean_bound * jnp.tanh(cfg.mean_slope * raw / cfg.mean_bound)
+def _inputs(cfg: NetConfig, obs: jax.Array, tau: jax.Array | None) -> jax.Array:
+    x = obs / jnp.asarray(cfg.obs_scale, obs.dtype)
+    if cfg.critic_time:
+        x = jnp.concatenate([x, jnp.broadcast_to(tau, x.shape[:-1])[..., None].astype(x.dtype)], axis=-1)
+    return x
 
 
-def actor_trace(cfg: NetConfig, actor_params, obs: jax.Array) -> tuple[jax.Array, jax.Array, tuple[jax.Array, ...]]:
-    """(mu, log_std, hidden): `actor_apply` (the same numbers, bit for bit) plus the outputs of the
-    hidden tanh layers, a tuple of len(cfg.hidden) arrays (..., width), for `actor_replay`."""
-    layers = _layers(actor_params)
+def actor_forward(cfg: NetConfig, actor_params, obs: jax.Array,
+                  scalars=None) -> tuple[jax.Array, jax.Array, tuple[jax.Array, ...]]:
+    """THE actor forward pass: (mu (...,), log_std, hidden) for obs (..., 4); hidden are the
+    outputs of the tanh layers, len(cfg.hidden) arrays (..., width), for `actor_replay`.
+    `scalars` (default cfg): where mean_bound and mean_slope are read (a run's traced values)."""
+    s = cfg if scalars is None else scalars
+    ls = layers(actor_params)
     x, hidden = obs / jnp.asarray(cfg.obs_scale, obs.dtype), []
-    for layer in layers[:-1]:
+    for layer in ls[:-1]:
         x = jnp.tanh(_dense(layer, x))
         hidden.append(x)
-    return _mean(cfg, _dense(layers[-1], x)[..., 0]), actor_params["log_std"], tuple(hidden)
+    return _mean(s, _dense(ls[-1], x)[..., 0]), actor_params["log_std"], tuple(hidden)
+
+
+def actor_apply(cfg: NetConfig, actor_params, obs: jax.Array, scalars=None) -> tuple[jax.Array, jax.Array]:
+    """(mu, log_std) for obs of shape (..., 4)."""
+    mu, log_std, _ = actor_forward(cfg, actor_params, obs, scalars)
+    return mu, log_std
+
+
+actor_trace = actor_forward
+"""(mu, log_std, hidden): what the training rollout records (the name the update's docs use)."""
+
+
+def d_hat_train(cfg: NetConfig, actor_params, obs: jax.Array, xi: jax.Array, scalars=None) -> jax.Array:
+    """Eq. (13): d_hat ~ N(mu_theta(s), sigma^2), sampled as mu + sigma xi with xi ~ N(0, 1) (rad/s^2)."""
+    mu, log_std = actor_apply(cfg, actor_params, obs, scalars)
+    return mu + jnp.exp(log_std) * xi
+
+
+def d_hat_train_trace(cfg: NetConfig, actor_params, obs: jax.Array, xi: jax.Array,
+                      scalars=None) -> tuple[jax.Array, tuple[jax.Array, ...]]:
+    """(d_hat_train, the hidden activations of actor_forward): what the training rollout records."""
+    mu, log_std, hidden = actor_forward(cfg, actor_params, obs, scalars)
+    return mu + jnp.exp(log_std) * xi, hidden
+
+
+def d_hat_deploy(cfg: NetConfig, actor_params, obs: jax.Array, scalars=None) -> jax.Array:
+    """Eq. (14): the deployed, deterministic compensator d_hat = mu_theta(s) (rad/s^2)."""
+    return actor_forward(cfg, actor_params, obs, scalars)[0]
+
+
+def critic_apply(cfg: NetConfig, critic_params, obs: jax.Array, tau: jax.Array | None = None,
+                 scalars=None) -> jax.Array:
+    """V(s) for obs of shape (..., 4) (units of return, value_scale times the last layer); with
+    cfg.critic_time V(s, t) with tau = t / duration of the shape of obs[..., 0] (required then)."""
+    if cfg.critic_time and tau is None:
+        raise ValueError("critic_time: the critic needs tau = t / duration")
+    s = cfg if scalars is None else scalars
+    ls = layers(critic_params)
+    x = _inputs(cfg, obs, tau)
+    for layer in ls[:-1]:
+        x = jnp.tanh(_dense(layer, x))
+    return s.value_scale * _dense(ls[-1], x)[..., 0]
 
 
 @jax.custom_vjp
@@ -179,13 +220,14 @@ def _torso_replay_bwd(res, g):
 _torso_replay.defvjp(_torso_replay_fwd, _torso_replay_bwd)
 
 
-def actor_replay(cfg: NetConfig, actor_params, obs: jax.Array,
-                 hidden: tuple[jax.Array, ...]) -> tuple[jax.Array, jax.Array]:
+def actor_replay(cfg: NetConfig, actor_params, obs: jax.Array, hidden: tuple[jax.Array, ...],
+                 scalars=None) -> tuple[jax.Array, jax.Array]:
     """(mu, log_std) of `actor_apply` at obs whose hidden activations `hidden` were recorded by
-    `actor_trace` with these same parameters: only the last layer is recomputed, and the gradient
+    `actor_forward` with these same parameters: only the last layer is recomputed, and the gradient
     is that of actor_apply (to float32 rounding: the recorded activations come from per-step
     matrix-vector products, a recomputation would use one matrix product over all steps)."""
-    layers = _layers(actor_params)
+    s = cfg if scalars is None else scalars
+    ls = layers(actor_params)
     x = obs / jnp.asarray(cfg.obs_scale, obs.dtype)
-    h = _torso_replay(layers[:-1], x, tuple(jax.lax.stop_gradient(a) for a in hidden))
-    return _mean(cfg, _dense(layers[-1], h)[..., 0]), actor_params["log_std"]
+    h = _torso_replay(ls[:-1], x, tuple(jax.lax.stop_gradient(a) for a in hidden))
+    return _mean(s, _dense(ls[-1], h)[..., 0]), actor_params["log_std"]

@@ -50,6 +50,13 @@ def read_config(out: pathlib.Path) -> tuple[train.TrainConfig, list[dict], int, 
     return configio.from_dict(train.TrainConfig, doc["train"]), doc["runs"], doc["devices"], doc["checkpoint_every"]
 
 
+def read_description(out: pathlib.Path) -> tuple[train.TrainConfig, list[train.Run]]:
+    """The run description written into out/config.json: (the static TrainConfig, the runs as
+    run.Run); ValueError/KeyError/TypeError on an unreadable file."""
+    cfg, runs, _, _ = read_config(out)
+    return cfg, [train.Run.from_dict(r) for r in runs]
+
+
 def read_padded(out: pathlib.Path) -> int | None:
     """config.json's `padded` (None when the run axis has its default size)."""
     return json.loads((pathlib.Path(out) / "config.json").read_text()).get("padded")
@@ -57,8 +64,8 @@ def read_padded(out: pathlib.Path) -> int | None:
 
 def state_template(cfg: train.TrainConfig, runs: list[dict], devices: int, padded: int | None = None) -> dict:
     """Shapes and dtypes of what `save_state` writes, from tracing alone (no compilation)."""
-    spec, _ = train.run_specs(runs, padded or train.padded_size(len(runs), devices), cfg)
-    state = jax.eval_shape(jax.vmap(functools.partial(train.init_state, cfg)), spec)
+    seeds, hyper, _ = train.run_specs(runs, padded or train.padded_size(len(runs), devices), cfg)
+    state = jax.eval_shape(jax.vmap(functools.partial(train.init_state, cfg)), seeds, hyper)
     return {"state": state,
             "history": jax.ShapeDtypeStruct((len(runs), cfg.episodes, len(train.OUTPUTS)), np.float32),
             "evals": jax.ShapeDtypeStruct((len(runs), train.n_evals(cfg), len(train.EVAL_OUTPUTS)), np.float32),
@@ -146,7 +153,7 @@ def settings_table(summaries: list[dict], cfg: train.TrainConfig) -> list[dict]:
     95 % intervals over seeds; ranked by the return (rank) and by the evaluation (eval_rank)."""
     groups: dict[tuple, list[dict]] = {}
     for s in summaries:
-        h = train.hyper_of(cfg, s)
+        h = train.Run.from_dict(s).hyper(cfg)
         groups.setdefault((s["algo"], s["lr"], *(h[k] for k in train.HYPER)), []).append(s)
     rows = []
     for key, ss in groups.items():

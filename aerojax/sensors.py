@@ -35,12 +35,13 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from aerojax.fields import NONNEG, NONNEG_INT, one_of, param
+from aerojax.fields import NONNEG, NONNEG_INT, one_of, param, validated
 
 AERO2_PITCH_COUNTS = 2880
 """Counts per revolution of the AERO 2 pitch encoder (Quanser's pal.products.aero2)."""
 
 
+@validated
 @dataclasses.dataclass(frozen=True)
 class SensorModel:
     """Static sensor configuration (hashable); `enabled` False is no sensor model at all."""

@@ -32,9 +32,10 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from aerojax.fields import NONNEG, POSITIVE_INT, one_of, param
+from aerojax.fields import NONNEG, POSITIVE_INT, one_of, param, validated
 
 
+@validated
 @dataclasses.dataclass(frozen=True)
 class StopRule:
     """Window W (episodes), patience P (episodes), threshold delta (in the unit of delta_mode).
@@ -96,17 +97,20 @@ def wasserstein1(sorted_a: jax.Array, sorted_b: jax.Array) -> jax.Array:
     return jnp.mean(jnp.abs(sorted_a - sorted_b))
 
 
-def threshold(rule: StopRule, best: jax.Array) -> jax.Array:
-    """The W1 distance an improvement must reach, given the best window's returns (see the module)."""
+def threshold(rule: StopRule, best: jax.Array, delta=None) -> jax.Array:
+    """The W1 distance an improvement must reach, given the best window's returns (see the module);
+    `delta` (a run's traced value) in place of rule.delta when given."""
+    delta = rule.delta if delta is None else delta
     if rule.delta_mode == "relative":
-        return rule.delta * jnp.abs(jnp.mean(best))
+        return delta * jnp.abs(jnp.mean(best))
     if rule.delta_mode == "spread":
-        return rule.delta * jnp.std(best)
-    return jnp.asarray(rule.delta, jnp.float32)
+        return delta * jnp.std(best)
+    return jnp.asarray(delta, jnp.float32)
 
 
-def update(rule: StopRule, s: StopState, ret: jax.Array) -> StopState:
-    """Account for the return of one more episode; sets `stopped` when the rule fires."""
+def update(rule: StopRule, s: StopState, ret: jax.Array, delta=None) -> StopState:
+    """Account for the return of one more episode; sets `stopped` when the rule fires. `delta`:
+    the threshold in place of rule.delta (a run's traced value)."""
     slot = s.n % rule.window
     x = ret.astype(jnp.float32)
     leaving = jnp.where(s.n >= rule.window, s.ring[slot], jnp.inf)
@@ -114,7 +118,7 @@ def update(rule: StopRule, s: StopState, ret: jax.Array) -> StopState:
     cur = _replace_sorted(s.window, leaving, x)  # = sort(ring) once the ring is full
     n = s.n + 1
     first = n == rule.window
-    improved = (n > rule.window) & (jnp.mean(cur) > jnp.mean(s.best)) & (wasserstein1(cur, s.best) >= threshold(rule, s.best))
+    improved = (n > rule.window) & (jnp.mean(cur) > jnp.mean(s.best)) & (wasserstein1(cur, s.best) >= threshold(rule, s.best, delta))
     take = first | improved
     best = jnp.where(take, cur, s.best)
     n_best = jnp.where(take, n, s.n_best)

@@ -25,7 +25,7 @@ import pathlib
 
 import numpy as np
 
-from aerojax import baselines, cli, evaluate, metrics, rundir, sensors
+from aerojax import cli, compensators, evaluate, metrics, rundir, sensors
 
 SENSOR = sensors.SensorModel(enabled=True)
 DIFFERENCE = sensors.SensorModel(enabled=True, rate="difference")
@@ -56,10 +56,9 @@ def _seeds(train_dir: pathlib.Path, algo: str = "baseline", lr: float = 1e-4) ->
 def row(runs_dir: pathlib.Path, name: str, runs: int = 100) -> dict:
     """One condition: per controller each metric's [mean, lo, hi] (95 % interval)."""
     cfg = evaluate.EvalConfig(runs=runs, **CONDITIONS[name])
-    classical = {"fl": (evaluate.zero_compensator, None),
-                 "fl_smc": (baselines.smc_compensator, baselines.smc_design(**evaluate.smc_inputs(cfg))),
-                 "fl_eso": (baselines.ESO_COMPENSATOR, baselines.eso_design())}
-    res = evaluate.evaluate(cfg, classical)
+    env_p = evaluate.env_params(cfg)  # the condition's environment (every compensator in the same one)
+    classical, _ = compensators.build(["fl", "fl_smc", "fl_eso"], env_p)
+    res = evaluate.evaluate(cfg, classical, env_p)
     out = {c: {m: _across(res[c][m]) for m in METRICS} for c in classical}
     learned = [("fl_rl", runs_dir / "full")] + [(label, runs_dir / d) for label, (d, when) in TRAINED_FOR.items()
                                                  if when(cfg)]
@@ -67,7 +66,7 @@ def row(runs_dir: pathlib.Path, name: str, runs: int = 100) -> dict:
         per_seed = []
         for i in _seeds(train_dir):
             fn, params, _ = evaluate.load_policy(train_dir, i)
-            r = evaluate.evaluate(cfg, {label: (fn, params)})[label]
+            r = evaluate.evaluate(cfg, {label: (fn, params)}, env_p)[label]
             per_seed.append({m: float(r[m].mean()) for m in METRICS})
         out[label] = {m: _across([s[m] for s in per_seed]) for m in METRICS}
         out[label]["seeds"] = len(per_seed)

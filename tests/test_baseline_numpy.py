@@ -20,14 +20,14 @@ import baseline_numpy as bn  # noqa: E402
 
 
 def _to_flax(p):
-    tree = {f"Dense_{i}": {"kernel": jnp.asarray(p[2 * i]), "bias": jnp.asarray(p[2 * i + 1])} for i in range(4)}
+    tree = {f"layer_{i}": {"kernel": jnp.asarray(p[2 * i]), "bias": jnp.asarray(p[2 * i + 1])} for i in range(4)}
     if len(p) == 9:
         tree["log_std"] = jnp.asarray(p[8])
     return tree
 
 
 def _from_flax(tree):
-    out = [np.asarray(tree[f"Dense_{i}"][k]) for i in range(4) for k in ("kernel", "bias")]
+    out = [np.asarray(tree[f"layer_{i}"][k]) for i in range(4) for k in ("kernel", "bias")]
     return out + ([np.asarray(tree["log_std"])] if "log_std" in tree else [])
 
 
@@ -55,7 +55,7 @@ def test_numpy_baseline_matches_the_jax_trainer(x64):
     params = {"actor": _to_flax(actor), "critic": _to_flax(critic)}
     (loss, (g0_jax, _)), grads = jax.jit(jax.value_and_grad(
         lambda p: train.loss_fn(cfg, p, jnp.asarray(1.0), traj), has_aux=True))(params)
-    assert grads["actor"]["Dense_0"]["kernel"].dtype == jnp.float64
+    assert grads["actor"]["layer_0"]["kernel"].dtype == jnp.float64
     np.testing.assert_allclose(la + lc, loss, rtol=1e-10)
     np.testing.assert_allclose(g0, g0_jax, rtol=1e-12)
     _close(ga, _from_flax(grads["actor"]))

@@ -33,7 +33,7 @@ def _layers(net):
 def _to_flax(net, grad=False):
     """The flax tree of a torch Actor/Critic's parameters (or of their .grad)."""
     val = (lambda t: t.grad) if grad else (lambda t: t)
-    tree = {f"Dense_{i}": {"kernel": jnp.asarray(val(lin.weight).detach().numpy().T),
+    tree = {f"layer_{i}": {"kernel": jnp.asarray(val(lin.weight).detach().numpy().T),
                            "bias": jnp.asarray(val(lin.bias).detach().numpy())} for i, lin in enumerate(_layers(net))}
     if isinstance(net, bt.Actor):
         tree["log_std"] = jnp.asarray(val(net.log_std).detach().numpy())
@@ -57,7 +57,7 @@ def test_torch_baseline_matches_the_jax_trainer(x64):
         p += 0.1 * rng.standard_normal(p.shape)  # non-zero biases
     actor, critic = bt.Actor(actor_np, torch.float64), bt.Critic(critic_np, torch.float64)
     params = {"actor": _to_flax(actor), "critic": _to_flax(critic)}
-    assert actor.log_std.dtype == torch.float64 and params["actor"]["Dense_0"]["kernel"].dtype == jnp.float64
+    assert actor.log_std.dtype == torch.float64 and params["actor"]["layer_0"]["kernel"].dtype == jnp.float64
     cfg = train.TrainConfig(episodes=10)
 
     # the Python-loop episode vs rollout.episode and baseline_numpy.episode (50 steps, same noise)
@@ -89,7 +89,7 @@ def test_torch_baseline_matches_the_jax_trainer(x64):
                               eta_next=jnp.zeros(n), reward=jnp.asarray(rew), final=jnp.zeros(2))
     (loss, (g0_jax, _)), grads = jax.jit(jax.value_and_grad(
         lambda q: train.loss_fn(cfg, q, jnp.asarray(1.0), traj), has_aux=True))(params)
-    assert grads["actor"]["Dense_0"]["kernel"].dtype == jnp.float64
+    assert grads["actor"]["layer_0"]["kernel"].dtype == jnp.float64
     np.testing.assert_allclose((la + lc).item(), loss, rtol=1e-10)
     np.testing.assert_allclose(g0, g0_jax, rtol=1e-12)
     _close(_to_flax(actor, grad=True), grads["actor"])

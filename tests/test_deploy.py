@@ -110,7 +110,7 @@ def test_export_cli_from_a_training(tmp_path, capsys):
     pol = deploy.load(tmp_path / "pol.npz")
     assert pol.meta["v_max"] == 20.0 and pol.meta["source"]["index"] == 1 and pol.meta["lam"] == 3.0
     saved = np.load(run / "params.npz")
-    kernel = [k for k in saved.files if "actor" in k and "Dense_0" in k and "kernel" in k][0]
+    kernel = [k for k in saved.files if "actor" in k and "layer_0" in k and "kernel" in k][0]
     np.testing.assert_array_equal(pol.layers[0][0], saved[kernel][1])
     capsys.readouterr()
     with pytest.raises(SystemExit) as exc:

@@ -23,7 +23,7 @@ SETTINGS = [{"gamma": 0.99, "gae_beta": 0.9, "max_grad_norm": 0.25, "mean_bound"
 
 
 def _static(setting: dict) -> train.TrainConfig:
-    """The setting written into the configuration by hand (not through train.with_hyper)."""
+    """The setting written into the configuration by hand (not through a traced run.Hyper)."""
     stop = dataclasses.replace(CFG.stop, delta=setting.get("delta", CFG.stop.delta))
     net_names = {f.name for f in dataclasses.fields(networks.NetConfig)}
     net = dataclasses.replace(CFG.net, **{k: v for k, v in setting.items() if k in net_names})
@@ -57,21 +57,25 @@ def test_a_run_in_a_mixed_grid_learns_what_it_learns_with_static_values():
 
 
 def test_without_a_grid_the_values_stay_constants():
-    spec, _ = train.run_specs(sweep.grid(["baseline"], [1e-4], 2), 2, CFG)
-    assert spec.hyper is None
+    _, hyper, _ = train.run_specs(sweep.grid(["baseline"], [1e-4], 2), 2, CFG)
+    assert hyper.traced() == ()  # only the learning rate and the algorithm's weight are traced
+    np.testing.assert_allclose(hyper.kappa, [1e-4, 1e-4])
+    np.testing.assert_array_equal(hyper.w_baseline, [1.0, 1.0])
+    assert train.run.resolve(CFG, hyper).gamma == CFG.gamma  # a Python constant of the program
     # only what some run sets is traced, for every run (cfg's value where a run does not set it)
-    spec, _ = train.run_specs(sweep.grid(["baseline"], [1e-4], 1, settings=[{"gamma": 0.9}, {"mean_bound": 5.0}]),
-                              2, CFG)
-    assert sorted(spec.hyper) == ["gamma", "mean_bound"]
-    np.testing.assert_allclose(spec.hyper["gamma"], [0.9, CFG.gamma])
-    np.testing.assert_allclose(spec.hyper["mean_bound"], [CFG.net.mean_bound, 5.0])
+    _, hyper, _ = train.run_specs(sweep.grid(["baseline"], [1e-4], 1, settings=[{"gamma": 0.9}, {"mean_bound": 5.0}]),
+                                  2, CFG)
+    assert hyper.traced() == ("gamma", "mean_bound")
+    np.testing.assert_allclose(hyper.gamma, [0.9, CFG.gamma])
+    np.testing.assert_allclose(hyper.mean_bound, [CFG.net.mean_bound, 5.0])
 
 
 def test_every_hyper_name_is_a_scalar_field_of_the_config():
     for name, path in train.HYPER_PATHS.items():
         assert path.rsplit(".", 1)[-1] == name or (name, path) == ("delta", "stop.delta")
         assert isinstance(fields.get(CFG, path), float)
-    cfg = train.run_config(CFG, {"algo": "baseline", "seed": 0, "mean_bound": 4.0, "delta": 0.2, "gamma": 0.9})
+    cfg = train.run.config_of(CFG, {"algo": "baseline", "lr": 1e-4, "seed": 0, "mean_bound": 4.0, "delta": 0.2,
+                                    "gamma": 0.9})
     assert (cfg.net.mean_bound, cfg.stop.delta, cfg.gamma, cfg.gae_beta) == (4.0, 0.2, 0.9, CFG.gae_beta)
     hash(cfg)  # still a static configuration
 
@@ -156,7 +160,7 @@ def test_a_grid_over_widths_compiles_one_program_per_shape_and_ranks_them_togeth
         assert doc["train"]["net"]["hidden"] == hidden
         assert [r["gamma"] for r in doc["runs"]] == [0.99, 0.999]  # the traced values: one program per shape
         params = np.load(out / sub / "params.npz")
-        assert params[[k for k in params.files if "actor" in k and "Dense_0" in k and "kernel" in k][0]].shape[-1] \
+        assert params[[k for k in params.files if "actor" in k and "layer_0" in k and "kernel" in k][0]].shape[-1] \
             == hidden[0]
     lines = (out / "summary.csv").read_text().splitlines()
     assert lines[0].startswith("hidden,rank,algo,lr,gamma") and len(lines) == 5

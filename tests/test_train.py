@@ -180,7 +180,7 @@ def test_the_diagnostics_are_the_gradients_before_clipping():
     for i, r in enumerate(RUNS):
         s = jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[i]), init)
         traj = train.collect(CFG, s.params["actor"], s.key, s.episode)
-        grads, (_, diag) = jax.grad(lambda p: train.loss_fn(CFG, p, s.w_baseline, traj), has_aux=True)(s.params)
+        grads, (_, diag) = jax.grad(lambda p: train.loss_fn(CFG, p, s.hyper.w_baseline, traj), has_aux=True)(s.params)
         h = prog.history[i, 0]
         assert h[col["grad_norm_actor"]] == pytest.approx(float(optax.tree.norm(grads["actor"])), rel=1e-3)
         assert h[col["grad_norm_critic"]] == pytest.approx(float(optax.tree.norm(grads["critic"])), rel=1e-3, abs=1e-12)

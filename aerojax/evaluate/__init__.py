@@ -27,23 +27,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aerojax import baselines
+from aerojax import baselines, compensators
 from aerojax import disturbance as dist_mod
-from aerojax import env, metrics, networks, plots, rundir, rollout, sensors, train
+from aerojax import env, fields, metrics, networks, plots, rundir, rollout, run, sensors
 from aerojax import reference as ref_mod
 from aerojax import plant
-from aerojax.fields import FINITE, FRACTION, NONNEG, NONNEG_INT, POSITIVE_INT, param
+from aerojax.fields import FINITE, FRACTION, NONNEG, NONNEG_INT, POSITIVE, POSITIVE_INT, param, validated
 
 MeanFn = Callable[[object, jax.Array], jax.Array]
 TRACES = ("alpha", "alpha_d", "error", "voltage", "d_hat", "d_ext")
 """Per-run traces: on the fine grid `time` except voltage and d_hat (control instants)."""
 
 
-def zero_compensator(params, obs: jax.Array) -> jax.Array:
-    """d_hat = 0: feedback linearisation alone."""
-    return jnp.zeros((), obs.dtype)
+zero_compensator = compensators.zero_compensator
 
 
+@validated
 @dataclasses.dataclass(frozen=True)
 class EvalConfig:
     """What to evaluate and how; every field with a help text is a flag of the evaluate CLI."""
@@ -61,6 +60,8 @@ class EvalConfig:
                                 NONNEG)
     v_max: float | None = plant.v_max_param()
     plant: str = plant.preset_param()
+    lam: float = param(run.TrainConfig().lam, "controller gain lambda of the law (4), 1/s (default: the "
+                                              "checkpoint's, else 3 as the paper)", POSITIVE)
     sensor: sensors.SensorModel = dataclasses.field(default=sensors.SensorModel())
     batch: int = param(500, "simulations per vmapped batch: bounds the memory (default 500)", POSITIVE_INT)
     keep_traces: int = param(1000, "runs whose full trajectories go into trajectories.npz (default 1000)",
@@ -68,26 +69,43 @@ class EvalConfig:
     spec: env.EpisodeSpec = dataclasses.field(default=env.EpisodeSpec())
 
 
-def env_params(cfg: EvalConfig) -> env.EnvParams:
-    """The evaluation environment: the paper's set-up on the simulated plant of cfg.plant, with
-    the voltage limit cfg.v_max (else the preset's) and the sensor model when enabled."""
-    return env.paper_params(timing=cfg.spec, plant=plant.PRESETS[cfg.plant].params(),
-                            v_max=plant.preset_v_max(cfg.plant, cfg.v_max),
-                            sensor=cfg.sensor if cfg.sensor.enabled else None)
+ENV_PATHS = ("plant", "v_max", "lam", *(f"sensor.{f.name}" for f in dataclasses.fields(sensors.SensorModel)),
+             *(f"spec.{f.name}" for f in dataclasses.fields(env.EpisodeSpec)))
+"""The EvalConfig fields that describe the environment (the same paths in run.TrainConfig): with a
+checkpoint each comes from the run's own description unless given explicitly."""
 
 
-def smc_inputs(cfg: EvalConfig) -> dict:
-    """The sliding-mode design rule's inputs for this evaluation (baselines.smc_design): the
-    simulated plant of cfg.plant and, under a voltage limit, that limit as the bound on |V|."""
-    v_max = env_params(cfg).v_max
-    return {"true": plant.PRESETS[cfg.plant].params(),
-            **({} if v_max is None else {"v_bound": min(baselines.V_BOUND, v_max)})}
+def environment(cfg: EvalConfig, trained: run.TrainConfig | None = None,
+                explicit=None) -> tuple[run.TrainConfig, dict[str, dict]]:
+    """The description whose env.build is the evaluation's environment, and where each of its
+    ENV_PATHS values came from ({path: {"value", "from"}}, "from" one of "flag", "checkpoint",
+    "default"). Without `trained` (a checkpoint's run.config_of) the base is run.TrainConfig();
+    `explicit` names the ENV_PATHS given explicitly (the CLI's flags; default: those where cfg
+    differs from EvalConfig()), which override the base."""
+    if explicit is None:
+        explicit = {p for p in ENV_PATHS if fields.get(cfg, p) != fields.get(EvalConfig(), p)}
+    out = run.TrainConfig() if trained is None else trained
+    for p in ENV_PATHS:
+        if p in explicit:
+            out = fields.replace(out, p, fields.get(cfg, p))
+    source = {p: {"value": fields.get(out, p),
+                  "from": "flag" if p in explicit else "checkpoint" if trained is not None else "default"}
+              for p in ENV_PATHS}
+    return out, source
 
 
-def draw_conditions(cfg: EvalConfig) -> tuple[jax.Array, dist_mod.Disturbance | None, plant.PlantParams | None]:
+def env_params(cfg: EvalConfig, trained: run.TrainConfig | None = None, explicit=None) -> env.EnvParams:
+    """The evaluation environment: env.build of `environment(cfg, trained, explicit)` (the plant
+    preset, lambda, the voltage limit, the sensor model and the timing; the nominal reference)."""
+    return env.build(environment(cfg, trained, explicit)[0])
+
+
+def draw_conditions(cfg: EvalConfig, base: plant.PlantParams | None = None
+                    ) -> tuple[jax.Array, dist_mod.Disturbance | None, plant.PlantParams | None]:
     """Initial states (runs, 2), with cfg.disturbance a batched Disturbance (runs,), and with
-    cfg.param_spread > 0 a batched true PlantParams (runs,); None where not drawn. The three
-    draws use independent keys of the seed (adding one leaves the others unchanged)."""
+    cfg.param_spread > 0 a batched true PlantParams (runs,) drawn around `base` (default: the
+    cfg.plant preset's); None where not drawn. The three draws use independent keys of the seed
+    (adding one leaves the others unchanged)."""
     k_x0, k_d = jax.random.split(jax.random.PRNGKey(cfg.seed))
     k_p = jax.random.fold_in(jax.random.PRNGKey(cfg.seed), 1)
     x0s = jax.vmap(env.initial_state)(jax.random.split(k_x0, cfg.runs))
@@ -101,7 +119,7 @@ def draw_conditions(cfg: EvalConfig) -> tuple[jax.Array, dist_mod.Disturbance | 
         dists = jax.vmap(sample)(jax.random.split(k_d, cfg.runs))
     plants = None
     if cfg.param_spread > 0:
-        base = plant.PRESETS[cfg.plant].params()
+        base = plant.PRESETS[cfg.plant].params() if base is None else base
         plants = jax.vmap(lambda k: plant.perturbed_plant(k, cfg.param_spread, base))(jax.random.split(k_p, cfg.runs))
     return x0s, dists, plants
 
@@ -182,13 +200,15 @@ def _batches(cfg: EvalConfig, *conditions):
 
 def evaluate(cfg: EvalConfig, controllers: dict[str, tuple[MeanFn, object]],
              params: env.EnvParams | None = None) -> dict[str, dict[str, np.ndarray]]:
-    """Simulate every named controller (name -> (mean_fn, policy params)) on the same conditions.
+    """Simulate every named controller (name -> (mean_fn, policy params)) on the same conditions,
+    in the environment `params` (default: env_params(cfg), cfg's own; a checkpoint's is
+    env_params(cfg, policy.config), as `evaluate --checkpoint` uses it).
 
     Per controller: every metric of METRIC_NAMES per run (runs,); the traces of TRACES for the
     first min(runs, keep_traces) runs (kept, T); `mean/<trace>` and `std/<trace>` over all runs;
     `time` and `time_control`."""
     params = env_params(cfg) if params is None else params
-    x0s, dists, plants = draw_conditions(cfg)
+    x0s, dists, plants = draw_conditions(cfg, params.plant)
     keys = sensor_keys(cfg)
     kept = min(cfg.runs, cfg.keep_traces)
     results = {}
@@ -251,22 +271,45 @@ def learned_mean_fn(net: networks.NetConfig) -> MeanFn:
     return functools.partial(networks.d_hat_deploy, net)
 
 
-def load_policy(train_dir, run: int | None = None) -> tuple[MeanFn, object, dict]:
-    """(mean_fn, actor params, run summary) of run `run` of a training output directory; by default
-    the REINFORCE-with-baseline run (else any run) with the best final mean return."""
+@dataclasses.dataclass(frozen=True)
+class Policy:
+    """A trained compensator read back from its run directory: the deployed mean (mean_fn, actor
+    params), the run's summary (runs.json) and `config`, the static configuration the run was
+    trained with (run.config_of: its grid values included), from which its environment is built."""
+
+    mean_fn: MeanFn
+    params: object
+    info: dict
+    config: run.TrainConfig
+
+
+def best_run(summaries: list[dict]) -> int:
+    """The REINFORCE-with-baseline run (else any run) with the best final mean return."""
+    scored = [s for s in summaries if s["final_mean_return"] is not None and not s["non_finite"]]
+    pool = [s for s in scored if s["algo"] == "baseline"] or scored
+    if not pool:
+        raise ValueError("no run with a finite return")
+    return max(pool, key=lambda s: s["final_mean_return"])["index"]
+
+
+def checkpoint_policy(train_dir, index: int | None = None) -> Policy:
+    """Run `index` (default best_run) of a training output directory as a Policy; ValueError or
+    checkpoint.CheckpointError when it cannot be read."""
     d = pathlib.Path(train_dir)
     if not (d / "config.json").is_file() or not (d / "runs.json").is_file():
         raise ValueError(f"{d} has no config.json/runs.json")
-    cfg, runs, _, _ = rundir.read_config(d)
+    cfg, runs = rundir.read_description(d)
     summaries = rundir.read_summaries(d)
-    if run is None:
-        scored = [s for s in summaries if s["final_mean_return"] is not None and not s["non_finite"]]
-        pool = [s for s in scored if s["algo"] == "baseline"] or scored
-        if not pool:
-            raise ValueError("no run with a finite return")
-        run = max(pool, key=lambda s: s["final_mean_return"])["index"]
-    if not 0 <= run < len(runs):
-        raise ValueError(f"--run {run} is out of range: the checkpoint has runs 0..{len(runs) - 1}")
+    index = best_run(summaries) if index is None else index
+    if not 0 <= index < len(runs):
+        raise ValueError(f"--run {index} is out of range: the checkpoint has runs 0..{len(runs) - 1}")
+    own = run.config_of(cfg, runs[index])
     params = rundir.load_params(d, cfg, len(runs))
-    actor = jax.tree.map(lambda x: jnp.asarray(x[run]), params["actor"])
-    return learned_mean_fn(train.run_config(cfg, runs[run]).net), actor, summaries[run]
+    actor = jax.tree.map(lambda x: jnp.asarray(x[index]), params["actor"])
+    return Policy(learned_mean_fn(own.net), actor, summaries[index], own)
+
+
+def load_policy(train_dir, index: int | None = None) -> tuple[MeanFn, object, dict]:
+    """(mean_fn, actor params, run summary) of checkpoint_policy."""
+    p = checkpoint_policy(train_dir, index)
+    return p.mean_fn, p.params, p.info

@@ -17,23 +17,21 @@ import pathlib
 
 import numpy as np
 
-from aerojax import __version__, deploy, reference, train
+from aerojax import __version__, deploy, env, evaluate, networks, reference, rundir, run
 
 UNITS = {"alpha": "rad", "alpha_dot": "rad/s", "t": "s", "voltage": "V", "d_hat": "rad/s^2",
          "I_p": "kg m^2", "M_b": "kg", "D_m": "m", "K_v": "N/V", "D_t": "m", "g": "m/s^2", "lam": "1/s",
          "control_dt": "s", "v_max": "V", "reference.amplitude": "rad", "reference.omega": "rad/s"}
 
 
-def document(cfg: train.TrainConfig, actor_params, source: dict, v_max: float | None = None) -> tuple[dict, dict]:
+def document(cfg: run.TrainConfig, actor_params, source: dict, v_max: float | None = None) -> tuple[dict, dict]:
     """(meta, arrays) of the policy file for actor parameters of one run trained with `cfg`;
     `source` says where they came from; v_max overrides cfg.v_max."""
-    n = len(cfg.net.hidden) + 1
     arrays = {}
-    for i in range(n):
-        layer = actor_params[f"Dense_{i}"]
+    for i, layer in enumerate(networks.layers(actor_params)):
         arrays[f"layer{i}/kernel"] = np.asarray(layer["kernel"], np.float32)
         arrays[f"layer{i}/bias"] = np.asarray(layer["bias"], np.float32)
-    params = train.env_params(cfg)
+    params = env.build(cfg)  # the run's own environment (cfg: run.config_of of the run)
     nom, sim = params.controller.nominal, params.plant
     ref = reference.Reference()
     meta = {
@@ -42,7 +40,7 @@ def document(cfg: train.TrainConfig, actor_params, source: dict, v_max: float | 
                     "mean_slope": cfg.net.mean_slope, "obs_scale": list(cfg.net.obs_scale),
                     "inputs": ["alpha", "alpha_dot", "alpha_d", "alpha_d_dot"]},
         "nominal": {k: float(getattr(nom, k)) for k in ("I_p", "M_b", "D_m", "K_v", "D_t", "g")},
-        "lam": float(cfg.lam), "control_dt": cfg.spec.control_dt,
+        "lam": float(params.controller.lam), "control_dt": params.timing.control_dt,
         "reference": {"amplitude": float(ref.amplitude), "omega": float(ref.omega)},
         "v_max": params.v_max if v_max is None else v_max, "units": UNITS, "source": source,
         "trained_on": {"preset": cfg.plant, **{k: float(getattr(sim, k)) for k in ("I_p", "M_b", "D_m", "K_v", "D_t", "g")}},
@@ -59,3 +57,17 @@ def write(path, meta: dict, arrays: dict) -> pathlib.Path:
     os.replace(tmp, path)
     return path
 
+
+
+def from_checkpoint(train_dir, path, index: int | None = None, v_max: float | None = None) -> tuple[pathlib.Path, dict]:
+    """Export run `index` (default: evaluate.best_run) of a training output directory to the policy
+    file `path`, in the environment the run was trained in (its own lambda, plant, limit and
+    timing, run.config_of); returns (path, meta). ValueError or checkpoint.CheckpointError when
+    the directory cannot be read."""
+    policy = evaluate.checkpoint_policy(train_dir, index)
+    info, runs = policy.info, rundir.read_description(pathlib.Path(train_dir))[1]
+    source = {"checkpoint": str(train_dir), **{k: info[k] for k in ("index", "algo", "lr", "seed", "episodes",
+                                                                    "final_mean_return") if k in info},
+              **runs[info["index"]].setting}  # a --grid's values
+    meta, arrays = document(policy.config, policy.params, source, v_max)
+    return write(path, meta, arrays), meta

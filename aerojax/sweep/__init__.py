@@ -32,7 +32,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from aerojax import rundir, train
-from aerojax.fields import NONNEG_INT, POSITIVE_INT, param
+from aerojax.fields import NONNEG_INT, POSITIVE_INT, param, validated
 from aerojax.progress import Progress
 
 PAPER_LRS = (1e-3, 1e-4, 1e-5)
@@ -40,6 +40,7 @@ DEFAULT_GROUP = 16
 """Runs per device in one program call when HostConfig.group is None and nothing was measured."""
 
 
+@validated
 @dataclasses.dataclass(frozen=True)
 class HostConfig:
     """How the host loop runs a training; none of it changes the results."""
@@ -161,7 +162,7 @@ def init_host_state(cfg: train.TrainConfig, runs: list[dict], devices: int,
     """Initial batched state as numpy arrays, padded to a multiple of the devices or to `pad_to`
     (pads frozen)."""
     n = pad_to or train.padded_size(len(runs), devices)
-    spec, pad = train.run_specs(runs, n, cfg)
+    seeds, hyper, pad = train.run_specs(runs, n, cfg)
     # One jitted init per run, stacked on the host: a vmapped init hangs in XLA:CPU (jax 0.10.2)
     # when a program holds eight or more batched QR decompositions (the orthogonal initialisers).
     # Each run's state is copied into the preallocated batch at once (the device copies of all runs
@@ -169,7 +170,7 @@ def init_host_state(cfg: train.TrainConfig, runs: list[dict], devices: int,
     init_one = _init_program(cfg)
     state = None
     for i in range(n):
-        one = init_one(jax.tree.map(lambda x: x[i], spec))
+        one = init_one(seeds[i], jax.tree.map(lambda x: x[i], hyper))
         if state is None:
             state = jax.tree.map(lambda x: np.empty((n,) + x.shape, x.dtype), one)
         for dst, src in zip(jax.tree.leaves(state), jax.tree.leaves(one)):

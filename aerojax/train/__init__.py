@@ -36,10 +36,9 @@ import numpy as np
 import optax
 from flax import struct
 
-from aerojax import controller as ctl
-from aerojax import env, fields, losses, metrics, networks, plant, returns, rollout, sensors, stopping
+from aerojax import env, losses, metrics, networks, returns, rollout, run, stopping
 from aerojax import reference as ref_mod
-from aerojax.fields import FRACTION, NONNEG_INT, POSITIVE, POSITIVE_INT, UNIT, one_of, param
+from aerojax.run import ALGOS, HYPER, HYPER_PATHS, PRESETS, STATIC, Hyper, Run, TrainConfig, preset  # noqa: F401
 
 RUNNING, EARLY_STOP, BUDGET, DIVERGED = 0, 1, 2, 3
 REASONS = {RUNNING: "running", EARLY_STOP: "early_stop", BUDGET: "budget", DIVERGED: "diverged"}
@@ -55,146 +54,26 @@ EVAL_OUTPUTS = ("eval_return", "eval_return_sum", "eval_steady_rmse")
 discounted return G_0, the undiscounted return, the steady RMSE at the control instants (rad)."""
 
 
-@dataclasses.dataclass(frozen=True)
-class TrainConfig:
-    """Static training configuration (hashable; changing it compiles a new program). Every field's
-    help text (units, the paper's value) is also its command-line flag's (aerojax.cli)."""
-
-    episodes: int = param(20_000, "episode budget = horizon of the linear learning-rate decay (paper: 20000)",
-                          POSITIVE_INT)
-    chunk: int = param(100, "episodes per jitted call (default 100; results do not depend on it)", POSITIVE_INT)
-    gamma: float = param(0.999, "discount factor gamma, Eq. (6) (paper: 0.999)", UNIT)
-    gae_beta: float = param(0.98, "GAE smoothing beta, Eq. (10) (paper: 0.98)", UNIT)
-    lam: float = param(ctl.LAM, "controller gain lambda, Eq. (4), 1/s (paper: 3)", POSITIVE)
-    max_grad_norm: float = param(0.5, "global-norm gradient clipping (paper: 0.5)", POSITIVE)
-    stop: stopping.StopRule = stopping.StopRule()
-    ref_every: int = param(400, "episodes between reference re-draws (paper: 400)", POSITIVE_INT)
-    ref_spread: float = param(ref_mod.SPREAD, "reference amplitude/frequency drawn within +-spread of nominal, fraction "
-                                   "(default 0.2)", FRACTION)
-    reward_rate: str = param("control", "how often the reward (15) is collected: control (once per 0.1 s "
-                                        "period, at its end) or substeps (summed over the 10 RK4 substeps)",
-                             one_of("control", "substeps"))
-    stop_return: str = param("eval", "the return the early-stopping rule sees: discounted (G_0 of each "
-                                           "training episode, the sum in Eq. (6)), undiscounted (the plain sum "
-                                           "of its rewards) or eval (G_0 of the periodic deterministic "
-                                           "evaluation, the default; window and patience count episodes, "
-                                           "multiples of --eval-every)",
-                             one_of("discounted", "undiscounted", "eval"))
-    reward_time_unit: float = param(env.REWARD_TIME_UNIT, "r = -|eta| ln(1 + t / unit), Eq. (15), unit in s (paper: t in seconds)",
-                                    POSITIVE)
-    v_max: float | None = plant.v_max_param()
-    plant: str = plant.preset_param()
-    sensor: sensors.SensorModel = sensors.SensorModel()
-    alpha_limit: float = param(env.ALPHA_LIMIT, "divergence bound on |alpha|, rad (default pi)", POSITIVE)
-    eval_every: int = param(200, "every N episodes (a multiple of --chunk; 0: never) evaluate the mean policy "
-                                 "deterministically (Eq. (14)) from fixed initial conditions, nominal reference "
-                                 "(default 200)", NONNEG_INT)
-    eval_runs: int = param(8, "episodes of each periodic evaluation (default 8)", POSITIVE_INT)
-    steady_after: float = param(metrics.STEADY_AFTER, "start of the steady window of the logged tracking error, "
-                                                      "s (default 10)", POSITIVE)
-    net: networks.NetConfig = networks.NetConfig()
-    spec: env.EpisodeSpec = env.EpisodeSpec()
-
-
-HYPER_PATHS = {"gamma": "gamma", "gae_beta": "gae_beta", "max_grad_norm": "max_grad_norm", "lam": "lam",
-               "reward_time_unit": "reward_time_unit", "delta": "stop.delta", "ref_spread": "ref_spread",
-               "alpha_limit": "alpha_limit", "steady_after": "steady_after",
-               "mean_bound": "net.mean_bound", "mean_slope": "net.mean_slope", "log_std_init": "net.log_std_init",
-               "value_scale": "net.value_scale", "actor_out_gain": "net.actor_out_gain"}
-"""The scalar hyperparameters a sweep may vary in one program, by name (the config field's own name;
-`delta` is the stopping threshold TrainConfig.stop.delta), and where each lives in TrainConfig:
-gamma, GAE beta, the clip norm, lambda of (4) (1/s), the reward's time unit (s), delta, the
-reference's spread, the divergence bound (rad), the start of the logged steady window (s), and the
-networks' scalars: the mean bound (rad/s^2), the mean's slope, the
-initial log sigma, the critic's value scale and the gain of the actor's last initial layer. None
-changes an array shape; what does stays static (STATIC)."""
-HYPER = tuple(HYPER_PATHS)
-STATIC = {"hidden": "net.hidden", "duration": "spec.duration", "control_dt": "spec.control_dt",
-          "substeps": "spec.substeps", "window": "stop.window", "patience": "stop.patience",
-          "critic_time": "net.critic_time", "plant": "plant", "v_max": "v_max", "reward_rate": "reward_rate",
-          "delta_mode": "stop.delta_mode"}
-"""The values a sweep's grid may also vary that stay compile-time constants: they change array
-shapes or loop lengths (the networks' widths and the critic's inputs, the episode's length and
-steps, the stopping rule's buffers) or the program's structure (the plant preset, the voltage
-limit, where the reward is collected, delta's unit). One program per combination, compiled and
-trained one after the other (aerojax.cli)."""
-
-Hyper = dict
-"""One run's traced values (float32 arrays) of the HYPER names that some run of the sweep sets; the
-others stay the TrainConfig's compile-time constants."""
-
-
-def hyper_of(cfg: "TrainConfig", run: dict | None = None) -> dict[str, float]:
-    """A run's values of every HYPER name: its dict's where given, else cfg's."""
-    return {k: float((run or {}).get(k, fields.get(cfg, path))) for k, path in HYPER_PATHS.items()}
-
-
-def with_hyper(cfg: "TrainConfig", h: "Hyper | dict") -> "TrainConfig":
-    """cfg with the values of h (HYPER names) in place of its own. With traced values (inside a
-    traced function) the result is not hashable; with Python floats (`run_config`) it is."""
-    for name, value in h.items():
-        cfg = fields.replace(cfg, HYPER_PATHS[name], value)
-    return cfg
-
-
-def run_config(cfg: "TrainConfig", run: dict) -> "TrainConfig":
-    """The static configuration one run of a sweep was trained with: cfg with the run's HYPER values
-    (what evaluation and export of that run use)."""
-    return with_hyper(cfg, {k: float(run[k]) for k in HYPER if k in run})
-
-
-@struct.dataclass
-class RunSpec:
-    """What distinguishes one run: initial learning rate kappa, w_baseline (1.0 for
-    REINFORCE-with-baseline, 0.0 for vanilla REINFORCE), the integer seed and the values of HYPER
-    (None: the TrainConfig's)."""
-
-    kappa: jax.Array
-    w_baseline: jax.Array
-    seed: jax.Array
-    hyper: Hyper | None = None
-
-
-PRESETS = {"paper": {"stop": stopping.PAPER, "stop_return": "discounted"}}
-"""Named sets of TrainConfig values (`--preset NAME`). "paper": the stopping rule read literally
-(window 400, patience 400, absolute delta 500 on every training episode's discounted G_0); with
-our reward scale it stops every run at episode 800 (REPORT.md)."""
-
-
-def preset(name: str) -> "TrainConfig":
-    """TrainConfig with the values of PRESETS[name] (KeyError for an unknown name)."""
-    return dataclasses.replace(TrainConfig(), **PRESETS[name])
-
-
-ALGOS = {"baseline": 1.0, "reinforce": 0.0}
-"""w_baseline of each algorithm: REINFORCE-with-baseline and vanilla REINFORCE."""
-
-
 def padded_size(n_runs: int, devices: int) -> int:
     """The run axis is padded (with frozen copies of the last run) to a multiple of the devices."""
     return math.ceil(n_runs / devices) * devices
 
 
-def run_specs(runs: list[dict], pad_to: int, cfg: "TrainConfig | None" = None) -> tuple[RunSpec, np.ndarray]:
-    """Stacked RunSpec of the runs ({algo, lr, seed} dicts, and any of HYPER) padded by repeating
-    the last run to `pad_to`, and the boolean pad mask. The HYPER names that some run sets (with cfg
-    given) become traced values of every run (hyper_of); the others, and all of them when no run
-    sets one (hyper None), stay cfg's constants (the numbers of a sweep without a grid are unchanged)."""
+def run_specs(runs: list, pad_to: int, cfg: TrainConfig) -> tuple[jax.Array, Hyper, np.ndarray]:
+    """(seeds (pad_to,) uint32, the stacked run.Hyper, the boolean pad mask) of `runs` (Run objects
+    or their dicts) padded by repeating the last run to `pad_to`. The HYPER names that some run
+    sets become traced values of every run (run.hyper_batch); the others stay cfg's constants (the
+    numbers of a sweep without a grid are those of the configuration alone)."""
+    runs = run.as_runs(runs)
     padded = runs + [runs[-1]] * (pad_to - len(runs))
-    names = [k for k in HYPER if any(k in r for r in runs)] if cfg is not None else []
-    hyper = None
-    if names:
-        values = [hyper_of(cfg, r) for r in padded]
-        hyper = {k: jnp.asarray([v[k] for v in values], jnp.float32) for k in names}
-    spec = RunSpec(kappa=jnp.asarray([r["lr"] for r in padded], jnp.float32),
-                   w_baseline=jnp.asarray([ALGOS[r["algo"]] for r in padded], jnp.float32),
-                   seed=jnp.asarray([r["seed"] for r in padded], jnp.uint32), hyper=hyper)
-    return spec, np.arange(pad_to) >= len(runs)
+    seeds = jnp.asarray([r.seed for r in padded], jnp.uint32)
+    return seeds, run.hyper_batch(cfg, padded), np.arange(pad_to) >= len(runs)
 
 
 @struct.dataclass
 class TrainState:
-    """Complete state of one run (every leaf gains a leading run axis when batched)."""
+    """Complete state of one run (every leaf gains a leading run axis when batched); `hyper` holds
+    its traced scalars (kappa, w_baseline and the HYPER names a grid varies, run.Hyper)."""
 
     params: dict
     opt_actor: optax.OptState
@@ -202,10 +81,8 @@ class TrainState:
     stop: stopping.StopState
     stop_eval: stopping.StopState
     key: jax.Array
-    kappa: jax.Array
-    w_baseline: jax.Array
     reason: jax.Array  # RUNNING, EARLY_STOP, BUDGET or DIVERGED
-    hyper: Hyper | None = None  # the run's traced HYPER values (the others, or None: the TrainConfig's constants)
+    hyper: Hyper
 
     @property
     def episode(self) -> jax.Array:
@@ -213,22 +90,23 @@ class TrainState:
         return self.stop.n
 
 
-def optimiser(kappa: jax.Array, cfg: TrainConfig) -> optax.GradientTransformation:
-    """Global-norm clipping then Adam with lr = kappa (1 - u / episodes) after u updates."""
-    return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm),
+def optimiser(kappa: jax.Array, cfg: TrainConfig, h: Hyper | None = None) -> optax.GradientTransformation:
+    """Global-norm clipping (at h's max_grad_norm, default cfg's) then Adam with
+    lr = kappa (1 - u / episodes) after u updates."""
+    return optax.chain(optax.clip_by_global_norm(run.resolve(cfg, h).max_grad_norm),
                        optax.adam(optax.linear_schedule(kappa, 0.0, cfg.episodes)))
 
 
-def init_state(cfg: TrainConfig, run: RunSpec) -> TrainState:
-    """Fresh state of one run: networks from PRNGKey(seed), the data key split from it."""
-    k_init, k_data = jax.random.split(jax.random.PRNGKey(run.seed))
-    hyper = None if run.hyper is None else jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), run.hyper)
-    cfg = cfg if hyper is None else with_hyper(cfg, hyper)  # the initial log sigma, the last layer's gain
-    params = networks.init_params(k_init, cfg.net)
-    opt = optimiser(run.kappa, cfg)
+def init_state(cfg: TrainConfig, seed: jax.Array, hyper: Hyper) -> TrainState:
+    """Fresh state of one run: networks from PRNGKey(seed) (the initial log sigma and the last
+    layer's gain from the run's scalars), the data key split from it."""
+    k_init, k_data = jax.random.split(jax.random.PRNGKey(seed))
+    hyper = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), hyper)
+    h = run.resolve(cfg, hyper)
+    params = networks.init_params(k_init, cfg.net, h)
+    opt = optimiser(h.kappa, cfg, h)
     return TrainState(params=params, opt_actor=opt.init(params["actor"]), opt_critic=opt.init(params["critic"]),
                       stop=stopping.init(cfg.stop), stop_eval=stopping.init(eval_rule(cfg)), key=k_data,
-                      kappa=jnp.asarray(run.kappa, jnp.float32), w_baseline=jnp.asarray(run.w_baseline, jnp.float32),
                       reason=jnp.asarray(RUNNING, jnp.int32), hyper=hyper)
 
 
@@ -250,16 +128,9 @@ def eval_rule(cfg: TrainConfig) -> stopping.StopRule:
                                patience=max(1, cfg.stop.patience // cfg.eval_every))
 
 
-def env_params(cfg: TrainConfig) -> env.EnvParams:
-    """The training environment: the simulated plant of cfg.plant (plant.PRESETS), the paper's
-    nominal model with gain cfg.lam, no injected disturbance, reward time unit, divergence bound,
-    voltage limit (cfg.v_max, else the preset's), the sensor model (when enabled) and timing from cfg."""
-    return env.EnvParams(plant=plant.PRESETS[cfg.plant].params(),
-                         controller=ctl.Controller(plant.nominal_plant(), cfg.lam),
-                         ref_spread=cfg.ref_spread, reward_time_unit=cfg.reward_time_unit,
-                         alpha_limit=cfg.alpha_limit, timing=cfg.spec, reward_rate=cfg.reward_rate,
-                         v_max=plant.preset_v_max(cfg.plant, cfg.v_max),
-                         sensor=cfg.sensor if cfg.sensor.enabled else None)
+def env_params(cfg: TrainConfig, h: Hyper | None = None) -> env.EnvParams:
+    """The training environment of cfg with a run's scalars h: env.build (the one builder)."""
+    return env.build(cfg, run.resolve(cfg, h))
 
 
 def episode_keys(key: jax.Array, n: jax.Array, ref_every: int) -> tuple[jax.Array, jax.Array, jax.Array]:
@@ -269,49 +140,53 @@ def episode_keys(key: jax.Array, n: jax.Array, ref_every: int) -> tuple[jax.Arra
     return jax.random.fold_in(k_ref, n // ref_every), k_x0, k_noise
 
 
-def collect(cfg: TrainConfig, actor_params, key: jax.Array, n: jax.Array) -> rollout.Trajectory:
+def collect(cfg: TrainConfig, actor_params, key: jax.Array, n: jax.Array,
+            h: Hyper | None = None) -> rollout.Trajectory:
     """Roll out episode n of a run with the stochastic policy of Eq. (13); the trajectory keeps the
     actor's hidden activations of every step (traj.aux) for the update."""
+    h = run.resolve(cfg, h)
     k_ref, k_x0, k_noise = episode_keys(key, n, cfg.ref_every)
-    params = env_params(cfg)
-    ref = ref_mod.sample_reference(k_ref, cfg.ref_spread)
+    params = env.build(cfg, h)
+    ref = ref_mod.sample_reference(k_ref, h.ref_spread)
     state0 = env.init_state(params, env.initial_state(k_x0), ref, sensor_key=jax.random.fold_in(k_x0, 1))
     xi = jax.random.normal(k_noise, (cfg.spec.steps,))
     return rollout.episode(params, state0,
-                           lambda obs, xi_k: networks.d_hat_train_trace(cfg.net, actor_params, obs, xi_k), xi,
+                           lambda obs, xi_k: networks.d_hat_train_trace(cfg.net, actor_params, obs, xi_k, h), xi,
                            with_aux=True)
 
 
-def _actor(cfg: TrainConfig, actor_params, traj: rollout.Trajectory) -> tuple[jax.Array, jax.Array]:
+def _actor(cfg: TrainConfig, h: Hyper, actor_params, traj: rollout.Trajectory) -> tuple[jax.Array, jax.Array]:
     """(mu, log_std) over the episode's states: from the activations the rollout recorded (no
     second forward pass; networks.actor_replay) when it recorded them, else recomputed."""
     if traj.aux is None:
-        return networks.actor_apply(cfg.net, actor_params, traj.obs)
-    return networks.actor_replay(cfg.net, actor_params, traj.obs, traj.aux)
+        return networks.actor_apply(cfg.net, actor_params, traj.obs, h)
+    return networks.actor_replay(cfg.net, actor_params, traj.obs, traj.aux, h)
 
 
-def loss_fn(cfg: TrainConfig, params: dict, w_baseline: jax.Array,
-            traj: rollout.Trajectory) -> tuple[jax.Array, tuple[jax.Array, jax.Array]]:
+def loss_fn(cfg: TrainConfig, params: dict, w_baseline: jax.Array, traj: rollout.Trajectory,
+            h: Hyper | None = None) -> tuple[jax.Array, tuple[jax.Array, jax.Array]]:
     """Actor loss (11) plus w_baseline * critic loss (12) for one episode; aux = (G_0, the
-    diagnostics (critic RMS error, mean |mu|, max |mu|))."""
-    mu, log_std = _actor(cfg, params["actor"], traj)
+    diagnostics (critic RMS error, mean |mu|, max |mu|)). Scalars from h (default cfg's)."""
+    h = run.resolve(cfg, h)
+    mu, log_std = _actor(cfg, h, params["actor"], traj)
     tau = rollout.control_times(cfg.spec) / cfg.spec.duration
-    values = networks.critic_apply(cfg.net, params["critic"], traj.obs, tau)
-    weights, g = losses.policy_weights(traj.reward, values, w_baseline, cfg.gamma, cfg.gae_beta)
+    values = networks.critic_apply(cfg.net, params["critic"], traj.obs, tau, h)
+    weights, g = losses.policy_weights(traj.reward, values, w_baseline, h.gamma, h.gae_beta)
     la = losses.actor_loss(losses.gaussian_log_prob(traj.d_hat, mu, log_std), weights)
-    lc = losses.critic_loss(values, g, cfg.net.value_scale)
+    lc = losses.critic_loss(values, g, h.value_scale)
     diag = jnp.stack([jnp.sqrt(jnp.mean((values - g) ** 2)), jnp.mean(jnp.abs(mu)), jnp.max(jnp.abs(mu))])
     return la + w_baseline * lc, (g[0], jax.lax.stop_gradient(diag))
 
 
-def actor_only_loss(cfg: TrainConfig, actor_params: dict,
-                    traj: rollout.Trajectory) -> tuple[jax.Array, tuple[jax.Array, jax.Array]]:
+def actor_only_loss(cfg: TrainConfig, actor_params: dict, traj: rollout.Trajectory,
+                    h: Hyper | None = None) -> tuple[jax.Array, tuple[jax.Array, jax.Array]]:
     """Vanilla REINFORCE's loss without the critic it does not use: the actor loss (11) with the
     normalised G_t. The same numbers as `loss_fn` with w_baseline = 0 (0 * A + G = G, and the
     critic term has no actor gradient), at the cost of the actor alone; the critic's RMS error in
     the diagnostics is NaN (a REINFORCE run has no trained critic)."""
-    mu, log_std = _actor(cfg, actor_params, traj)
-    g = returns.discounted_returns(traj.reward, cfg.gamma)
+    h = run.resolve(cfg, h)
+    mu, log_std = _actor(cfg, h, actor_params, traj)
+    g = returns.discounted_returns(traj.reward, h.gamma)
     la = losses.actor_loss(losses.gaussian_log_prob(traj.d_hat, mu, log_std),
                            jax.lax.stop_gradient(returns.normalise(g)))
     diag = jnp.stack([jnp.full((), jnp.nan, g.dtype), jnp.mean(jnp.abs(mu)), jnp.max(jnp.abs(mu))])
@@ -329,14 +204,15 @@ def update(cfg: TrainConfig, s: TrainState,
     state and status are unchanged. critic = False (static; only for REINFORCE runs, w_baseline =
     0) skips the critic's forward and backward pass: its gradient is then the exact zero that
     w_baseline = 0 gives, and Adam still sees it, so every result is the same."""
-    traj = collect(cfg, s.params["actor"], s.key, s.episode)
+    h = run.resolve(cfg, s.hyper)
+    traj = collect(cfg, s.params["actor"], s.key, s.episode, h)
     if critic:
-        grads, (g0, diag) = jax.grad(lambda p: loss_fn(cfg, p, s.w_baseline, traj), has_aux=True)(s.params)
+        grads, (g0, diag) = jax.grad(lambda p: loss_fn(cfg, p, h.w_baseline, traj, h), has_aux=True)(s.params)
     else:
-        g_actor, (g0, diag) = jax.grad(lambda p: actor_only_loss(cfg, p, traj), has_aux=True)(s.params["actor"])
+        g_actor, (g0, diag) = jax.grad(lambda p: actor_only_loss(cfg, p, traj, h), has_aux=True)(s.params["actor"])
         grads = {"actor": g_actor, "critic": jax.tree.map(jnp.zeros_like, s.params["critic"])}
     norms = jnp.stack([optax.tree.norm(grads["actor"]), optax.tree.norm(grads["critic"])])
-    opt = optimiser(s.kappa, cfg)
+    opt = optimiser(h.kappa, cfg, h)
     upd_a, opt_a = opt.update(grads["actor"], s.opt_actor, s.params["actor"])
     upd_c, opt_c = opt.update(grads["critic"], s.opt_critic, s.params["critic"])
     params = {"actor": optax.apply_updates(s.params["actor"], upd_a),
@@ -348,10 +224,11 @@ def decide(cfg: TrainConfig, old: TrainState, new: TrainState, traj: rollout.Tra
            g0: jax.Array) -> TrainState:
     """The status decision after an update: divergence (non-finite return or parameters, or
     |alpha| beyond alpha_limit: keep `old`'s parameters), the early-stopping rule, the budget."""
+    h = run.resolve(cfg, old.hyper)
     alpha_max = jnp.maximum(jnp.max(jnp.abs(traj.obs[:, 0])), jnp.abs(traj.final[0]))
-    ok = jnp.isfinite(g0) & _finite(new.params) & (alpha_max <= cfg.alpha_limit)
+    ok = jnp.isfinite(g0) & _finite(new.params) & (alpha_max <= h.alpha_limit)
     seen = g0 if cfg.stop_return == "discounted" else jnp.sum(traj.reward)
-    stop = stopping.update(episode_rule(cfg), old.stop, jnp.where(ok, seen, 0.0))
+    stop = stopping.update(episode_rule(cfg), old.stop, jnp.where(ok, seen, 0.0), h.delta)
     reason = jnp.where(~ok, DIVERGED,
                        jnp.where(stop.stopped, EARLY_STOP, jnp.where(stop.n >= cfg.episodes, BUDGET, RUNNING)))
     stop = stop.replace(stop_episode=jnp.where(reason != RUNNING, stop.n, -1))
@@ -365,16 +242,15 @@ def summary(cfg: TrainConfig, traj: rollout.Trajectory, g0: jax.Array, s: TrainS
     """The logged outputs of one episode, in the order of OUTPUTS: G_0, steady RMSE at the control
     instants (metrics.steady_rmse with t >= steady_after), log sigma after the decision, the
     undiscounted return, then the diagnostics `diag` of `update`."""
-    steady_rmse = metrics.steady_rmse(rollout.control_times(cfg.spec), traj.error, cfg.steady_after)
+    h = run.resolve(cfg, s.hyper)
+    steady_rmse = metrics.steady_rmse(rollout.control_times(cfg.spec), traj.error, h.steady_after)
     return jnp.concatenate([jnp.stack([g0, steady_rmse, s.params["actor"]["log_std"], jnp.sum(traj.reward)]), diag])
 
 
 def train_episode(cfg: TrainConfig, s: TrainState, critic: bool = True) -> tuple[TrainState, jax.Array]:
     """One episode and one update of one run; returns (new state, outputs (len(OUTPUTS),)).
     A run that had already stopped is returned unchanged, with NaN outputs. `critic`: see update.
-    The run's hyperparameters (s.hyper) replace cfg's."""
-    if s.hyper is not None:
-        cfg = with_hyper(cfg, s.hyper)
+    The run's scalars are those of s.hyper (run.resolve)."""
     updated, traj, g0, diag = update(cfg, s, critic)
     new = decide(cfg, s, updated, traj, g0)
     out = summary(cfg, traj, g0, new, diag)
@@ -404,18 +280,18 @@ def eval_conditions(cfg: TrainConfig) -> jax.Array:
 
 def evaluate_policy(cfg: TrainConfig, actor_params, hyper: Hyper | None = None) -> jax.Array:
     """The periodic deterministic evaluation of one run: d_hat = mu_theta(s) (Eq. (14)), the
-    training plant and reward (with the run's `hyper` when given), the nominal reference, no
-    exploration; means over the eval_runs episodes of EVAL_OUTPUTS."""
-    cfg = cfg if hyper is None else with_hyper(cfg, hyper)
-    params = env_params(cfg)
+    training environment and reward (env.build with the run's scalars `hyper`), the nominal
+    reference, no exploration; means over the eval_runs episodes of EVAL_OUTPUTS."""
+    h = run.resolve(cfg, hyper)
+    params = env.build(cfg, h)
     zeros = jnp.zeros((cfg.spec.steps,))
     t = rollout.control_times(cfg.spec)
 
     def one(x0, key):
         traj = rollout.episode(params, env.init_state(params, x0, sensor_key=key),
-                               lambda obs, xi: networks.d_hat_deploy(cfg.net, actor_params, obs), zeros)
-        g0 = returns.discounted_returns(traj.reward, cfg.gamma)[0]
-        return jnp.stack([g0, jnp.sum(traj.reward), metrics.steady_rmse(t, traj.error, cfg.steady_after)])
+                               lambda obs, xi: networks.d_hat_deploy(cfg.net, actor_params, obs, h), zeros)
+        g0 = returns.discounted_returns(traj.reward, h.gamma)[0]
+        return jnp.stack([g0, jnp.sum(traj.reward), metrics.steady_rmse(t, traj.error, h.steady_after)])
 
     keys = jax.random.split(jax.random.PRNGKey(1), cfg.eval_runs)  # the sensors' noise, when modelled
     return jnp.mean(jax.vmap(one)(eval_conditions(cfg), keys), axis=0)
@@ -428,9 +304,9 @@ def eval_decide(cfg: TrainConfig, s: TrainState, ev: jax.Array) -> TrainState:
     the other readings the state is returned unchanged."""
     if cfg.stop_return != "eval":
         return s
-    cfg = cfg if s.hyper is None else with_hyper(cfg, s.hyper)
+    h = run.resolve(cfg, s.hyper)
     g = ev[0]
-    se = stopping.update(eval_rule(cfg), s.stop_eval, jnp.where(jnp.isfinite(g), g, 0.0))
+    se = stopping.update(eval_rule(cfg), s.stop_eval, jnp.where(jnp.isfinite(g), g, 0.0), h.delta)
     se = jax.tree.map(lambda a, b: jnp.where(jnp.isfinite(g) & (s.reason == RUNNING), a, b), se, s.stop_eval)
     fire = se.stopped & (s.reason == RUNNING)
     stop = s.stop.replace(stopped=s.stop.stopped | fire, stop_episode=jnp.where(fire, s.stop.n, s.stop.stop_episode))

@@ -1,0 +1,52 @@
+"""The controller registry of the evaluation: every compensator the law (4) can use, built for one
+environment (an env.EnvParams from env.build), so the classical designs follow the episode's plant,
+lambda, control period and voltage limit.
+
+    controllers, designs = compensators.build(["fl", "fl_smc", "fl_eso"], params)
+    results = evaluate.evaluate(cfg, controllers, params)
+
+| name | d_hat in (4) |
+|---|---|
+| fl | 0: feedback linearisation alone |
+| fl_rl | mu_theta(s), Eq. (14): the learned compensator of a checkpoint (`policy`) |
+| fl_smc | k sat(eta / phi): the smooth sliding-mode term, baselines.smc_for |
+| fl_eso | the extended state observer's estimate, baselines.eso_for |
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from aerojax import baselines
+
+NAMES = ("fl", "fl_rl", "fl_smc", "fl_eso")
+
+
+def zero_compensator(params, obs):
+    """d_hat = 0: feedback linearisation alone."""
+    return jnp.zeros((), obs.dtype)
+
+
+def build(names, params, policy=None) -> tuple[dict, dict]:
+    """({name: (mean_fn, compensator params)}, {name: its design values}) for `names` in the
+    environment `params`; `policy` (mean_fn, actor params) is fl_rl's. ValueError for an unknown
+    name or fl_rl without a policy."""
+    controllers, designs = {}, {}
+    for name in names:
+        if name == "fl":
+            controllers[name] = (zero_compensator, None)
+        elif name == "fl_rl":
+            if policy is None:
+                raise ValueError("fl_rl needs a trained policy (--checkpoint DIR)")
+            controllers[name] = tuple(policy)
+        elif name == "fl_smc":
+            smc = baselines.smc_for(params)
+            controllers[name] = (baselines.smc_compensator, smc)
+            designs[name] = {"k": float(smc.k), "phi": float(smc.phi), "lam": float(smc.lam)}
+        elif name == "fl_eso":
+            eso = baselines.eso_for(params)
+            controllers[name] = (baselines.ESO_COMPENSATOR, eso)
+            designs[name] = {"omega_o": float(eso.omega_o), "dt": eso.dt}
+        else:
+            raise ValueError(f"controller: got {name!r}; expected one of {', '.join(NAMES)}")
+    return controllers, designs

@@ -1,0 +1,233 @@
+"""The description of a training: a static `TrainConfig` plus, per run, its `Run` (algorithm,
+learning rate, seed and the values a grid sets), and the `Hyper` pytree of the scalars a program
+traces.
+
+    cfg (static, hashable, validated)  +  runs [Run, ...]
+        -> config.json (aerojax.rundir, written once)
+        -> per run: Hyper (traced: kappa, w_baseline and the HYPER names a grid varies)
+        -> env.build(cfg, resolve(cfg, h)): the environment of training, of the periodic
+           evaluation, of `evaluate --checkpoint`, of the classical baselines and of export.
+
+`TrainConfig` never holds a tracer: what a program traces travels beside it as a `Hyper`, whose
+fields are None where the run uses the configuration's compile-time constant. `resolve` fills
+those in, so code inside a traced step reads every scalar from one place (`h.gamma`, `h.lam`),
+whether it is a constant or a per-run value. `config_of(cfg, run)` is the static configuration of
+one run (its grid values written in as Python floats): what evaluation and export use.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from aerojax import controller as ctl
+from aerojax import env, fields, metrics, networks, plant, sensors, stopping
+from aerojax import reference as ref_mod
+from aerojax.fields import FRACTION, NONNEG_INT, POSITIVE, POSITIVE_INT, UNIT, one_of, param
+
+
+@fields.validated
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Static training configuration (hashable; changing it compiles a new program). Every field's
+    help text (units, the paper's value) is also its command-line flag's (aerojax.cli)."""
+
+    episodes: int = param(20_000, "episode budget = horizon of the linear learning-rate decay (paper: 20000)",
+                          POSITIVE_INT)
+    chunk: int = param(100, "episodes per jitted call (default 100; results do not depend on it)", POSITIVE_INT)
+    gamma: float = param(0.999, "discount factor gamma, Eq. (6) (paper: 0.999)", UNIT)
+    gae_beta: float = param(0.98, "GAE smoothing beta, Eq. (10) (paper: 0.98)", UNIT)
+    lam: float = param(ctl.LAM, "controller gain lambda, Eq. (4), 1/s (paper: 3)", POSITIVE)
+    max_grad_norm: float = param(0.5, "global-norm gradient clipping (paper: 0.5)", POSITIVE)
+    stop: stopping.StopRule = stopping.StopRule()
+    ref_every: int = param(400, "episodes between reference re-draws (paper: 400)", POSITIVE_INT)
+    ref_spread: float = param(ref_mod.SPREAD, "reference amplitude/frequency drawn within +-spread of nominal, fraction "
+                                   "(default 0.2)", FRACTION)
+    reward_rate: str = param("control", "how often the reward (15) is collected: control (once per 0.1 s "
+                                        "period, at its end) or substeps (summed over the 10 RK4 substeps)",
+                             one_of("control", "substeps"))
+    stop_return: str = param("eval", "the return the early-stopping rule sees: discounted (G_0 of each "
+                                           "training episode, the sum in Eq. (6)), undiscounted (the plain sum "
+                                           "of its rewards) or eval (G_0 of the periodic deterministic "
+                                           "evaluation, the default; window and patience count episodes, "
+                                           "multiples of --eval-every)",
+                             one_of("discounted", "undiscounted", "eval"))
+    reward_time_unit: float = param(env.REWARD_TIME_UNIT, "r = -|eta| ln(1 + t / unit), Eq. (15), unit in s (paper: t in seconds)",
+                                    POSITIVE)
+    v_max: float | None = plant.v_max_param()
+    plant: str = plant.preset_param()
+    sensor: sensors.SensorModel = sensors.SensorModel()
+    alpha_limit: float = param(env.ALPHA_LIMIT, "divergence bound on |alpha|, rad (default pi)", POSITIVE)
+    eval_every: int = param(200, "every N episodes (a multiple of --chunk; 0: never) evaluate the mean policy "
+                                 "deterministically (Eq. (14)) from fixed initial conditions, nominal reference "
+                                 "(default 200)", NONNEG_INT)
+    eval_runs: int = param(8, "episodes of each periodic evaluation (default 8)", POSITIVE_INT)
+    steady_after: float = param(metrics.STEADY_AFTER, "start of the steady window of the logged tracking error, "
+                                                      "s (default 10)", POSITIVE)
+    net: networks.NetConfig = networks.NetConfig()
+    spec: env.EpisodeSpec = env.EpisodeSpec()
+
+
+HYPER_PATHS = {"gamma": "gamma", "gae_beta": "gae_beta", "max_grad_norm": "max_grad_norm", "lam": "lam",
+               "reward_time_unit": "reward_time_unit", "delta": "stop.delta", "ref_spread": "ref_spread",
+               "alpha_limit": "alpha_limit", "steady_after": "steady_after",
+               "mean_bound": "net.mean_bound", "mean_slope": "net.mean_slope", "log_std_init": "net.log_std_init",
+               "value_scale": "net.value_scale", "actor_out_gain": "net.actor_out_gain"}
+"""The scalar hyperparameters a sweep may vary in one program, by name (the config field's own name;
+`delta` is the stopping threshold TrainConfig.stop.delta), and where each lives in TrainConfig:
+gamma, GAE beta, the clip norm, lambda of (4) (1/s), the reward's time unit (s), delta, the
+reference's spread, the divergence bound (rad), the start of the logged steady window (s), and the
+networks' scalars: the mean bound (rad/s^2), the mean's slope, the initial log sigma, the critic's
+value scale and the gain of the actor's last initial layer. None changes an array shape; what
+does stays static (STATIC)."""
+HYPER = tuple(HYPER_PATHS)
+STATIC = {"hidden": "net.hidden", "duration": "spec.duration", "control_dt": "spec.control_dt",
+          "substeps": "spec.substeps", "window": "stop.window", "patience": "stop.patience",
+          "critic_time": "net.critic_time", "plant": "plant", "v_max": "v_max", "reward_rate": "reward_rate",
+          "delta_mode": "stop.delta_mode"}
+"""The values a sweep's grid may also vary that stay compile-time constants: they change array
+shapes or loop lengths (the networks' widths and the critic's inputs, the episode's length and
+steps, the stopping rule's buffers) or the program's structure (the plant preset, the voltage
+limit, where the reward is collected, delta's unit). One program per combination (aerojax.grid)."""
+
+ALGOS = {"baseline": 1.0, "reinforce": 0.0}
+"""w_baseline of each algorithm: REINFORCE-with-baseline and vanilla REINFORCE."""
+
+PRESETS = {"paper": {"stop": stopping.PAPER, "stop_return": "discounted"}}
+"""Named sets of TrainConfig values (`--preset NAME`). "paper": the stopping rule read literally
+(window 400, patience 400, absolute delta 500 on every training episode's discounted G_0); with
+our reward scale it stops every run at episode 800 (REPORT.md)."""
+
+
+def preset(name: str) -> TrainConfig:
+    """TrainConfig with the values of PRESETS[name] (KeyError for an unknown name)."""
+    return dataclasses.replace(TrainConfig(), **PRESETS[name])
+
+
+@struct.dataclass
+class Hyper:
+    """The traced scalars of one run (a pytree; every leaf gains the run axis when batched):
+    kappa, the initial learning rate; w_baseline, 1.0 for REINFORCE-with-baseline and 0.0 for
+    vanilla REINFORCE; and the HYPER names (units as their TrainConfig fields), None where the run
+    uses TrainConfig's compile-time constant. `resolve(cfg, h)` fills the None fields in."""
+
+    kappa: Any
+    w_baseline: Any
+    gamma: Any = None
+    gae_beta: Any = None
+    max_grad_norm: Any = None
+    lam: Any = None
+    reward_time_unit: Any = None
+    delta: Any = None
+    ref_spread: Any = None
+    alpha_limit: Any = None
+    steady_after: Any = None
+    mean_bound: Any = None
+    mean_slope: Any = None
+    log_std_init: Any = None
+    value_scale: Any = None
+    actor_out_gain: Any = None
+
+    def traced(self) -> tuple[str, ...]:
+        """The HYPER names this Hyper carries (the others are the configuration's constants)."""
+        return tuple(k for k in HYPER if getattr(self, k) is not None)
+
+
+def resolve(cfg: TrainConfig, h: Hyper | None = None) -> Hyper:
+    """Every scalar of a run: h's traced values, and cfg's constants (Python floats) where h has
+    None (kappa and w_baseline NaN without h: a configuration alone has no learning rate)."""
+    h = Hyper(kappa=float("nan"), w_baseline=float("nan")) if h is None else h
+    return h.replace(**{k: fields.get(cfg, path) for k, path in HYPER_PATHS.items() if getattr(h, k) is None})
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    """One run of a training: the algorithm ("baseline" or "reinforce"), the initial learning rate
+    kappa, the integer seed and the HYPER values a grid sets (`settings`, name -> value, sorted by
+    HYPER's order). In config.json a run is the dict `to_dict` writes: {algo, lr, NAME..., seed}."""
+
+    algo: str
+    lr: float
+    seed: int
+    settings: tuple[tuple[str, float], ...] = ()
+
+    def __post_init__(self):
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo: got {self.algo!r}; expected one of {', '.join(ALGOS)}")
+        unknown = [k for k, _ in self.settings if k not in HYPER_PATHS]
+        if unknown:
+            raise ValueError(f"settings: got {unknown[0]!r}; expected one of {', '.join(HYPER)}")
+
+    @staticmethod
+    def make(algo: str, lr: float, seed: int, **settings: float) -> "Run":
+        """Run(algo, lr, seed) with grid values given by name."""
+        order = {k: i for i, k in enumerate(HYPER)}
+        items = sorted(((k, float(v)) for k, v in settings.items()), key=lambda kv: order.get(kv[0], -1))
+        return Run(algo=algo, lr=float(lr), seed=int(seed), settings=tuple(items))
+
+    @staticmethod
+    def from_dict(d: dict) -> "Run":
+        """From a config.json / runs.json record ({algo, lr, seed} and any HYPER names)."""
+        return Run.make(d["algo"], d["lr"], d["seed"], **{k: d[k] for k in HYPER if k in d})
+
+    def to_dict(self) -> dict:
+        """{algo, lr, NAME..., seed}: the record config.json holds."""
+        return {"algo": self.algo, "lr": self.lr, **dict(self.settings), "seed": self.seed}
+
+    @property
+    def setting(self) -> dict[str, float]:
+        """The grid values of this run by name."""
+        return dict(self.settings)
+
+    def hyper(self, cfg: TrainConfig) -> dict[str, float]:
+        """This run's value of every HYPER name: its setting's where set, else cfg's."""
+        return {k: float(self.setting.get(k, fields.get(cfg, path))) for k, path in HYPER_PATHS.items()}
+
+
+def as_runs(runs) -> list[Run]:
+    """Runs from Run objects or their dicts."""
+    return [r if isinstance(r, Run) else Run.from_dict(r) for r in runs]
+
+
+def config_of(cfg: TrainConfig, run: Run | dict) -> TrainConfig:
+    """The static configuration one run was trained with: cfg with the run's grid values in place
+    of its own (Python floats; what evaluation and export of that run use)."""
+    run = run if isinstance(run, Run) else Run.from_dict(run)
+    for name, value in run.settings:
+        cfg = fields.replace(cfg, HYPER_PATHS[name], float(value))
+    return cfg
+
+
+def traced_names(runs: list[Run]) -> tuple[str, ...]:
+    """The HYPER names some run sets: what a program over these runs traces."""
+    return tuple(k for k in HYPER if any(k in r.setting for r in runs))
+
+
+def hyper_batch(cfg: TrainConfig, runs: list[Run]) -> Hyper:
+    """The stacked Hyper of `runs` (float32, leading run axis): kappa, w_baseline, and the names
+    some run sets (each run's value, or cfg's where it sets none); None for the others, so a
+    training without a grid compiles its scalars as constants, exactly as before."""
+    names = traced_names(runs)
+    values = [r.hyper(cfg) for r in runs]
+    return Hyper(kappa=jnp.asarray([r.lr for r in runs], jnp.float32),
+                 w_baseline=jnp.asarray([ALGOS[r.algo] for r in runs], jnp.float32),
+                 **{k: jnp.asarray([v[k] for v in values], jnp.float32) for k in names})
+
+
+def validate(cfg: TrainConfig) -> None:
+    """The checks across fields that a field's domain cannot express, with the one-line messages
+    `NAME: got VALUE; expected WHAT` (the CLI prefixes the flag's dashes)."""
+    if cfg.eval_every % cfg.chunk and cfg.eval_every < cfg.episodes:
+        raise ValueError(f"eval_every: got {cfg.eval_every!r}; expected a multiple of chunk ({cfg.chunk}), or 0")
+    if cfg.stop_return == "eval":
+        if not cfg.eval_every:
+            raise ValueError("eval_every: got 0; expected a positive number of episodes with stop_return eval")
+        for name, n in (("window", cfg.stop.window), ("patience", cfg.stop.patience)):
+            if n % cfg.eval_every:
+                raise ValueError(f"{name}: got {n!r}; expected a multiple of eval_every ({cfg.eval_every}) "
+                                 "with stop_return eval")
+
