@@ -22,7 +22,8 @@ import pathlib
 import jax
 import numpy as np
 
-from aerojax import compensators, env, evaluate, export, rundir, run, sweep, train
+from aerojax import evaluate, export, rundir, run, session, sweep, train
+from aerojax import grid as grid_mod
 from aerojax.evaluate import EvalConfig  # noqa: F401 (re-exported)
 from aerojax.run import Run, TrainConfig  # noqa: F401 (re-exported)
 
@@ -33,23 +34,24 @@ def runs(algos=("baseline",), lrs=(1e-4,), seeds: int = 1, grid: dict | None = N
     for name in grid or {}:
         if name not in run.HYPER:
             raise ValueError(f"grid: got {name!r}; expected one of {', '.join(run.HYPER)}")
-    settings = sweep.factorial(grid) if grid else None
-    return [Run.from_dict(d) for d in sweep.grid(list(algos), list(lrs), seeds, seed0, settings)]
+    settings = grid_mod.factorial(grid) if grid else None
+    return [Run.from_dict(d) for d in grid_mod.grid(list(algos), list(lrs), seeds, seed0, settings)]
 
 
 def train(cfg: TrainConfig, runs_: list[Run], out=None, *, devices: int | None = None,
-          progress: bool = True) -> list[dict]:
-    """Train `runs_` under `cfg` as one sharded program (sweep.run) until every run has stopped;
-    with `out`, the run directory is written there (rundir). Returns the run summaries (runs.json).
-    devices: how many of JAX's devices to shard over (default: all, at most one per run)."""
+          progress: bool = True, log=None) -> list[dict]:
+    """Train `runs_` under `cfg` as one sharded program until every run has stopped; with `out`
+    the run directory is written there (session.train: validation, the group size, summary.csv),
+    without it nothing is written. Returns the run summaries (runs.json records). devices: how
+    many of JAX's devices to shard over (default: all, at most one per run); log: where the
+    progress messages go (default: nowhere; the progress line is `progress`)."""
     cfg = cfg if cfg.chunk <= cfg.episodes else dataclasses.replace(cfg, chunk=cfg.episodes)
-    run.validate(cfg)
     n = devices or min(len(jax.devices()), len(runs_))
-    if out is not None:
-        pathlib.Path(out).mkdir(parents=True, exist_ok=True)
-    _, _, summ = sweep.run(cfg, [r.to_dict() for r in runs_], n, out,
-                           host=sweep.HostConfig(progress=progress, devices=n))
-    return summ
+    host = sweep.HostConfig(progress=progress, devices=n)
+    if out is None:
+        run.validate(cfg)
+        return sweep.run(cfg, runs_, n, None, host=host)[2]
+    return session.train(cfg, runs_, out, host=host, log=log or (lambda line: None))
 
 
 def history(out) -> dict[str, np.ndarray]:
@@ -60,7 +62,7 @@ def history(out) -> dict[str, np.ndarray]:
 
 def evaluations(out) -> dict[str, np.ndarray]:
     """The periodic deterministic evaluations as columns: run, episode and train.EVAL_OUTPUTS."""
-    h = np.load(pathlib.Path(out) / "history.npz")
+    h = rundir.read_history(pathlib.Path(out))
     ep = h["eval_episode"]
     n = h[train.EVAL_OUTPUTS[0]].shape[0]
     cols = {"run": np.repeat(np.arange(n), len(ep)), "episode": np.tile(ep, n)}
@@ -79,12 +81,9 @@ def evaluate_checkpoint(out, index: int | None = None, controllers=("fl", "fl_rl
     came from)."""
     base = EvalConfig() if cfg is None else cfg
     ecfg = dataclasses.replace(base, **overrides) if overrides else base
-    policy = evaluate.checkpoint_policy(out, index)
     explicit = {p for p in evaluate.ENV_PATHS if p.split(".")[0] in overrides}
-    env_cfg, source = evaluate.environment(ecfg, policy.config, explicit)
-    params = env.build(env_cfg)
-    ctrl, _ = compensators.build(controllers, params, (policy.mean_fn, policy.params))
-    return evaluate.evaluate(ecfg, ctrl, params), source
+    ev = evaluate.run_evaluation(ecfg, controllers, out, index, explicit)
+    return ev.results, ev.environment
 
 
 def export_policy(out, path, index: int | None = None, v_max: float | None = None) -> pathlib.Path:

@@ -61,9 +61,10 @@ def machine_key(cfg: train.TrainConfig, devices: int) -> str:
             f"hidden {'x'.join(map(str, cfg.net.hidden))} | steps {cfg.spec.steps}x{cfg.spec.substeps}")
 
 
-def needed(runs: list[dict], devices: int) -> bool:
-    """Whether the group can matter: some algorithm has more than min(CANDIDATES) runs per device."""
-    per_algo = [sum(r["algo"] == a for r in runs) for a in train.ALGOS]
+def needed(runs: list, devices: int) -> bool:
+    """Whether the group can matter: some algorithm has more than min(CANDIDATES) runs per device
+    (runs: run.Run or their dicts)."""
+    per_algo = [sum(r.algo == a for r in train.run.as_runs(runs)) for a in train.ALGOS]
     return max(per_algo) > devices * min(CANDIDATES)
 
 

@@ -60,7 +60,7 @@ ENV = {"coordinator": ("AEROJAX_COORDINATOR",), "num_processes": ("AEROJAX_NUM_P
        "process_id": ("AEROJAX_PROCESS_ID", "SLURM_PROCID")}
 """Environment variables read when a flag is absent, first found wins (Slurm's task count and rank
 for the process count and id; the coordinator address is always the user's, see README)."""
-DONE = "done.json"
+DONE = rundir.DONE
 
 
 class DistributedError(Exception):
@@ -149,8 +149,9 @@ def balanced(runs: list[dict], processes: int) -> list[list[int]]:
     so every process trains the same mix of the expensive REINFORCE-with-baseline
     runs and the cheap REINFORCE ones. DistributedError when a process would get no run."""
     parts, turn = [[] for _ in range(processes)], 0
-    for algo in dict.fromkeys(r["algo"] for r in runs):
-        members = [i for i, r in enumerate(runs) if r["algo"] == algo]
+    runs = train.run.as_runs(runs)
+    for algo in dict.fromkeys(r.algo for r in runs):
+        members = [i for i, r in enumerate(runs) if r.algo == algo]
         for j, share in enumerate(np.array_split(np.array(members, int), processes)):
             parts[(j + turn) % processes] += share.tolist()
         turn += len(members) % processes  # the next algorithm's larger shares go to the others
@@ -240,21 +241,7 @@ def finish() -> None:
     jax.distributed.shutdown()
 
 
-def part_dir(out: pathlib.Path, process: int) -> pathlib.Path:
-    """Process `process`'s own run directory inside the sweep's."""
-    return pathlib.Path(out) / f"process-{process}"
-
-
-def mark_done(part: pathlib.Path) -> None:
-    """The part has finished training (written after its final outputs)."""
-    tmp = part / (DONE + ".tmp")
-    tmp.write_text(json.dumps({"finished": time.strftime("%Y-%m-%dT%H:%M:%S")}))
-    tmp.replace(part / DONE)
-
-
-def pending(out: pathlib.Path, processes: int) -> list[int]:
-    """The processes whose part has not finished."""
-    return [p for p in range(processes) if not (part_dir(out, p) / DONE).is_file()]
+part_dir, mark_done, pending = rundir.part_dir, rundir.mark_done, rundir.pending  # the run directory's files
 
 
 def merge(out: pathlib.Path) -> list[dict]:
@@ -264,7 +251,7 @@ def merge(out: pathlib.Path) -> list[dict]:
     summaries."""
     out = pathlib.Path(out)
     cfg, runs, devices, every = rundir.read_config(out)
-    layout = json.loads((out / "config.json").read_text())["processes"]
+    layout = rundir.read_layout(out)
     parts = []
     for p in range(layout["num_processes"]):
         d = part_dir(out, p)

@@ -51,16 +51,16 @@ def response(results: dict[str, dict[str, np.ndarray]], path, title: str = "") -
     plt.close(fig)
 
 
-def _groups(runs: list[dict]) -> dict[tuple, list[int]]:
-    """Run indices per setting: (algo, lr, the run's other hyperparameters as sorted pairs)."""
+def _groups(runs: list) -> dict[tuple, list[int]]:
+    """Run indices per setting: (algo, lr, the run's grid values as sorted pairs); runs are
+    run.Run (algo, lr, settings)."""
     groups: dict[tuple, list[int]] = {}
     for i, r in enumerate(runs):
-        extra = tuple(sorted((k, v) for k, v in r.items() if k not in ("algo", "lr", "seed")))
-        groups.setdefault((r["algo"], r["lr"], extra), []).append(i)
+        groups.setdefault((r.algo, r.lr, tuple(sorted(r.settings))), []).append(i)
     return groups
 
 
-def _style(runs: list[dict], groups: dict, key: tuple) -> tuple[str, object]:
+def _style(runs: list, groups: dict, key: tuple) -> tuple[str, object]:
     """(label, colour) of a setting: coloured by learning rate, or by setting in a grid."""
     algo, lr, extra = key
     cmap = plt.get_cmap("viridis")
@@ -69,7 +69,7 @@ def _style(runs: list[dict], groups: dict, key: tuple) -> tuple[str, object]:
     if any(k[2] for k in groups):
         keys = sorted(groups)
         return label, cmap(keys.index(key) / max(len(keys) - 1, 1) * 0.85)
-    lrs = sorted({r["lr"] for r in runs}, reverse=True)
+    lrs = sorted({r.lr for r in runs}, reverse=True)
     return label, cmap(lrs.index(lr) / max(len(lrs) - 1, 1) * 0.85)
 
 

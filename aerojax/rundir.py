@@ -1,17 +1,23 @@
-"""The training output directory: the one module that knows its files and their formats.
+"""The training output directory: the one module that reads or writes its files.
 
-| file | written | content |
+| file | written by | content |
 |---|---|---|
-| config.json | at the start | TrainConfig, the runs ({algo, lr, seed}), devices, checkpoint_every, jax version |
-| state.npz | every checkpoint, at the end | complete training state + history + next chunk (--resume) |
-| metrics.csv | after every chunk (appended) | run, algo, lr, seed, episode and train.OUTPUTS: one row per trained episode, chunk by chunk |
-| returns.npy, history.npz | at the end | per-episode outputs (runs, episodes), NaN after a run stopped; history.npz also `eval_episode` and the periodic evaluations `eval_*` (runs, evaluations) |
-| runs.json | at the end | one summary per run (`summaries`) |
-| params.npz | at the end | every run's final actor and critic parameters |
-| returns.png, eval.png | at the end | the Fig. 3 analogue; the periodic evaluation's steady RMSE |
+| config.json | Writer.start (write_config) | the run description: TrainConfig, the runs (run.Run.to_dict), devices, checkpoint_every, jax version, the multi-process layout |
+| state.npz | Writer (checkpoints, interrupt, end): save_state | complete training state + history + next chunk (--resume); load_state checks it leaf by leaf |
+| metrics.csv | Writer.chunk (append), Writer.start on resume (rewrite) | run, algo, lr, seed, episode and train.OUTPUTS: one row per trained episode |
+| returns.npy, history.npz | Writer.finish (write_outputs) | per-episode outputs (runs, episodes), NaN after a run stopped; history.npz also `eval_episode` and the periodic evaluations `eval_*` |
+| runs.json | Writer.finish | one summary per run (`summaries`) |
+| params.npz | Writer.finish | every run's final actor and critic parameters (load_params) |
+| returns.png, eval.png | Writer.finish | the Fig. 3 analogue; the periodic evaluation's steady RMSE |
+| summary.csv | write_summary_csv | the settings table (settings_table), ranked |
+| programs.json | write_programs | a grid over static values: each program's values and sub-directory |
+| process-I/ | part_dir | process I's own run directory in a multi-process sweep (the same files) |
+| process-I/done.json | mark_done / pending | the part has finished |
 
-The training loop (aerojax.sweep) and the entry points (aerojax.cli) write and read a directory
-only through these functions; aerojax.evaluate reads a trained policy with `load_params`.
+The training loop (aerojax.sweep.loop) knows no file: it reports to recorders, and `Writer` is the
+recorder of a run directory. Everything else (the command lines, evaluation, export, the
+experiments) reads a directory through these functions: `read_description` for the run
+description, `read_layout` for the multi-process layout.
 """
 
 from __future__ import annotations
@@ -19,7 +25,9 @@ from __future__ import annotations
 import csv
 import functools
 import json
+import math
 import pathlib
+import time
 
 import jax
 import numpy as np
@@ -34,7 +42,7 @@ def write_config(out: pathlib.Path, cfg: train.TrainConfig, runs: list[dict], de
     """config.json: everything needed to resume or reproduce the training; `padded`: the run
     axis's size when it is not train.padded_size(runs, devices) (a process's part of a
     multi-process sweep, aerojax.distributed); `processes`: the multi-process layout."""
-    doc = {"train": configio.to_dict(cfg), "runs": runs, "devices": devices,
+    doc = {"train": configio.to_dict(cfg), "runs": [r.to_dict() for r in train.run.as_runs(runs)], "devices": devices,
            "checkpoint_every": checkpoint_every, "jax": jax.__version__}
     if padded is not None:
         doc["padded"] = padded
@@ -55,6 +63,61 @@ def read_description(out: pathlib.Path) -> tuple[train.TrainConfig, list[train.R
     run.Run); ValueError/KeyError/TypeError on an unreadable file."""
     cfg, runs, _, _ = read_config(out)
     return cfg, [train.Run.from_dict(r) for r in runs]
+
+
+def read_layout(out: pathlib.Path) -> dict | None:
+    """config.json's multi-process layout (`processes`: num_processes, local_devices, parts), None
+    for a single-process training or an unreadable file."""
+    try:
+        return json.loads((pathlib.Path(out) / "config.json").read_text()).get("processes")
+    except (OSError, ValueError):
+        return None
+
+
+DONE = "done.json"
+"""In a process's part of a multi-process sweep: written when the part has finished training."""
+
+
+def part_dir(out: pathlib.Path, process: int) -> pathlib.Path:
+    """Process `process`'s own run directory inside the sweep's."""
+    return pathlib.Path(out) / f"process-{process}"
+
+
+def mark_done(part: pathlib.Path) -> None:
+    """The part has finished training (written after its final outputs)."""
+    tmp = part / (DONE + ".tmp")
+    tmp.write_text(json.dumps({"finished": time.strftime("%Y-%m-%dT%H:%M:%S")}))
+    tmp.replace(part / DONE)
+
+
+def pending(out: pathlib.Path, processes: int) -> list[int]:
+    """The processes whose part has not finished."""
+    return [p for p in range(processes) if not (part_dir(out, p) / DONE).is_file()]
+
+
+STATIC_FILE = "programs.json"
+"""In the output directory of a grid over run.STATIC: the sub-directory and values of each program."""
+
+
+def write_programs(top, programs: list[dict], runs: list) -> None:
+    """programs.json in the top directory `top` (created if needed): every program's static values
+    and the runs (their config.json records)."""
+    top = pathlib.Path(top)
+    top.mkdir(parents=True, exist_ok=True)
+    doc = {"programs": programs, "runs": [r.to_dict() for r in train.run.as_runs(runs)]}
+    (top / STATIC_FILE).write_text(json.dumps(doc, indent=1))
+
+
+def read_programs(top) -> tuple[list[dict], list[dict]]:
+    """(the static values of every program, the runs) from programs.json; OSError, ValueError or
+    KeyError on a missing or unreadable file."""
+    doc = json.loads((pathlib.Path(top) / STATIC_FILE).read_text())
+    return doc["programs"], doc["runs"]
+
+
+def is_programs_dir(top) -> bool:
+    """Whether `top` is the output directory of a grid over static values."""
+    return (pathlib.Path(top) / STATIC_FILE).is_file()
 
 
 def read_padded(out: pathlib.Path) -> int | None:
@@ -93,6 +156,7 @@ def summaries(runs: list[dict], state: train.TrainState, history: np.ndarray,
     """runs.json: per run its settings, episodes done, stop episode and reason, the mean return
     and steady RMSE of its last 100 trained episodes (None if it trained none), the last periodic
     evaluation's steady RMSE (None without evaluations), `non_finite`."""
+    runs = train.run.as_runs(runs)
     reason = np.asarray(state.reason)[: len(runs)]
     stop_ep = np.asarray(state.stop.stop_episode)[: len(runs)]
     done = np.asarray(state.stop.n)[: len(runs)]
@@ -102,8 +166,7 @@ def summaries(runs: list[dict], state: train.TrainState, history: np.ndarray,
         ok = np.isfinite(ret)
         last = ret[ok][-100:]
         out.append({
-            "index": i, "algo": r["algo"], "lr": r["lr"], "seed": r["seed"],
-            **{k: r[k] for k in train.HYPER if k in r},
+            "index": i, "algo": r.algo, "lr": r.lr, "seed": r.seed, **r.setting,
             "episodes": int(done[i]),
             "stop_episode": int(stop_ep[i]) if reason[i] != train.RUNNING else None,
             "stop_reason": train.REASONS[int(reason[i])],
@@ -113,6 +176,49 @@ def summaries(runs: list[dict], state: train.TrainState, history: np.ndarray,
             "non_finite": bool(reason[i] == train.DIVERGED),
         })
     return out
+
+
+class Writer:
+    """The recorder of a run directory (aerojax.sweep.run calls it; the loop knows no file):
+    config.json at the start (metrics.csv emptied, or on resume rewritten to the checkpoint's
+    episodes), metrics.csv after every chunk, the complete state every `checkpoint_every`
+    episodes (rounded up to whole chunks; 0: only at the end) and when interrupted, and at the end
+    the state and every output file (write_outputs; `summaries` holds runs.json's records)."""
+
+    def __init__(self, out: pathlib.Path, cfg: train.TrainConfig, runs: list[dict], devices: int,
+                 checkpoint_every: int, padded: int | None = None, processes: dict | None = None):
+        self.out, self.cfg, self.runs = pathlib.Path(out), cfg, runs
+        self.devices, self.every, self.padded, self.processes = devices, checkpoint_every, padded, processes
+        self.ckpt_chunks = max(1, math.ceil(checkpoint_every / cfg.chunk)) if checkpoint_every else 0
+        self.summaries: list[dict] = []
+
+    def start(self, state, prog, resume: bool = False) -> None:
+        """A fresh training: config.json, no metrics.csv; a resumed one: metrics.csv as the
+        uninterrupted training would have written it up to the checkpoint."""
+        if resume:
+            rewrite_metrics_csv(self.out, self.runs, prog.history,
+                                min(prog.next_chunk * self.cfg.chunk, self.cfg.episodes), self.cfg.chunk)
+            return
+        self.out.mkdir(parents=True, exist_ok=True)
+        write_config(self.out, self.cfg, self.runs, self.devices, self.every, self.padded, self.processes)
+        (self.out / "metrics.csv").unlink(missing_ok=True)
+
+    def chunk(self, e0: int, outs: np.ndarray, state, prog) -> None:
+        """metrics.csv rows of the chunk; a checkpoint when one is due and some run still trains."""
+        append_metrics_csv(self.out, self.runs, e0, outs)
+        running = int((np.asarray(state.reason)[: len(self.runs)] == train.RUNNING).sum())
+        if self.ckpt_chunks and prog.next_chunk % self.ckpt_chunks == 0 and running:
+            save_state(self.out, state, prog.history, prog.evals, prog.next_chunk)
+
+    def interrupted(self, state, prog) -> None:
+        """Save the state (the training continues with --resume)."""
+        save_state(self.out, state, prog.history, prog.evals, prog.next_chunk)
+
+    def finish(self, state, prog) -> None:
+        """The state and every output file."""
+        save_state(self.out, state, prog.history, prog.evals, prog.next_chunk)
+        self.summaries = write_outputs(self.out, self.runs, state, prog.history, prog.evals,
+                                       train.eval_episodes(self.cfg))
 
 
 def _last_eval(evals: np.ndarray | None, i: int) -> float | None:
@@ -137,9 +243,9 @@ def write_outputs(out: pathlib.Path, runs: list[dict], state: train.TrainState, 
     params = jax.tree.map(lambda x: np.asarray(x)[: len(runs)], state.params)
     checkpoint.save_tree(out / "params.npz", params)
     if figure:
-        plots.returns_figure(history[:, :, 0], runs, out / "returns.png")
+        plots.returns_figure(history[:, :, 0], train.run.as_runs(runs), out / "returns.png")
         if evals.shape[1]:
-            plots.eval_figure(ev["eval_episode"], ev["eval_steady_rmse"], runs, out / "eval.png")
+            plots.eval_figure(ev["eval_episode"], ev["eval_steady_rmse"], train.run.as_runs(runs), out / "eval.png")
     return summ
 
 
@@ -193,11 +299,11 @@ def write_summary_csv(out: pathlib.Path, rows: list[dict], extra: tuple[str, ...
         w.writerows([[value_text(row[c]) for c in (*extra, *SUMMARY_COLUMNS)] for row in rows])
 
 
-def _csv_rows(runs: list[dict], e0: int, outs: np.ndarray):
-    for i, r in enumerate(runs):
+def _csv_rows(runs: list, e0: int, outs: np.ndarray):
+    for i, r in enumerate(train.run.as_runs(runs)):
         for j in range(outs.shape[1]):
             if np.isfinite(outs[i, j, 0]):
-                yield [i, r["algo"], repr(r["lr"]), r["seed"], e0 + j + 1, *(repr(float(v)) for v in outs[i, j])]
+                yield [i, r.algo, repr(r.lr), r.seed, e0 + j + 1, *(repr(float(v)) for v in outs[i, j])]
 
 
 def append_metrics_csv(out: pathlib.Path, runs: list[dict], e0: int, outs: np.ndarray) -> None:
@@ -225,6 +331,13 @@ def rewrite_metrics_csv(out: pathlib.Path, runs: list[dict], history: np.ndarray
         for e0 in range(0, episodes, chunk):
             w.writerows(_csv_rows(runs, e0, history[:, e0:min(e0 + chunk, episodes)]))
     tmp.replace(path)
+
+
+def read_history(out: pathlib.Path) -> dict[str, np.ndarray]:
+    """history.npz: the per-episode outputs (runs, episodes) by name of train.OUTPUTS, `eval_episode`
+    and the periodic evaluations (runs, evaluations) by name of train.EVAL_OUTPUTS."""
+    with np.load(pathlib.Path(out) / "history.npz") as f:
+        return dict(f)
 
 
 def read_metrics_csv(out: pathlib.Path) -> dict[str, np.ndarray]:

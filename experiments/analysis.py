@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 import collapse  # noqa: E402  (experiments/collapse.py)
 import controllers  # noqa: E402
 import robustness  # noqa: E402
-from aerojax import curves, evaluate, metrics, plots, rundir, stopping, train  # noqa: E402
+from aerojax import curves, evaluate, metrics, plots, run, rundir, stopping, train  # noqa: E402
 
 LRS = (1e-3, 1e-4, 1e-5)
 ALGOS = ("baseline", "reinforce")
@@ -210,8 +210,9 @@ def analyse(runs_dir: pathlib.Path, results: pathlib.Path, seeds: int) -> dict:
                                                  "critic_time", "value_scale")}
     full = t["full"]
     for name in ("paper", "full"):
-        plots.returns_figure(t[name]["h"]["return"], t[name]["runs"], results / f"fig3_{name}.png")
-    plots.eval_figure(full["h"]["eval_episode"], full["h"]["eval_steady_rmse"], full["runs"], results / "eval_full.png")
+        plots.returns_figure(t[name]["h"]["return"], run.as_runs(t[name]["runs"]), results / f"fig3_{name}.png")
+    plots.eval_figure(full["h"]["eval_episode"], full["h"]["eval_steady_rmse"], run.as_runs(full["runs"]),
+                      results / "eval_full.png")
     studies = {"spec (slope 1)": full, "critic_time": t["critic_time"], "value_scale 1000": t["value_scale"],
                "slope 3": t["slope3"], "slope 10": t["slope10"]}
     lrs_of = {"spec (slope 1)": LRS, "critic_time": (1e-3, 1e-4), "value_scale 1000": (1e-3, 1e-4),

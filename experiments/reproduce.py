@@ -76,13 +76,11 @@ def complete(out: pathlib.Path, args: list[str]) -> bool:
     """out holds a finished training with exactly the configuration of `args`."""
     if not ((out / "runs.json").is_file() and (out / "wall_s.txt").is_file() and (out / "config.json").is_file()):
         return False
-    from aerojax import configio, train as train_mod
+    from aerojax import configio, rundir, train as train_mod
 
-    have = json.loads((out / "config.json").read_text())
+    cfg, runs, _, _ = rundir.read_config(out)
     want = wanted_config(args)
-    same = configio.from_dict(train_mod.TrainConfig, have["train"]) == configio.from_dict(train_mod.TrainConfig,
-                                                                                          want["train"])
-    return same and have["runs"] == want["runs"]
+    return cfg == configio.from_dict(train_mod.TrainConfig, want["train"]) and runs == want["runs"]
 
 
 def train(name: str, reuse: bool) -> float:

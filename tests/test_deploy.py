@@ -51,6 +51,18 @@ def test_numpy_controller_equals_the_jax_controller_over_an_episode(tmp_path, v_
         assert np.max(np.abs(mine)) == pytest.approx(v_max)
 
 
+def test_the_numpy_mean_is_the_one_forward_pass_for_any_bound_slope_and_scaling(tmp_path):
+    """deploy's NumPy mirror of the actor = networks.actor_forward (the forward pass of training,
+    the rollout trace and export), with a non-default bound, slope and input scaling."""
+    cfg = train.TrainConfig(net=networks.NetConfig(mean_bound=4.0, mean_slope=3.0, obs_scale=(1.0, 2.0, 0.5, 3.0)))
+    actor = _actor()
+    obs = 2.0 * np.asarray(jax.random.normal(jax.random.PRNGKey(5), (200, 4)))
+    pol = deploy.load(_policy_file(tmp_path, actor, cfg))
+    mu = np.asarray(networks.actor_forward(cfg.net, actor, jnp.asarray(obs, jnp.float32))[0])
+    np.testing.assert_allclose(pol.d_hat(obs), mu, rtol=1e-5, atol=1e-6)
+    assert np.max(np.abs(mu)) > 2.0 and np.max(np.abs(mu)) <= 4.0  # the bound acts
+
+
 def test_numpy_closed_loop_reproduces_the_evaluation(tmp_path):
     actor = _actor()
     ctrl = deploy.Controller(deploy.load(_policy_file(tmp_path, actor)))

@@ -89,3 +89,21 @@ def test_the_readme_python_example_runs(tmp_path, monkeypatch):
     assert set(res) == {"fl", "fl_rl"} and len(res["fl"]["rmse_steady"]) == 20
     assert source["plant"]["from"] == "checkpoint"
     assert deploy.load(tmp_path / "runs" / "nb" / "policy.npz").meta["source"]["gamma"] in (0.99, 0.999)
+
+
+def test_the_run_description_round_trips_and_hyper_names_every_traced_scalar():
+    """Hyper's fields are kappa, w_baseline and exactly run.HYPER; a Run survives its config.json
+    record; resolve leaves no None and reads the constants from the configuration."""
+    import dataclasses
+
+    assert [f.name for f in dataclasses.fields(run.Hyper)] == ["kappa", "w_baseline", *run.HYPER]
+    r = run.Run.make("reinforce", 1e-3, 4, mean_bound=5.0, gamma=0.99)
+    assert run.Run.from_dict(json.loads(json.dumps(r.to_dict()))) == r
+    assert r.settings == (("gamma", 0.99), ("mean_bound", 5.0))  # in HYPER's order
+    with pytest.raises(ValueError, match="^settings: got 'gama'"):
+        run.Run.make("baseline", 1e-3, 0, gama=0.9)
+    with pytest.raises(ValueError, match="^algo: got 'ppo'"):
+        run.Run("ppo", 1e-3, 0)
+    h = run.resolve(run.TrainConfig(gamma=0.95), run.Hyper(kappa=1e-3, w_baseline=1.0, lam=2.0))
+    assert (h.gamma, h.lam, h.delta) == (0.95, 2.0, run.TrainConfig().stop.delta)
+    assert all(getattr(h, k) is not None for k in run.HYPER)

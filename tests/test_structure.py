@@ -3,6 +3,8 @@
 import ast
 import dataclasses
 import pathlib
+import subprocess
+import sys
 
 import pytest
 
@@ -97,13 +99,44 @@ def test_no_function_level_imports_except_the_lazy_optional_ones():
     assert lazy <= LAZY_ALLOWED, lazy - LAZY_ALLOWED
 
 
+def _is_cli(m: str) -> bool:
+    return m == "aerojax.cli" or m.startswith("aerojax.cli.")
+
+
 def test_library_modules_never_import_the_entry_points():
     graph = _graph()
+    assert {"aerojax.cli", "aerojax.cli.flags", "aerojax.cli.training", "aerojax.cli.evaluation"} <= set(graph)
     for m, deps in graph.items():
-        if m.endswith("__main__") or m == "aerojax.cli":
+        if m.endswith("__main__") or _is_cli(m):
             continue
-        assert "aerojax.cli" not in deps and not any(d.endswith("__main__") for d in deps), (m, deps)
-    assert graph["aerojax.train.__main__"] == {"aerojax.cli"}
+        assert not any(_is_cli(d) or d.endswith("__main__") for d in deps), (m, deps)
+    for cmd in ("train", "sweep", "evaluate", "export"):
+        assert graph[f"aerojax.{cmd}.__main__"] == {"aerojax.cli"}
+    assert graph["aerojax.__main__"] == set()  # the list of commands imports nothing heavy
+
+
+def test_only_the_command_lines_parse_flags():
+    """The library (grid, session, programs, processes, ...) is called without argparse."""
+    parsing = {m for m, p in FILES.items() for i, _ in _imports(p, m) if i == "argparse"}
+    assert {m for m in parsing if not _is_cli(m)} <= {"aerojax.launch", "aerojax.deploy"}, parsing
+
+
+def test_python_m_aerojax_lists_the_commands():
+    res = subprocess.run([sys.executable, "-m", "aerojax"], capture_output=True, text=True, timeout=60,
+                         cwd=ROOT.parent)
+    assert res.returncode == 0, res.stderr
+    for cmd in ("train", "sweep", "evaluate", "export", "deploy", "launch"):
+        line = next(line for line in res.stdout.splitlines() if line.split()[:1] == [cmd])
+        assert f"python -m aerojax.{cmd} --help" in line, line
+        assert (ROOT / cmd / "__main__.py").is_file() or (ROOT / f"{cmd}.py").is_file()
+
+
+MAX_LINES = 400
+
+
+def test_no_module_is_longer_than_400_lines():
+    long = {m: n for m, p in FILES.items() if (n := len(p.read_text().splitlines())) > MAX_LINES}
+    assert not long, long
 
 
 def test_data_flows_one_way_through_the_core():

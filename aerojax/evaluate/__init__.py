@@ -313,3 +313,31 @@ def load_policy(train_dir, index: int | None = None) -> tuple[MeanFn, object, di
     """(mean_fn, actor params, run summary) of checkpoint_policy."""
     p = checkpoint_policy(train_dir, index)
     return p.mean_fn, p.params, p.info
+
+
+@dataclasses.dataclass(frozen=True)
+class Evaluation:
+    """What `run_evaluation` did: the results per controller (as `evaluate` gives them), where each
+    environment value came from (`environment`), the classical designs (`designs`), the
+    environment (`params`) and the checkpoint's Policy (None without one)."""
+
+    results: dict
+    environment: dict
+    designs: dict
+    params: env.EnvParams
+    policy: Policy | None
+
+
+def run_evaluation(cfg: EvalConfig, names, checkpoint=None, index: int | None = None,
+                   explicit=None) -> Evaluation:
+    """The evaluation `python -m aerojax.evaluate` runs: the controllers `names` (compensators.NAMES)
+    on the conditions of cfg, in the environment of run `index` of the run directory `checkpoint`
+    (default: best_run) when given, with the ENV_PATHS in `explicit` taken from cfg instead
+    (default: those where cfg differs from EvalConfig()). ValueError or
+    checkpoint.CheckpointError when the checkpoint cannot be read."""
+    policy = None if checkpoint is None else checkpoint_policy(checkpoint, index)
+    env_cfg, source = environment(cfg, None if policy is None else policy.config, explicit)
+    params = env.build(env_cfg)
+    controllers, designs = compensators.build(names, params,
+                                              None if policy is None else (policy.mean_fn, policy.params))
+    return Evaluation(evaluate(cfg, controllers, params), source, designs, params, policy)

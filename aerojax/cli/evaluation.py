@@ -1,0 +1,92 @@
+"""`python -m aerojax.evaluate` and `python -m aerojax.export`: their flags and printing; the work
+is aerojax.evaluate's, aerojax.compensators' and aerojax.export's."""
+
+from __future__ import annotations
+
+import pathlib
+import sys
+
+from aerojax import checkpoint, compensators, configio, evaluate, export, fields, rundir
+from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests, setup_jax,
+                               value_type, writable_dir)
+
+
+def evaluate_main(argv: list[str] | None = None) -> int:
+    """`python -m aerojax.evaluate [--checkpoint DIR [--run I]] [--runs N] [--disturbance] ...`."""
+    p = Parser(prog="python -m aerojax.evaluate", description=evaluate.__doc__.split("\n\n")[0])
+    p.add_argument("--out", default="runs/evaluate", help="output directory (default runs/evaluate)")
+    p.add_argument("--checkpoint", default=None, help="training output directory: add the learned controller, "
+                                                     "in the environment the run was trained in (plant, lambda, "
+                                                     "voltage limit, sensors, timing) unless a flag overrides it")
+    p.add_argument("--run", type=value_type(fields.NONNEG_INT), default=None,
+                   help="which run of the checkpoint (default: the baseline run with the best final return)")
+    p.add_argument("--controller", nargs="+", choices=compensators.NAMES, default=None,
+                   help="controllers to evaluate on the same conditions: fl (feedback linearisation alone), "
+                        "fl_rl (plus the learned compensator of --checkpoint), fl_smc (plus the smooth "
+                        "sliding-mode term), fl_eso (plus the extended state observer's estimate), both of "
+                        "aerojax/baselines.py and designed by their rules for the episode's plant, lambda and "
+                        "control period (default: fl, and fl_rl with --checkpoint)")
+    add_config_flags(p, evaluate.EvalConfig, "eval")
+    args = p.parse_args(argv)
+    given = explicit_dests(p, argv)
+    names = args.controller or (["fl"] + (["fl_rl"] if args.checkpoint is not None else []))
+    try:
+        writable_dir(args.out)
+        if "fl_rl" in names and args.checkpoint is None:
+            raise UsageError("--controller", "fl_rl", "fl_rl together with --checkpoint DIR")
+    except UsageError as err:
+        die(err)
+    cfg = config_from_args(evaluate.EvalConfig, args, "eval")
+    setup_jax(devices=1)
+    explicit = {pth for pth in evaluate.ENV_PATHS if "eval__" + pth.replace(".", "__") in given}
+    try:
+        ev = evaluate.run_evaluation(cfg, names, args.checkpoint, args.run, explicit)
+    except (checkpoint.CheckpointError, ValueError, KeyError, TypeError) as err:
+        die(UsageError("--checkpoint", args.checkpoint, f"a training output directory ({err})"))
+    extra = {} if ev.policy is None else {"checkpoint": str(args.checkpoint), "checkpoint_run": ev.policy.info}
+    extra.update(ev.designs)
+    extra["environment"] = {k: {"value": configio.jsonable(v["value"]), "from": v["from"]}
+                            for k, v in ev.environment.items()}
+    print("environment: " + ", ".join(_source_text(k, v) for k, v in ev.environment.items()
+                                       if not k.startswith("sensor.") or ev.params.sensor is not None), file=sys.stderr)
+    params = ev.params
+    doc = evaluate.write_outputs(args.out, ev.results, cfg, extra)
+    for name in ev.results:
+        m = doc[name]
+        print(f"{name:6s} rmse {m['rmse']:.4f} rad  rmse_steady {m['rmse_steady']:.4f} rad  "
+              f"iae {m['iae']:.3f} rad s  max|e|_steady {m['max_abs_error_steady']:.4f} rad  "
+              f"rms V {m['rms_voltage']:.2f} V  max|V| {m['max_abs_voltage']:.2f} V"
+              + (f"  saturated {100 * m['saturation_fraction']:.1f} % of the time" if params.v_max else ""))
+    print(f"wrote {args.out}/metrics.json, trajectories.npz, response.png")
+    return 0
+
+
+def _source_text(path: str, v: dict) -> str:
+    flag = "--" + path.rsplit(".", 1)[-1].replace("_", "-")
+    where = {"flag": flag, "checkpoint": "checkpoint", "default": "default"}[v["from"]]
+    return f"{path.rsplit('.', 1)[-1]} {rundir.value_text(v['value'])} ({where})"
+
+
+def export_main(argv: list[str] | None = None) -> int:
+    """`python -m aerojax.export --checkpoint DIR [--run I] --out FILE [--v-max V]`."""
+    p = Parser(prog="python -m aerojax.export", description=export.__doc__.split("\n\n")[0])
+    p.add_argument("--checkpoint", required=True, help="training output directory")
+    p.add_argument("--run", type=value_type(fields.NONNEG_INT), default=None,
+                   help="which run (default: the baseline run with the best final return)")
+    p.add_argument("--out", required=True, help="policy file to write (.npz)")
+    p.add_argument("--v-max", type=value_type(fields.POSITIVE), default=None,
+                   help="voltage limit the deployed controller applies, V (default: the training's, none if it had none)")
+    args = p.parse_args(argv)
+    try:
+        writable_dir(str(pathlib.Path(args.out).parent or "."), "--out")
+    except UsageError as err:
+        die(err)
+    setup_jax(devices=1, cache_dir="")
+    try:
+        path, meta = export.from_checkpoint(args.checkpoint, args.out, args.run, args.v_max)
+    except (checkpoint.CheckpointError, ValueError, KeyError, TypeError) as err:
+        die(UsageError("--checkpoint", args.checkpoint, f"a training output directory ({err})"))
+    info = meta["source"]
+    print(f"wrote {path}: run {info.get('index')} ({info.get('algo')}, lr {info.get('lr')}, seed {info.get('seed')}), "
+          f"v_max {meta['v_max']}")
+    return 0

@@ -1,0 +1,167 @@
+"""The flags of every command line, derived from the config dataclasses; one-line errors; the JAX
+set-up that only entry points may do.
+
+One source for every default: a flag's default, help text and valid domain are those of its
+config field (aerojax.fields.param). Nested fields are flattened by their own name
+(`stop.window` is `--window`). Every bad value ends the program before any compilation with exit
+status 2 and one line on stderr: `error: --FLAG: got VALUE; expected WHAT`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import os
+import pathlib
+import re
+import sys
+import uuid
+
+import jax
+
+from aerojax import distributed, evaluate, fields, sweep, train
+
+
+class UsageError(Exception):
+    """A bad flag or config value: `field`, the offending `value` and what is `allowed`."""
+
+    def __init__(self, field: str, value, allowed: str):
+        super().__init__(f"{field}: got {value!r}; expected {allowed}")
+        self.field, self.value, self.allowed = field, value, allowed
+
+
+def die(err: UsageError | str) -> None:
+    """Print one line to stderr and exit with status 2."""
+    print(f"error: {err}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (status 2) instead of usage dumps."""
+
+    def error(self, message: str) -> None:  # noqa: D102
+        message = message.removeprefix("argument ")
+        die(message if ": got " in message else f"{message} (see --help)")
+
+
+def value_type(domain: fields.Domain | None, kind: type = str):
+    """An argparse type: parses `domain.kind` and checks the domain, with the one-line message."""
+    kind = domain.kind if domain is not None else kind
+
+    def parse(text: str):
+        try:
+            x = kind(text)
+        except ValueError:
+            x = None
+        if x is None or (domain is not None and not domain.contains(x)):
+            raise argparse.ArgumentTypeError(f"got {text!r}; expected {domain.describe() if domain else kind.__name__}")
+        return x
+
+    parse.__name__ = domain.describe() if domain else kind.__name__
+    return parse
+
+
+def _flag(path: str, f: dataclasses.Field) -> str:
+    return f.metadata.get("flag") or "--" + path.rsplit(".", 1)[-1].replace("_", "-")
+
+
+def add_config_flags(p: argparse.ArgumentParser, cls, dest: str) -> None:
+    """One flag per documented field of config class `cls` (fields.documented), stored as
+    `dest`__path; defaults, help texts and domains come from the fields."""
+    for path, f in fields.documented(cls):
+        name, meta, default = _flag(path, f), f.metadata, f.default
+        key = f"{dest}__{path.replace('.', '__')}"
+        if isinstance(default, bool):
+            if default:
+                p.add_argument("--no-" + name[2:], dest=key, action="store_false", default=True,
+                               help=f"do not {meta['help'][0].lower()}{meta['help'][1:]}")
+            else:
+                p.add_argument(name, dest=key, action="store_true", default=False, help=meta["help"])
+            continue
+        kw = {"nargs": meta["nargs"]} if "nargs" in meta else {}
+        dom = meta.get("domain")
+        kw["metavar"] = meta.get("metavar") or (
+            "{" + ",".join(dom.choices) + "}" if dom is not None and dom.choices else name[2:].replace("-", "_").upper())
+        kind = type(default[0] if isinstance(default, tuple) else default) if default is not None else str
+        p.add_argument(name, dest=key, type=value_type(dom, kind), default=default,
+                       help=f"{meta['help']}" + ("" if default is None or "default" in meta["help"]
+                                                  or "paper" in meta["help"] else f" (default {default})"), **kw)
+
+
+def config_from_args(cls, args: argparse.Namespace, dest: str):
+    """Rebuild a `cls` instance from the flags of `add_config_flags(p, cls, dest)`."""
+    def build(c, prefix: str):
+        kw = {}
+        for f in dataclasses.fields(c):
+            key = f"{prefix}__{f.name}"
+            if dataclasses.is_dataclass(f.default) and not isinstance(f.default, type):
+                kw[f.name] = build(type(f.default), key)
+            elif hasattr(args, key):
+                v = getattr(args, key)
+                kw[f.name] = tuple(v) if isinstance(v, list) else v
+        return c(**kw)
+
+    return build(cls, dest)
+
+
+def explicit_dests(p: argparse.ArgumentParser, argv: list[str] | None) -> set[str]:
+    """The dests of the flags given explicitly on the command line (parsed again with every default
+    replaced by a sentinel)."""
+    sentinel = object()
+    q = copy.deepcopy(p)
+    for action in q._actions:
+        action.default = sentinel
+    ns = q.parse_args(argv)
+    return {k for k, v in vars(ns).items() if v is not sentinel}
+
+
+def _flags() -> dict[str, str]:
+    return {path.rsplit(".", 1)[-1]: _flag(path, f) for cls in (train.TrainConfig, sweep.HostConfig,
+                                                                distributed.ProcessConfig, evaluate.EvalConfig)
+            for path, f in fields.documented(cls)}
+
+
+def flag_error(err: Exception, names_in_text: bool = False) -> str:
+    """A library's one-line `NAME: got VALUE; expected WHAT` with NAME as its flag (`eval_every`
+    -> `--eval-every`); names_in_text: the field names in WHAT too (the checks across fields)."""
+    name, sep, rest = str(err).partition(": got ")
+    if not sep or not re.fullmatch(r"[a-z_]+", name):
+        return str(err)
+    flags = _flags()
+    if names_in_text:
+        got, sep2, what = rest.partition("; expected ")
+        what = re.sub(r"\b[a-z]+(?:_[a-z]+)+\b|\b[a-z]+(?= \()", lambda m: flags.get(m.group(0), m.group(0)), what)
+        rest = got + sep2 + what
+    return f"{flags.get(name, '--' + name.replace('_', '-'))}: got {rest}"
+
+
+def writable_dir(path: str | os.PathLike, field: str = "--out") -> pathlib.Path:
+    """Create `path` if needed and check that a file can be written there (the probe's name is
+    unique: the processes of one multi-process sweep check the same directory at once)."""
+    p = pathlib.Path(path)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        probe = p / f".write-test-{uuid.uuid4().hex}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise UsageError(field, str(path), f"a writable directory ({exc.strerror})") from None
+    return p
+
+
+def setup_jax(devices: int | None = None, cache_dir: str | None = None) -> None:
+    """Entry-point-only JAX set-up: expose `devices` CPU devices (default: the number of cores)
+    and turn on the persistent compilation cache in `cache_dir` (default
+    $AEROJAX_CACHE or ~/.cache/aerojax/jax; "" disables it). Must run before any JAX work."""
+    n = devices or os.cpu_count() or 1
+    try:
+        jax.config.update("jax_num_cpu_devices", n)
+    except RuntimeError:  # JAX already running in this process (a notebook, a test): keep its devices
+        pass
+    if cache_dir is None:
+        cache_dir = os.environ.get("AEROJAX_CACHE", str(pathlib.Path.home() / ".cache" / "aerojax" / "jax"))
+    if cache_dir:
+        jax.config.update("jax_compilation_cache_dir", cache_dir)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+        jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)

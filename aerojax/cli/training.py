@@ -1,0 +1,289 @@
+"""`python -m aerojax.train` and `python -m aerojax.sweep` (with --grid, --sample, --merge and
+several processes): their flags, their printing, and calls of the library that does the work:
+aerojax.session (one training), aerojax.grid (the runs of a grid), aerojax.programs (a grid over
+compile-time values), aerojax.processes (one process of a multi-process sweep)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import pathlib
+import sys
+
+from aerojax import distributed, fields, grid, processes, programs, rundir, run, session, sweep, train
+from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, flag_error, setup_jax,
+                               value_type, writable_dir)
+
+ALGO_HELP = "baseline = REINFORCE-with-baseline, reinforce = vanilla REINFORCE"
+STATIC_FILE = programs.STATIC_FILE
+
+
+def training_parser(prog: str, description: str, default_out: str) -> Parser:
+    """Flags shared by train and sweep: output, resume, first seed, every TrainConfig field and
+    every HostConfig field."""
+    p = Parser(prog=prog, description=description)
+    p.add_argument("--out", default=default_out, help=f"output directory (default {default_out})")
+    p.add_argument("--resume", default=None, metavar="DIR",
+                   help="continue the training saved in DIR with its saved configuration (training flags are "
+                        "ignored; --no-progress and --tensorboard apply)")
+    p.add_argument("--seed", type=value_type(fields.NONNEG_INT), default=0, help="first seed (default 0)")
+    p.add_argument("--preset", choices=sorted(train.PRESETS), default=None,
+                   help="start from a named set of training values, then apply the other flags: paper = the "
+                        "stopping rule read literally (window 400, patience 400, absolute delta 500 on each "
+                        "episode's G_0)")
+    add_config_flags(p, train.TrainConfig, "train")
+    add_config_flags(p, sweep.HostConfig, "host")
+    add_config_flags(p, distributed.ProcessConfig, "proc")
+    return p
+
+
+def parse_training(p: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
+    """Parse a training parser's flags; with --preset NAME the TrainConfig flags default to the
+    preset's values, so explicit flags still override them."""
+    known, _ = p.parse_known_args(argv)
+    if known.preset is not None:
+        cfg = train.preset(known.preset)
+        p.set_defaults(**{"train__" + path.replace(".", "__"): fields.get(cfg, path)
+                          for path, _f in fields.documented(train.TrainConfig)})
+    return p.parse_args(argv)
+
+
+def training_config(args: argparse.Namespace) -> train.TrainConfig:
+    """TrainConfig from validated flags (the chunk is at most the budget)."""
+    cfg = config_from_args(train.TrainConfig, args, "train")
+    return dataclasses.replace(cfg, chunk=min(cfg.chunk, cfg.episodes))
+
+
+def check_training(host: sweep.HostConfig, outs=(), cfgs=()) -> None:
+    """The checks argparse cannot do, each ending the program with its one-line error: the
+    devices of this machine, writable output directories, the checks across fields (run.validate,
+    printed with the flags' names)."""
+    cores = os.cpu_count() or 1
+    try:
+        if host.devices is not None and host.devices > cores:
+            raise UsageError("--devices", host.devices, f"at most {cores} (the CPU cores of this machine)")
+        for out in outs:
+            writable_dir(out)
+        if host.tensorboard is not None:
+            writable_dir(host.tensorboard, "--tensorboard")
+    except UsageError as err:
+        die(err)
+    for cfg in cfgs:
+        try:
+            run.validate(cfg)
+        except ValueError as err:
+            die(flag_error(err, names_in_text=True))
+
+
+def _resume_checks(path: str) -> tuple[train.TrainConfig, list[dict], int, int]:
+    """The description saved in --resume DIR, checked against this machine and writable."""
+    try:
+        cfg, runs, devices, every = session.resume_description(path)
+        if devices > (os.cpu_count() or 1):
+            raise UsageError("--resume", str(path), f"a run saved with at most {os.cpu_count()} devices")
+        writable_dir(path, "--resume")
+    except (UsageError, ValueError) as err:
+        die(flag_error(err))
+    return cfg, runs, devices, every
+
+
+def _train(cfg, runs, out: pathlib.Path, resume: bool, host: sweep.HostConfig, label: str) -> list[dict]:
+    """One training (session.train) with its printing; KeyboardInterrupt after saving."""
+    if resume:
+        cfg, runs, devices, _ = _resume_checks(str(out))
+    else:
+        devices = session.devices_for(host, runs)
+    setup_jax(devices=max(devices, os.cpu_count() or 1))
+    try:
+        summaries = session.train(None if resume else cfg, None if resume else runs, out, resume=resume, host=host,
+                                  label=label)
+    except ValueError as err:
+        die(flag_error(err))
+    except KeyboardInterrupt:
+        print(f"[{label}] interrupted: state saved; continue with --resume {out}", file=sys.stderr)
+        raise
+    _print_summaries(summaries)
+    rows = rundir.settings_table(summaries, cfg)
+    if len(rows) >= 2:
+        _print_settings(rows)
+    print(f"wrote {out}/config.json, metrics.csv, returns.npy, history.npz, runs.json, params.npz, state.npz, "
+          f"returns.png{', eval.png' if cfg.eval_every else ''}")
+    return summaries
+
+
+def run_training(args: argparse.Namespace, runs: list[dict], label: str, static: dict | None = None) -> int:
+    """Shared body of `aerojax.train` and `aerojax.sweep` after parsing (`static`: the grid's
+    compile-time values with one value, as their flags)."""
+    host = config_from_args(sweep.HostConfig, args, "host")
+    try:
+        pc = distributed.resolve(config_from_args(distributed.ProcessConfig, args, "proc"))
+    except distributed.DistributedError as err:
+        die(str(err))
+    resume = args.resume is not None
+    cfg = None if resume else grid.with_static(training_config(args), static or {})
+    if pc.active:
+        return run_process(args, cfg, runs, label, host, pc)
+    check_training(host, () if resume else (args.out,), () if resume else (cfg,))
+    try:
+        _train(cfg, runs, pathlib.Path(args.resume if resume else args.out), resume, host, label)
+    except KeyboardInterrupt:
+        return 130
+    return 0
+
+
+def run_process(args: argparse.Namespace, cfg, runs: list[dict], label: str, host: sweep.HostConfig,
+                pc: distributed.ProcessConfig) -> int:
+    """One process of a multi-process sweep (aerojax.processes): meet the others, train this
+    process's part of the grid, wait for everyone, and (process 0) merge the outputs."""
+    resume, me = args.resume is not None, pc.process_id
+    out = pathlib.Path(args.resume if resume else args.out)
+    if resume:
+        _resume_checks(args.resume)
+    else:
+        check_training(host, (args.out,), (cfg,))
+    try:
+        plan = processes.plan(cfg, runs, args.resume if resume else args.out, pc, resume=resume, host=host)
+        setup_jax(devices=plan.local)
+        summaries = processes.train_part(plan, pc, host=host, label=label)
+        if summaries is not None:
+            _print_summaries(summaries, plan.parts[me])
+        merged = processes.gather(plan, pc, label=label)
+    except distributed.DistributedError as err:
+        die(str(err))
+    except ValueError as err:
+        die(flag_error(err))
+    except KeyboardInterrupt:
+        print(f"[{label}] process {me} interrupted: state saved; continue every process with --resume {out}",
+              file=sys.stderr)
+        return 130
+    return 0 if merged is None else _merged(out, merged)
+
+
+def _merged(out: pathlib.Path, summaries: list[dict]) -> int:
+    rows = rundir.settings_table(summaries, rundir.read_config(out)[0])
+    if len(rows) >= 2:
+        _print_settings(rows)
+    print(f"wrote {out}/ the merged outputs: state.npz, metrics.csv, returns.npy, history.npz, runs.json, params.npz, "
+          f"returns.png, eval.png")
+    return 0
+
+
+def merge_main(out: str) -> int:
+    """`python -m aerojax.sweep --merge DIR`: merge a finished multi-process sweep."""
+    setup_jax(devices=1, cache_dir="")
+    try:
+        summaries = processes.merge(out)
+    except ValueError as err:
+        die(flag_error(err))
+    return _merged(pathlib.Path(out), summaries)
+
+
+def run_programs(args: argparse.Namespace, runs: list[dict] | None, combos: list[dict] | None,
+                 static: dict | None = None) -> int:
+    """A grid over train.STATIC (aerojax.programs): one program and sub-directory per combination
+    of the static values, one after the other, then every setting ranked together; --resume on
+    the top directory continues each in turn."""
+    resume = args.resume is not None
+    top = pathlib.Path(args.resume if resume else args.out)
+    host = config_from_args(sweep.HostConfig, args, "host")
+    try:
+        if distributed.resolve(config_from_args(distributed.ProcessConfig, args, "proc")).active:
+            raise UsageError("--grid", " ".join(args.grid or []), f"no static values ({', '.join(train.STATIC)}) "
+                             "with several processes: run one sweep per value")
+    except (UsageError, distributed.DistributedError) as err:
+        die(err)
+    cfg = None
+    if not resume:  # every program's flags are checked before the first compilation
+        cfg = grid.with_static(training_config(args), static or {})
+        check_training(host, [top / grid.program_dir(st) for st in combos] + [top],
+                       [grid.with_static(cfg, st) for st in combos])
+
+    def train_one(c, r, out, again):
+        if not again:
+            check_training(host, (out,), (c,))
+        return _train(c, r, out, again, host, "sweep")
+
+    try:
+        rows = programs.run_programs(cfg, runs, combos, args.resume if resume else top, resume=resume,
+                                     train_one=train_one, host=host)
+    except ValueError as err:
+        die(flag_error(err))
+    except KeyboardInterrupt:
+        print(f"[sweep] interrupted: continue the whole grid with --resume {top}", file=sys.stderr)
+        return 130
+    _print_settings(rows, tuple(k for k in rows[0] if k in train.STATIC))
+    return 0
+
+
+def _print_summaries(summaries: list[dict], index=None) -> None:
+    for s in summaries:
+        fr = "n/a" if s["final_mean_return"] is None else f"{s['final_mean_return']:.1f}"
+        i = s["index"] if index is None else index[s["index"]]
+        print(f"run {i:3d} {s['algo']:9s} lr {s['lr']:.0e} seed {s['seed']:3d}: "
+              f"{s['stop_reason']} at {s['episodes']} episodes, final mean return {fr}")
+
+
+def _print_settings(rows: list[dict], static: tuple[str, ...] = ()) -> None:
+    varied = [*static, *(k for k in train.HYPER if len({r[k] for r in rows}) > 1)]
+
+    def cell(v):
+        number = isinstance(v, (int, float)) and not isinstance(v, bool)
+        return f"{v:17.6g}" if number else f"{grid.value_text(v):>17s}"
+
+    print("rank  eval  algo       lr     " + "".join(f"{k:>17s}" for k in varied)
+          + "  seeds  final mean return [95 % CI]        eval steady RMSE (rad) [95 % CI]")
+    for r in rows:
+        print(f"{r['rank']:4d}  {r['eval_rank']:4d}  {r['algo']:9s}  {r['lr']:.0e}"
+              + "".join(cell(r[k]) for k in varied)
+              + f"  {r['seeds']:5d}  {r['final_mean_return']:9.2f} [{r['return_ci95_lo']:9.2f}, {r['return_ci95_hi']:9.2f}]"
+              + f"   {r['final_eval_steady_rmse']:.4f} [{r['eval_ci95_lo']:.4f}, {r['eval_ci95_hi']:.4f}]")
+
+
+def train_main(argv: list[str] | None = None) -> int:
+    """`python -m aerojax.train --algo baseline --lr 1e-4 --seeds 1 --episodes 600 --out DIR`."""
+    p = training_parser("python -m aerojax.train", "Train runs of one algorithm in parallel.", "runs/train")
+    p.add_argument("--algo", choices=sorted(train.ALGOS), default="baseline", help=f"{ALGO_HELP} (default baseline)")
+    p.add_argument("--lr", type=value_type(fields.POSITIVE), nargs="+", default=[1e-4],
+                   help="initial learning rate(s) kappa (default 1e-4)")
+    p.add_argument("--seeds", type=value_type(fields.POSITIVE_INT), default=1, help="seeds per learning rate (default 1)")
+    args = parse_training(p, argv)
+    return run_training(args, grid.grid([args.algo], args.lr, args.seeds, args.seed), "train")
+
+
+def sweep_main(argv: list[str] | None = None) -> int:
+    """`python -m aerojax.sweep`: the paper's protocol (both algorithms x 3 learning rates x seeds)."""
+    p = training_parser("python -m aerojax.sweep", "The paper's learning-rate sweep as one program.", "runs/sweep")
+    p.add_argument("--algos", choices=sorted(train.ALGOS), nargs="+", default=["baseline", "reinforce"],
+                   help=f"{ALGO_HELP} (default both)")
+    p.add_argument("--lrs", type=value_type(fields.POSITIVE), nargs="+", default=list(sweep.PAPER_LRS),
+                   help="initial learning rates (default 1e-3 1e-4 1e-5)")
+    p.add_argument("--seeds", type=value_type(fields.POSITIVE_INT), default=3, help="seeds per setting (default 3)")
+    p.add_argument("--merge", default=None, metavar="DIR",
+                   help="merge the parts of a finished multi-process sweep in DIR into its outputs, and do nothing else")
+    p.add_argument("--grid", nargs="+", default=None, metavar="NAME=V1,V2",
+                   help=f"also vary these values, full factorial: {', '.join(train.HYPER)} in the same program "
+                        f"(delta is the stopping threshold); {', '.join(train.STATIC)} (widths written 64x64x64) "
+                        "stay constants: one program and sub-directory per combination, one after the other")
+    p.add_argument("--sample", nargs="+", default=None, metavar="N NAME=lo:hi[:log]",
+                   help="also vary these hyperparameters over N settings drawn at random (seeded by --seed), "
+                        "uniformly or log-uniformly within each range")
+    args = parse_training(p, argv)
+    if args.merge is not None:
+        return merge_main(args.merge)
+    if args.resume is not None and programs.is_programs_dir(args.resume):
+        return run_programs(args, None, None)
+    if args.grid and args.sample:
+        die(UsageError("--sample", " ".join(args.sample), "either --grid or --sample, not both"))
+    settings, fixed, combos = None, {}, [{}]
+    try:
+        if args.grid:
+            settings, fixed, combos = grid.expand(grid.parse_grid(args.grid))
+        elif args.sample:
+            settings = grid.sample(*grid.parse_sample(args.sample), args.seed)
+    except ValueError as err:
+        die(flag_error(err))
+    runs = grid.grid(args.algos, args.lrs, args.seeds, args.seed, settings)
+    if len(combos) > 1:
+        return run_programs(args, runs, combos, fixed)
+    return run_training(args, runs, "sweep", fixed)

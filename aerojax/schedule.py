@@ -1,0 +1,195 @@
+"""The compiled programs of a training and the scheduler that feeds them.
+
+Runs are stacked on a leading run axis; one jitted call advances a batch of them by `cfg.chunk`
+episodes: `vmap` over the runs of a device, `shard_map` over a 1-D mesh of CPU devices (the batch
+is padded with frozen dummy runs to a multiple of the device count). `Packed` is the repacking
+scheduler: every chunk, each algorithm's still-running runs are gathered into bucketed batches
+(`calls`), trained by that algorithm's program, and scattered back, so stopped runs cost nothing.
+Nothing here knows a file.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
+
+from aerojax import train
+
+
+def make_mesh(devices: int) -> Mesh:
+    """1-D mesh 'runs' over the first `devices` devices (in a multi-process sweep, jax.devices() is
+    every process's devices, process by process: aerojax.distributed)."""
+    avail = jax.devices()
+    if devices > len(avail):
+        raise ValueError(f"{devices} devices requested, {len(avail)} available")
+    return Mesh(np.array(avail[:devices]), ("runs",))
+
+
+@functools.lru_cache(maxsize=16)
+def chunk_program(cfg: train.TrainConfig, devices: int, critic: bool = True):
+    """The jitted chunk over a batch of runs: state -> (state, outputs (runs, chunk, len(OUTPUTS)));
+    critic = False: the program of REINFORCE runs, without the critic (train.update)."""
+    mesh = make_mesh(devices)
+    body = jax.vmap(functools.partial(train.run_chunk, cfg, critic=critic))
+    sharded = jax.shard_map(body, mesh=mesh, in_specs=P("runs"), out_specs=P("runs"), check_vma=False)
+    return jax.jit(sharded, donate_argnums=0), mesh
+
+
+@functools.lru_cache(maxsize=8)
+def eval_program(cfg: train.TrainConfig, devices: int):
+    """The jitted periodic evaluation of all runs: (state, decide) -> (state, (runs,
+    len(EVAL_OUTPUTS))); with decide true (any evaluation after training episodes) the state has
+    seen the evaluation through train.eval_decide (a no-op unless stop_return = "eval")."""
+    mesh = make_mesh(devices)
+
+    def one(s, decide):
+        ev = train.evaluate_policy(cfg, s.params["actor"], s.hyper)
+        new = train.eval_decide(cfg, s, ev)
+        return jax.tree.map(lambda a, b: jnp.where(decide, a, b), new, s), ev
+
+    body = jax.vmap(one, in_axes=(0, None))
+    return jax.jit(jax.shard_map(body, mesh=mesh, in_specs=(P("runs"), P()), out_specs=P("runs"),
+                                 check_vma=False), donate_argnums=0)
+
+
+@functools.lru_cache(maxsize=8)
+def _init_program(cfg: train.TrainConfig):
+    return jax.jit(functools.partial(train.init_state, cfg))
+
+
+def shard(state: train.TrainState, cfg: train.TrainConfig, devices: int, processes: int = 1) -> train.TrainState:
+    """Place a (host) batched state on the mesh of the chunk program, run axis sharded; with
+    several processes `state` is this process's part (its devices' blocks)."""
+    _, mesh = chunk_program(cfg, devices * processes)
+    return place(state, mesh, processes)
+
+
+def place(tree, mesh: Mesh, processes: int = 1):
+    """Put a host batch on `mesh`, run axis sharded. One process: the whole batch (device_put);
+    several: this process's rows, for its own devices (the other processes give theirs)."""
+    sharding = NamedSharding(mesh, P("runs"))
+    if processes == 1:
+        return jax.device_put(tree, sharding)
+    return jax.tree.map(lambda x: jax.make_array_from_process_local_data(
+        sharding, np.asarray(x), (np.shape(x)[0] * processes,) + np.shape(x)[1:]), tree)
+
+
+def local(x) -> np.ndarray:
+    """This process's rows of a run-sharded array as numpy (all of them with one process)."""
+    if getattr(x, "is_fully_addressable", True):
+        return np.asarray(x)
+    shards = sorted(x.addressable_shards, key=lambda s: s.index[0].start or 0)
+    return np.concatenate([np.asarray(s.data) for s in shards])
+
+
+def init_host_state(cfg: train.TrainConfig, runs: list[dict], devices: int,
+                    pad_to: int | None = None) -> train.TrainState:
+    """Initial batched state as numpy arrays, padded to a multiple of the devices or to `pad_to`
+    (pads frozen)."""
+    n = pad_to or train.padded_size(len(runs), devices)
+    seeds, hyper, pad = train.run_specs(runs, n, cfg)
+    # One jitted init per run, stacked on the host: a vmapped init hangs in XLA:CPU (jax 0.10.2)
+    # when a program holds eight or more batched QR decompositions (the orthogonal initialisers).
+    # Each run's state is copied into the preallocated batch at once (the device copies of all runs
+    # are never alive together: a 1,000-run sweep would hold its state twice).
+    init_one = _init_program(cfg)
+    state = None
+    for i in range(n):
+        one = init_one(seeds[i], jax.tree.map(lambda x: x[i], hyper))
+        if state is None:
+            state = jax.tree.map(lambda x: np.empty((n,) + x.shape, x.dtype), one)
+        for dst, src in zip(jax.tree.leaves(state), jax.tree.leaves(one)):
+            dst[i] = np.asarray(src)
+    return state.replace(reason=np.where(pad, train.BUDGET, state.reason).astype(np.int32))
+
+
+def bucket(n: int, devices: int, group: int) -> int:
+    """Batch size of a call that trains n runs (n <= devices * group): per device the smallest size
+    of the ladder 1, 2, 3, 4, 6, 8, 12, 16, 24, ... (2^k and 3 2^k) that holds them, at most
+    `group`. At most a third of a batch is padding, and a sweep compiles at most about
+    2 log2(group) programs per algorithm."""
+    per = -(-n // devices)
+    return devices * min(next(b for b in LADDER if b >= per) if per <= LADDER[-1] else per, group)
+
+
+LADDER = tuple(sorted({2 ** i for i in range(12)} | {3 * 2 ** i for i in range(11)}))
+"""Per-device batch sizes of the repacked programs: 1, 2, 3, 4, 6, 8, 12, 16, 24, ..."""
+
+
+def calls(indices: list[int], devices: int, group: int) -> list[tuple[list[int], int]]:
+    """Split run indices into program calls: (the runs of the call, its padded batch size)."""
+    size = devices * group
+    parts = [indices[k:k + size] for k in range(0, len(indices), size)]
+    return [(p, bucket(len(p), devices, group)) for p in parts]
+
+
+class Packed:
+    """The repacking scheduler: the batched state lives on the host; every chunk, each algorithm's
+    still-running runs are gathered into bucketed batches (`calls`), trained by that algorithm's
+    program, and scattered back. Stopped runs are never computed."""
+
+    def __init__(self, cfg: train.TrainConfig, runs: list[dict], devices: int, group: int, processes: int = 1):
+        runs = train.run.as_runs(runs)
+        self.cfg, self.runs, self.devices, self.group, self.processes = cfg, runs, devices, group, processes
+        self.by_algo = {a: [i for i, r in enumerate(runs) if r.algo == a] for a in train.ALGOS}
+        self.mesh = make_mesh(devices * processes)
+
+    def _gather(self, state, take: list[int], n: int):
+        sub = jax.tree.map(lambda x: x[take], state)
+        sub = sub.replace(reason=np.where(np.arange(len(take)) < n, sub.reason, train.BUDGET).astype(np.int32))
+        return place(sub, self.mesh, self.processes)
+
+    @staticmethod
+    def _scatter(state, new, part: list[int]):
+        for dst, src in zip(jax.tree.leaves(state), jax.tree.leaves(new)):
+            dst[part] = local(src)[: len(part)]
+
+    def chunk(self, state: train.TrainState) -> tuple[train.TrainState, np.ndarray]:
+        """One chunk of every running run: (state, outputs (padded runs, chunk, len(OUTPUTS)))."""
+        running = np.asarray(state.reason) == train.RUNNING
+        outs = np.full((state.reason.shape[0], self.cfg.chunk, len(train.OUTPUTS)), np.nan, np.float32)
+        work = [(chunk_program(self.cfg, self.devices * self.processes, critic=algo == "baseline")[0], part, size)
+                for algo, members in self.by_algo.items()
+                for part, size in calls([i for i in members if running[i]], self.devices, self.group)]
+
+        def read(part, result):
+            new, o = result
+            self._scatter(state, new, part)
+            outs[part] = local(o)[: len(part)]
+
+        self._pipeline(work, state, read, ())
+        return state, outs
+
+    def _pipeline(self, work, state, read, extra) -> None:
+        """Run the calls of `work` ((program, runs, batch size)) with the next call dispatched before
+        the previous one is read back (the devices never wait for the host), at most two in flight
+        (the memory of two calls, not of the whole sweep). The calls' runs are disjoint."""
+        pending = None
+        for program, part, size in work:
+            result = program(self._gather(state, part + [part[-1]] * (size - len(part)), len(part)), *extra)
+            if pending is not None:
+                read(*pending)
+            pending = (part, result)
+        if pending is not None:
+            read(*pending)
+
+    def evaluate(self, state: train.TrainState, active: np.ndarray, decide: bool) -> tuple[train.TrainState, np.ndarray]:
+        """The periodic evaluation of the `active` runs: (state, evaluations (padded runs, len(EVAL_OUTPUTS)),
+        NaN for the others)."""
+        ev = np.full((state.reason.shape[0], len(train.EVAL_OUTPUTS)), np.nan, np.float32)
+        program = eval_program(self.cfg, self.devices * self.processes)
+        work = [(program, part, size) for part, size in calls([int(i) for i in np.nonzero(active)[0]],
+                                                              self.devices, self.group)]
+
+        def read(part, result):
+            new, e = result
+            self._scatter(state, new, part)
+            ev[part] = local(e)[: len(part)]
+
+        self._pipeline(work, state, read, (np.asarray(decide),))
+        return state, ev
