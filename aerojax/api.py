@@ -22,7 +22,8 @@ import pathlib
 import jax
 import numpy as np
 
-from aerojax import evaluate, export, rundir, run, session, sweep, train
+from aerojax import evaluate, export, rundir, run, session, sweep
+from aerojax.train import EVAL_OUTPUTS
 from aerojax import grid as grid_mod
 from aerojax.evaluate import EvalConfig  # noqa: F401 (re-exported)
 from aerojax.run import Run, TrainConfig  # noqa: F401 (re-exported)
@@ -64,10 +65,10 @@ def evaluations(out) -> dict[str, np.ndarray]:
     """The periodic deterministic evaluations as columns: run, episode and train.EVAL_OUTPUTS."""
     h = rundir.read_history(pathlib.Path(out))
     ep = h["eval_episode"]
-    n = h[train.EVAL_OUTPUTS[0]].shape[0]
+    n = h[EVAL_OUTPUTS[0]].shape[0]
     cols = {"run": np.repeat(np.arange(n), len(ep)), "episode": np.tile(ep, n)}
-    cols.update({k: h[k].reshape(-1) for k in train.EVAL_OUTPUTS})
-    ok = np.isfinite(cols[train.EVAL_OUTPUTS[0]])
+    cols.update({k: h[k].reshape(-1) for k in EVAL_OUTPUTS})
+    ok = np.isfinite(cols[EVAL_OUTPUTS[0]])
     return {k: v[ok] for k, v in cols.items()}
 
 

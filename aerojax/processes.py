@@ -87,7 +87,7 @@ def train_part(p: Plan, pc: distributed.ProcessConfig, *, host: sweep.HostConfig
     if done:
         return None
     try:  # a part killed before its first checkpoint starts again
-        _, _, summaries = sweep.run(cfg, mine, p.local, part, resume=(part / "state.npz").is_file(), host=host,
+        _, _, summaries = sweep.run(cfg, mine, p.local, part, resume=rundir.has_state(part), host=host,
                                     label=f"{label} {me}", pad_to=p.size, processes=n_proc,
                                     layout={**layout, "process_id": me})
     except checkpoint.CheckpointError as err:

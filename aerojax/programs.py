@@ -34,7 +34,7 @@ def _saved_base(top: pathlib.Path, programs: list[dict], cfg: run.TrainConfig | 
     """The configuration the grid was started with: the saved one of its first program that has
     one (its static values are set per program anyway), else cfg, else the defaults."""
     for st in programs:
-        if (top / grid.program_dir(st) / "config.json").is_file():
+        if rundir.has_config(top / grid.program_dir(st)):
             return session.resume_description(top / grid.program_dir(st))[0]
     return cfg if cfg is not None else run.TrainConfig()
 
@@ -75,7 +75,7 @@ def run_programs(cfg: run.TrainConfig | None, runs: list[dict] | None, programs:
     for k, (st, c, name) in enumerate(zip(programs, cfgs, names)):
         d = top / name
         log(f"[{label}] program {k + 1} of {len(programs)}: {name}")
-        train_one(c, runs, d, resume and (d / "config.json").is_file())
+        train_one(c, runs, d, resume and rundir.has_config(d))
         rows += [{**st, **r} for r in rundir.settings_table(rundir.read_summaries(d), rundir.read_config(d)[0])]
     rows = rundir.rank_rows(rows)
     rundir.write_summary_csv(top, rows, extra=tuple(programs[0]))

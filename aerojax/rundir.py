@@ -58,6 +58,21 @@ def read_config(out: pathlib.Path) -> tuple[train.TrainConfig, list[dict], int, 
     return configio.from_dict(train.TrainConfig, doc["train"]), doc["runs"], doc["devices"], doc["checkpoint_every"]
 
 
+def has_config(out) -> bool:
+    """Whether `out` holds a training's config.json (a run directory, started or finished)."""
+    return (pathlib.Path(out) / "config.json").is_file()
+
+
+def has_state(out) -> bool:
+    """Whether `out` holds a checkpoint (state.npz) to resume from."""
+    return (pathlib.Path(out) / "state.npz").is_file()
+
+
+def is_finished(out) -> bool:
+    """Whether `out` holds a finished training's outputs (config.json and runs.json)."""
+    return has_config(out) and (pathlib.Path(out) / "runs.json").is_file()
+
+
 def read_description(out: pathlib.Path) -> tuple[train.TrainConfig, list[train.Run]]:
     """The run description written into out/config.json: (the static TrainConfig, the runs as
     run.Run); ValueError/KeyError/TypeError on an unreadable file."""

@@ -32,7 +32,7 @@ def resume_description(out) -> tuple[run.TrainConfig, list[dict], int, int]:
     """(cfg, runs, devices, checkpoint_every) saved in the training output directory `out`
     (no JAX); ValueError `resume: got 'DIR'; expected ...` when it has no readable config.json."""
     given, out = str(out), pathlib.Path(out)
-    if not (out / "config.json").is_file():
+    if not rundir.has_config(out):
         raise ValueError(f"resume: got {given!r}; expected a training output directory with config.json")
     try:
         return rundir.read_config(out)

@@ -52,7 +52,7 @@ CANDIDATES = [  # (name, what the rule sees, rule, evaluation period or None for
 
 def load(d: pathlib.Path) -> dict:
     cfg, runs, _, _ = rundir.read_config(d)
-    return {"dir": d, "cfg": cfg, "runs": runs, "h": dict(np.load(d / "history.npz")),
+    return {"dir": d, "cfg": cfg, "runs": runs, "h": rundir.read_history(d),
             "summ": rundir.read_summaries(d)}
 
 

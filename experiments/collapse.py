@@ -76,7 +76,7 @@ def _phase(h: dict, lo: int, hi: int, clip: float) -> dict:
 def diagnose(train_dir: pathlib.Path, algo: str = "baseline", lr: float = 1e-3) -> list[dict]:
     """One dict per seed of (algo, lr): see the module docstring."""
     cfg, runs, _, _ = rundir.read_config(train_dir)
-    hist = np.load(train_dir / "history.npz")
+    hist = rundir.read_history(train_dir)
     params = rundir.load_params(train_dir, cfg, len(runs))
     eval_episode = hist["eval_episode"]
     out = []

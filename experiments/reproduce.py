@@ -74,9 +74,10 @@ def wanted_config(args: list[str]) -> dict:
 
 def complete(out: pathlib.Path, args: list[str]) -> bool:
     """out holds a finished training with exactly the configuration of `args`."""
-    if not ((out / "runs.json").is_file() and (out / "wall_s.txt").is_file() and (out / "config.json").is_file()):
-        return False
     from aerojax import configio, rundir, train as train_mod
+
+    if not (rundir.is_finished(out) and (out / "wall_s.txt").is_file()):
+        return False
 
     cfg, runs, _, _ = rundir.read_config(out)
     want = wanted_config(args)

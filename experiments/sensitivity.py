@@ -46,10 +46,12 @@ ARGS = ["--algos", "baseline", "--lrs", *(f"{x:g}" for x in LRS), "--seeds", str
 
 def train(out: pathlib.Path, reuse: bool, extra: list[str]) -> float:
     """Run the sweep into `out` (or reuse it when it finished with the same flags); wall seconds."""
+    from aerojax import rundir
+
     args = [*ARGS, *extra]
     stamp = out / "sensitivity_args.json"
     wall = out / "wall_s.txt"
-    if reuse and stamp.is_file() and wall.is_file() and (out / "runs.json").is_file() \
+    if reuse and stamp.is_file() and wall.is_file() and rundir.is_finished(out) \
             and json.loads(stamp.read_text()) == args:
         print(f"[sensitivity] reusing {out} (trained in {float(wall.read_text()):.0f} s)", flush=True)
         return float(wall.read_text())
@@ -81,7 +83,7 @@ def analyse(out: pathlib.Path) -> dict:
     from aerojax import metrics, rundir
 
     cfg, runs, _, _ = rundir.read_config(out)
-    h = np.load(out / "history.npz")
+    h = rundir.read_history(out)
     summ = rundir.read_summaries(out)
     per_run = []
     for i, r in enumerate(runs):
@@ -150,7 +152,7 @@ def figure(doc: dict, out: pathlib.Path, runs_dir: pathlib.Path) -> None:
     fig.colorbar(im, ax=axes[:3], shrink=0.9, pad=0.02, label="final steady RMSE (rad), geometric mean of 5 seeds")
     fig.suptitle("REINFORCE-with-baseline: the last deterministic evaluation's steady RMSE per (gamma, beta, lr)")
     _, runs, _, _ = rundir.read_config(runs_dir)
-    h = np.load(runs_dir / "history.npz")
+    h = rundir.read_history(runs_dir)
     ep = h["eval_episode"]
     ax = axes[3]
     for g, c in zip(GAMMAS, ("tab:blue", "tab:orange", "tab:green")):

@@ -33,7 +33,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("train_dir", type=pathlib.Path)
     args = p.parse_args(argv)
-    h = np.load(args.train_dir / "history.npz")
+    h = rundir.read_history(args.train_dir)
     _, runs, _, _ = rundir.read_config(args.train_dir)
     returns = {"discounted": h["return"], "undiscounted": h["return_sum"]}
     budget = h["return"].shape[1]

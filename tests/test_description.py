@@ -89,6 +89,8 @@ def test_the_readme_python_example_runs(tmp_path, monkeypatch):
     assert set(res) == {"fl", "fl_rl"} and len(res["fl"]["rmse_steady"]) == 20
     assert source["plant"]["from"] == "checkpoint"
     assert deploy.load(tmp_path / "runs" / "nb" / "policy.npz").meta["source"]["gamma"] in (0.99, 0.999)
+    ev = scope["api"].evaluations("runs/nb")  # the periodic evaluations as columns: after 0, 50, 100 episodes
+    assert sorted(set(ev["episode"])) == [0, 50, 100] and len(ev["run"]) == 4 * 3
 
 
 def test_the_run_description_round_trips_and_hyper_names_every_traced_scalar():

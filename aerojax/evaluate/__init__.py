@@ -296,7 +296,7 @@ def checkpoint_policy(train_dir, index: int | None = None) -> Policy:
     """Run `index` (default best_run) of a training output directory as a Policy; ValueError or
     checkpoint.CheckpointError when it cannot be read."""
     d = pathlib.Path(train_dir)
-    if not (d / "config.json").is_file() or not (d / "runs.json").is_file():
+    if not rundir.is_finished(d):
         raise ValueError(f"{d} has no config.json/runs.json")
     cfg, runs = rundir.read_description(d)
     summaries = rundir.read_summaries(d)
