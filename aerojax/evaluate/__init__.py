@@ -8,6 +8,11 @@ controller keeps its nominal model) as one vmapped program each. Initial
 conditions come from the paper's rho_0 with a fixed seed, unless pinned by --alpha0 / --omega0.
 The reference is the paper's nominal alpha_d = pi/4 sin(pi t / 5).
 
+The environment is env.build of a run description (`environment`): with a checkpoint, the one
+the run was trained in (plant preset, lambda, voltage limit, sensor model, timing), each value
+overridden only where given explicitly (ENV_PATHS); without one, the paper's set-up with cfg's
+values. The classical compensators are designed for that same environment (aerojax.compensators).
+
 Memory is bounded for any number of runs: runs are simulated in batches of `batch` (the last one
 padded, so one program serves all), every run's metrics are kept, the figure's mean and std bands
 are accumulated over all runs batch by batch, and full trajectories are kept for the first
