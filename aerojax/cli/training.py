@@ -7,13 +7,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import pathlib
 import sys
 
-from aerojax import distributed, fields, grid, processes, programs, rundir, run, session, sweep, train
-from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, flag_error, setup_jax,
-                               value_type, writable_dir)
+from aerojax import configio, distributed, fields, grid, processes, programs, rundir, run, session, sweep, train
+from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests, flag_error,
+                               setup_jax, value_type, writable_dir)
 
 ALGO_HELP = "baseline = REINFORCE-with-baseline, reinforce = vanilla REINFORCE"
 STATIC_FILE = programs.STATIC_FILE
@@ -25,8 +26,15 @@ def training_parser(prog: str, description: str, default_out: str) -> Parser:
     p = Parser(prog=prog, description=description)
     p.add_argument("--out", default=default_out, help=f"output directory (default {default_out})")
     p.add_argument("--resume", default=None, metavar="DIR",
-                   help="continue the training saved in DIR with its saved configuration (training flags are "
-                        "ignored; --no-progress and --tensorboard apply)")
+                   help="continue the training saved in DIR with its saved configuration (a training flag "
+                        "that changes it is refused; --no-progress and --tensorboard apply; to change it, start a "
+                        "new run with --config DIR)")
+    p.add_argument("--config", default=None, metavar="FILE",
+                   help="start from the training configuration in FILE, then apply the other flags: a run "
+                        "directory's config.json (or the directory), the JSON --print-config prints, or a TOML "
+                        "file with the same keys (aerojax/configio.py)")
+    p.add_argument("--print-config", action="store_true",
+                   help="print the resolved training configuration as JSON (usable with --config) and exit")
     p.add_argument("--seed", type=value_type(fields.NONNEG_INT), default=0, help="first seed (default 0)")
     p.add_argument("--preset", choices=sorted(train.PRESETS), default=None,
                    help="start from a named set of training values, then apply the other flags: paper = the "
@@ -38,15 +46,78 @@ def training_parser(prog: str, description: str, default_out: str) -> Parser:
     return p
 
 
-def parse_training(p: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
-    """Parse a training parser's flags; with --preset NAME the TrainConfig flags default to the
-    preset's values, so explicit flags still override them."""
+RUN_FLAGS = ("algo", "lr", "seeds", "algos", "lrs", "grid", "sample", "seed")
+"""The dests of the flags that define the runs (not TrainConfig fields): with --resume they must
+describe the saved runs."""
+
+
+def parse_training(p: argparse.ArgumentParser, argv: list[str] | None, runs_of=None) -> argparse.Namespace:
+    """Parse a training parser's flags. With --preset NAME or --config FILE the TrainConfig flags
+    default to the preset's or the file's values, so explicit flags still override them. With
+    --print-config the resolved configuration is printed and the program exits. With --resume,
+    a training flag that differs from the saved configuration (or any flag that defines the runs)
+    ends the program with one line naming them; runs_of(args) -> the runs the flags describe."""
     known, _ = p.parse_known_args(argv)
+    base = None
+    if known.preset is not None and known.config is not None:
+        die(UsageError("--config", known.config, "either --config or --preset, not both (a configuration file "
+                                                  "sets every field)"))
     if known.preset is not None:
-        cfg = train.preset(known.preset)
-        p.set_defaults(**{"train__" + path.replace(".", "__"): fields.get(cfg, path)
+        base = train.preset(known.preset)
+    if known.config is not None:
+        try:
+            base = configio.read_file(train.TrainConfig, known.config)
+        except ValueError as err:
+            die(flag_error(err))
+    if base is not None:
+        p.set_defaults(**{"train__" + path.replace(".", "__"): fields.get(base, path)
                           for path, _f in fields.documented(train.TrainConfig)})
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    if args.resume is not None:
+        _refuse_changes(p, argv, args.resume, runs_of)
+    if args.print_config:
+        print(json.dumps(configio.to_dict(training_config(args)), indent=2))
+        raise SystemExit(0)
+    return args
+
+
+def _refuse_changes(p: argparse.ArgumentParser, argv: list[str] | None, resume: str, runs_of) -> None:
+    """--resume continues the saved training as it was: --config and --preset, flags that describe
+    other runs than the saved ones, and TrainConfig flags whose value differs from the saved one
+    end the program with one line naming them (flags equal to the saved values are accepted: a
+    multi-process sweep is resumed with its own command line)."""
+    given = explicit_dests(p, argv)
+    changed = [f"--{d}" for d in ("config", "preset") if d in given]
+    saved, saved_runs = None, None
+    try:
+        if programs.is_programs_dir(resume):
+            saved_runs = rundir.read_programs(resume)[1]
+        elif rundir.has_config(resume):
+            saved, saved_runs = rundir.read_config(pathlib.Path(resume))[:2]
+    except (OSError, ValueError, KeyError, TypeError):
+        return  # the resume itself reports the unreadable file
+    ns = p.parse_args(argv)
+    run_flags = [f"--{d.replace('_', '-')}" for d in RUN_FLAGS if d in given]
+    if run_flags:
+        try:
+            same = runs_of is not None and saved_runs is not None and runs_of(ns) == saved_runs
+        except (ValueError, SystemExit):
+            same = False
+        if not same:
+            changed.append(" ".join(run_flags) + " (other runs than the saved ones)")
+    for path, f in fields.documented(train.TrainConfig):
+        dest = "train__" + path.replace(".", "__")
+        if dest not in given:
+            continue
+        value = getattr(ns, dest)
+        value = tuple(value) if isinstance(value, list) else value
+        if saved is None or value != fields.get(saved, path):
+            flag = f.metadata.get("flag") or "--" + path.rsplit(".", 1)[-1].replace("_", "-")
+            changed.append(f"{flag} {grid.value_text(value)}"
+                           + ("" if saved is None else f" (saved {grid.value_text(fields.get(saved, path))})"))
+    if changed:
+        die(UsageError("--resume", resume, "no training flags that change the saved run (given: " + ", ".join(changed)
+                       + f"); start a new run from its configuration with --config {resume}"))
 
 
 def training_config(args: argparse.Namespace) -> train.TrainConfig:
@@ -240,6 +311,15 @@ def _print_settings(rows: list[dict], static: tuple[str, ...] = ()) -> None:
               + f"   {r['final_eval_steady_rmse']:.4f} [{r['eval_ci95_lo']:.4f}, {r['eval_ci95_hi']:.4f}]")
 
 
+def _settings(args: argparse.Namespace) -> list[dict] | None:
+    """The traced settings of --grid or --sample (ValueError on bad text)."""
+    if args.grid:
+        return grid.expand(grid.parse_grid(args.grid))[0]
+    if args.sample:
+        return grid.sample(*grid.parse_sample(args.sample), args.seed)
+    return None
+
+
 def train_main(argv: list[str] | None = None) -> int:
     """`python -m aerojax.train --algo baseline --lr 1e-4 --seeds 1 --episodes 600 --out DIR`."""
     p = training_parser("python -m aerojax.train", "Train runs of one algorithm in parallel.", "runs/train")
@@ -247,7 +327,7 @@ def train_main(argv: list[str] | None = None) -> int:
     p.add_argument("--lr", type=value_type(fields.POSITIVE), nargs="+", default=[1e-4],
                    help="initial learning rate(s) kappa (default 1e-4)")
     p.add_argument("--seeds", type=value_type(fields.POSITIVE_INT), default=1, help="seeds per learning rate (default 1)")
-    args = parse_training(p, argv)
+    args = parse_training(p, argv, lambda a: grid.grid([a.algo], a.lr, a.seeds, a.seed))
     return run_training(args, grid.grid([args.algo], args.lr, args.seeds, args.seed), "train")
 
 
@@ -268,7 +348,7 @@ def sweep_main(argv: list[str] | None = None) -> int:
     p.add_argument("--sample", nargs="+", default=None, metavar="N NAME=lo:hi[:log]",
                    help="also vary these hyperparameters over N settings drawn at random (seeded by --seed), "
                         "uniformly or log-uniformly within each range")
-    args = parse_training(p, argv)
+    args = parse_training(p, argv, lambda a: grid.grid(a.algos, a.lrs, a.seeds, a.seed, _settings(a)))
     if args.merge is not None:
         return merge_main(args.merge)
     if args.resume is not None and programs.is_programs_dir(args.resume):
