@@ -12,8 +12,21 @@ import numpy as np  # noqa: E402
 
 from aerojax.curves import smooth  # noqa: E402
 
-LABELS = {"fl": "FL", "fl_rl": "FL + RL compensator"}
-COLOURS = {"fl": "tab:blue", "fl_rl": "tab:red"}
+LABELS = {"fl": "FL", "fl_rl": "FL + RL", "fl_smc": "FL + SMC", "fl_eso": "FL + ESO"}
+"""The label of each controller of aerojax.compensators; another name `fl_x` is labelled `FL + X`."""
+COLOURS = {"fl": "tab:blue", "fl_rl": "tab:red", "fl_smc": "tab:green", "fl_eso": "tab:purple"}
+"""One colour per controller; other names take the next of SPARE_COLOURS, never one of these."""
+SPARE_COLOURS = ("tab:orange", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+
+
+def controller_style(names) -> dict[str, tuple[str, str]]:
+    """{name: (label, colour)} for the controllers in `names`: distinct colours and readable labels
+    (FL, FL + RL, FL + SMC, FL + ESO; `fl_x` -> `FL + X`, anything else as it is)."""
+    out, spare = {}, iter(SPARE_COLOURS * (1 + len(list(names)) // len(SPARE_COLOURS)))
+    for name in names:
+        label = LABELS.get(name) or ("FL + " + name[3:].replace("_", " ").upper() if name.startswith("fl_") else name)
+        out[name] = (label, COLOURS.get(name) or next(spare))
+    return out
 
 
 def _band(ax, t, m, s, colour, label):
@@ -31,8 +44,9 @@ def response(results: dict[str, dict[str, np.ndarray]], path, title: str = "") -
     first = next(iter(results.values()))
     t, tc = first["time"], first["time_control"]
     axes[0].plot(t, first["mean/alpha_d"], "k--", lw=1.0, label=r"$\alpha_d$")
+    style = controller_style(list(results))
     for name, r in results.items():
-        c, lab = COLOURS.get(name, None), LABELS.get(name, name)
+        lab, c = style[name]
         for ax, tt, k in ((axes[0], t, "alpha"), (axes[1], t, "error"), (axes[2], tc, "voltage"),
                           (axes[3], tc, "d_hat")):
             _band(ax, tt, r[f"mean/{k}"], r[f"std/{k}"], c, lab)
@@ -91,7 +105,9 @@ def eval_figure(episodes: np.ndarray, steady_rmse: np.ndarray, runs: list[dict],
             ax.fill_between(episodes, lo, hi, color=colour, alpha=0.15, lw=0)
     ax.set_yscale("log")
     ax.set_xlabel("episode")
-    ax.set_ylabel("steady RMSE of the mean policy (rad), deterministic evaluation")
+    ax.set_ylabel("steady RMSE (rad)")
+    ax.set_title("periodic deterministic evaluation of the mean policy (episode 0: untrained, d_hat ~ 0)",
+                 fontsize=9)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -99,16 +115,23 @@ def eval_figure(episodes: np.ndarray, steady_rmse: np.ndarray, runs: list[dict],
     plt.close(fig)
 
 
-def returns_figure(returns: np.ndarray, runs: list[dict], path, width: int = 100, inset: int = 7500) -> None:
+def returns_figure(returns: np.ndarray, runs: list[dict], path, width: int = 100, inset: int = 7500) -> list[str]:
     """The paper's Fig. 3: smoothed return per (algorithm, learning rate), mean over seeds with a
-    min-max band where there are several, and an inset of the first `inset` episodes."""
+    min-max band where there are several, and an inset of the first `inset` episodes. The moving
+    average is over `width` episodes, at most a quarter of those trained (a short training still
+    shows a curve); with nothing trained the axis says so. Returns the labels of the curves drawn
+    (one per setting with a finite smoothed return)."""
     groups = _groups(runs)
     fig, ax = plt.subplots(figsize=(9, 5))
     n_ep = returns.shape[1]
     trained = np.nonzero(np.isfinite(returns).any(axis=0))[0]
     last = int(trained[-1]) + 1 if trained.size else 1  # the x range ends where the last run stopped
+    width = max(1, min(width, last // 4))  # a short training still shows a curve (20 episodes: width 5)
+    if not trained.size:
+        ax.text(0.5, 0.5, "no episode trained yet", ha="center", va="center", transform=ax.transAxes)
     ins = ax.inset_axes([0.45, 0.08, 0.5, 0.45]) if last > 1.5 * inset else None
     styles = {"baseline": "-", "reinforce": "--"}
+    drawn = []
     for key, idx in sorted(groups.items()):
         algo = key[0]
         curves = np.stack([smooth(returns[i], width) for i in idx])
@@ -120,6 +143,8 @@ def returns_figure(returns: np.ndarray, runs: list[dict], path, width: int = 100
         label, colour = _style(runs, groups, key)
         if len(idx) > 1:
             label += f" ({len(idx)} seeds)"
+        if np.isfinite(m).any():
+            drawn.append(label)
         for a in (ax, ins) if ins is not None else (ax,):
             a.plot(t, m, styles.get(algo, "-"), color=colour, lw=1.2, label=label if a is ax else None)
             if len(idx) > 1:
@@ -136,3 +161,4 @@ def returns_figure(returns: np.ndarray, runs: list[dict], path, width: int = 100
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+    return drawn

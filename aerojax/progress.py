@@ -13,7 +13,10 @@ def _fmt_time(s: float) -> str:
 
 
 class Progress:
-    """Shows episodes done, episodes/s (all runs), active runs, best recent mean return, ETA."""
+    """Shows episodes done, active runs, episodes/s (all runs), best recent mean return, elapsed
+    time and the ETA. The first chunk includes the compilation of the programs: `compiling` says so
+    before it, and rates and the ETA are measured from the chunks after it (the first line says
+    "ETA after the next chunk")."""
 
     def __init__(self, total_episodes: int, runs: int, label: str = "train", every_s: float = 10.0,
                  stream=None, enabled: bool = True):
@@ -25,21 +28,32 @@ class Progress:
         self.last = -1e9
         self.first = None
 
-    def update(self, episode: int, active: int, run_episodes: int, best_return: float, final: bool = False) -> str:
+    def compiling(self, what: str = "the training programs") -> None:
+        """A line before the first chunk: the programs are being compiled (seconds to a minute)."""
+        if self.enabled:
+            print(f"[{self.label}] compiling {what} (the first chunk includes it; rates and ETA follow it)",
+                  file=self.stream, flush=True)
+
+    def update(self, episode: int, active: int, run_episodes: int, best_return: float, final: bool = False,
+               note: str = "") -> str:
         """episode: episodes done by the longest-running run; run_episodes: episodes simulated in
-        total by runs that were active; best_return: best mean return of the last 100 episodes."""
+        total by runs that were active; best_return: best mean return of the last 100 episodes;
+        note: shown after it (the last periodic evaluation)."""
         now = time.perf_counter()
         if self.first is None:  # the first chunk includes compilation: rates start after it
             self.first = (now, run_episodes)
         dt = now - self.t0
         t1, e1 = self.first
-        rate = (run_episodes - e1) / (now - t1) if now > t1 and run_episodes > e1 else run_episodes / max(dt, 1e-9)
+        measured = now > t1 and run_episodes > e1
+        rate = (run_episodes - e1) / (now - t1) if measured else run_episodes / max(dt, 1e-9)
         remaining = (self.total - episode) * active
-        eta = remaining / rate if rate > 0 else float("inf")
+        eta = "ETA after the next chunk" if not measured else \
+            "ETA <= " + (_fmt_time(remaining / rate) if rate > 0 else "n/a")
         best = "n/a" if best_return != best_return else f"{best_return:.1f}"
+        speed = f"{rate:.0f} episodes/s" + ("" if measured else " (incl. compilation)")
         line = (f"[{self.label}] episode {episode}/{self.total} | active runs {active}/{self.runs} | "
-                f"{rate:.0f} episodes/s | best mean return {best} | "
-                f"{'done in ' + _fmt_time(dt) if final else 'ETA <= ' + _fmt_time(eta)}")
+                f"{speed} | best mean return {best} | " + (f"{note} | " if note else "") +
+                f"{'done in ' + _fmt_time(dt) if final else 'elapsed ' + _fmt_time(dt) + ' | ' + eta}")
         if self.enabled and (final or self.tty or now - self.last >= self.every_s):
             end = "\n" if final or not self.tty else ""
             print(("\r" if self.tty else "") + line, end=end, file=self.stream, flush=True)

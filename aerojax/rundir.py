@@ -196,8 +196,9 @@ def summaries(runs: list[dict], state: train.TrainState, history: np.ndarray,
 class Writer:
     """The recorder of a run directory (aerojax.sweep.run calls it; the loop knows no file):
     config.json at the start (metrics.csv emptied, or on resume rewritten to the checkpoint's
-    episodes), metrics.csv after every chunk, the complete state every `checkpoint_every`
-    episodes (rounded up to whole chunks; 0: only at the end) and when interrupted, and at the end
+    episodes), metrics.csv after every chunk, the complete state and the figures so far every
+    `checkpoint_every` episodes (rounded up to whole chunks; 0: only at the end), the state when
+    interrupted, and at the end
     the state and every output file (write_outputs; `summaries` holds runs.json's records)."""
 
     def __init__(self, out: pathlib.Path, cfg: train.TrainConfig, runs: list[dict], devices: int,
@@ -224,6 +225,7 @@ class Writer:
         running = int((np.asarray(state.reason)[: len(self.runs)] == train.RUNNING).sum())
         if self.ckpt_chunks and prog.next_chunk % self.ckpt_chunks == 0 and running:
             save_state(self.out, state, prog.history, prog.evals, prog.next_chunk)
+            write_figures(self.out, self.runs, prog.history, prog.evals, train.eval_episodes(self.cfg))
 
     def interrupted(self, state, prog) -> None:
         """Save the state (the training continues with --resume)."""
@@ -258,10 +260,19 @@ def write_outputs(out: pathlib.Path, runs: list[dict], state: train.TrainState, 
     params = jax.tree.map(lambda x: np.asarray(x)[: len(runs)], state.params)
     checkpoint.save_tree(out / "params.npz", params)
     if figure:
-        plots.returns_figure(history[:, :, 0], train.run.as_runs(runs), out / "returns.png")
-        if evals.shape[1]:
-            plots.eval_figure(ev["eval_episode"], ev["eval_steady_rmse"], train.run.as_runs(runs), out / "eval.png")
+        write_figures(out, runs, history, evals, eval_episodes)
     return summ
+
+
+def write_figures(out: pathlib.Path, runs: list, history: np.ndarray, evals: np.ndarray,
+                  eval_episodes: tuple[int, ...]) -> None:
+    """returns.png and (with periodic evaluations) eval.png from the history so far: at the end
+    and at every checkpoint, so a long training can be watched while it runs."""
+    runs = train.run.as_runs(runs)
+    plots.returns_figure(history[:, :, 0], runs, out / "returns.png")
+    if evals.shape[1]:
+        plots.eval_figure(np.asarray(eval_episodes, np.int64), evals[:, :, train.EVAL_OUTPUTS.index("eval_steady_rmse")],
+                          runs, out / "eval.png")
 
 
 SUMMARY_COLUMNS = ("rank", "algo", "lr", *train.HYPER, "seeds", "final_mean_return", "return_ci95_lo",

@@ -142,15 +142,17 @@ class Reporter:
         if host.tensorboard is not None:
             self.tb = (writer_factory or tensorboard_writer)(host.tensorboard)
 
-    def start(self, state, prog: Progressed, resume: bool = False) -> None:  # noqa: D102
+    def start(self, state, prog: Progressed, resume: bool = False) -> None:
+        """Before the first chunk: the episodes already trained (on resume); says it compiles."""
         self.run_eps = int(np.isfinite(prog.history[:, :, 0]).sum())
+        self.bar.compiling()
 
     def chunk(self, e0: int, outs: np.ndarray, state, prog: Progressed) -> None:
         """The outputs (runs, episodes of the chunk, len(OUTPUTS)) of the chunk after episode e0."""
         e1 = e0 + outs.shape[1]
         self.run_eps += int(np.isfinite(outs[:, :, 0]).sum())
         self.bar.update(e1, active_runs(state, len(self.runs)), self.run_eps,
-                        _best_recent_mean(prog.history[:, max(0, e1 - 100):e1, 0]))
+                        _best_recent_mean(prog.history[:, max(0, e1 - 100):e1, 0]), note=eval_note(prog))
         if self.tb is not None:
             self._scalars(e0, outs)
 
@@ -170,9 +172,25 @@ class Reporter:
         """The final progress line; closes the TensorBoard writer."""
         last = np.stack([_last_finite(h, 100) for h in prog.history[:, :, 0]])
         done = min(prog.next_chunk * self.cfg.chunk, self.cfg.episodes)
-        self.bar.update(done, active_runs(state, len(self.runs)), self.run_eps, _best_recent_mean(last), final=True)
+        self.bar.update(done, active_runs(state, len(self.runs)), self.run_eps, _best_recent_mean(last), final=True,
+                        note=eval_note(prog))
         if self.tb is not None:
             self.tb.close()
+
+
+def eval_note(prog: Progressed) -> str:
+    """The last periodic evaluation in a few words: the best and the median steady RMSE over the
+    runs evaluated, against the median at episode 0 (the untrained policy: FL with d_hat ~ 0)."""
+    rmse = prog.evals[:, :, train.EVAL_OUTPUTS.index("eval_steady_rmse")] if prog.evals.size else None
+    if rmse is None:
+        return ""
+    done = [j for j in range(rmse.shape[1]) if np.isfinite(rmse[:, j]).any()]
+    if len(done) < 2:
+        return ""
+    last, first = rmse[:, done[-1]], rmse[:, done[0]]
+    last = last[np.isfinite(last)]
+    return (f"eval steady RMSE best {np.min(last):.4f} median {np.median(last):.4f} rad "
+            f"(untrained {np.nanmedian(first):.4f})")
 
 
 def tensorboard_writer(logdir: str):

@@ -1,0 +1,53 @@
+"""The progress line tells the truth about compilation; every controller has its own colour and
+label; a short training still draws its learning curve."""
+
+import io
+
+import numpy as np
+
+from aerojax import plots, run
+from aerojax.progress import Progress
+
+
+def test_the_first_chunk_is_reported_as_compilation_and_the_eta_comes_after_it():
+    out = io.StringIO()
+    bar = Progress(1000, 4, label="t", every_s=0.0, stream=out)
+    bar.compiling()
+    first = bar.update(100, 4, 400, -50.0)
+    assert "compiling the training programs" in out.getvalue()
+    assert "(incl. compilation)" in first and "ETA after the next chunk" in first and "elapsed" in first
+    second = bar.update(200, 2, 600, -40.0)
+    assert "(incl. compilation)" not in second and "ETA <= " in second
+    assert "done in" in bar.update(1000, 0, 2000, -30.0, final=True)
+    quiet = io.StringIO()
+    off = Progress(10, 1, stream=quiet, enabled=False)
+    off.compiling()
+    off.update(5, 1, 5, 0.0)
+    assert quiet.getvalue() == ""
+
+
+def test_every_controller_has_its_own_colour_and_a_readable_label():
+    style = plots.controller_style(["fl", "fl_rl", "fl_smc", "fl_eso", "fl_pid", "other"])
+    labels = [lab for lab, _ in style.values()]
+    assert labels == ["FL", "FL + RL", "FL + SMC", "FL + ESO", "FL + PID", "other"]
+    assert len({c for _, c in style.values()}) == 6
+
+
+def test_a_short_training_draws_its_curve_and_an_untrained_one_says_so(tmp_path):
+    runs = [run.Run("baseline", 1e-4, 0), run.Run("baseline", 1e-4, 1), run.Run("reinforce", 1e-4, 0)]
+    rng = np.random.default_rng(0)
+    returns = -100.0 + rng.normal(size=(3, 20))
+    drawn = plots.returns_figure(returns, runs, tmp_path / "r.png")
+    assert len(drawn) == 2 and (tmp_path / "r.png").stat().st_size > 10_000
+    assert plots.returns_figure(np.full((3, 20), np.nan), runs, tmp_path / "empty.png") == []
+
+
+def test_the_progress_line_shows_the_last_periodic_evaluation():
+    from aerojax import sweep
+
+    evals = np.full((3, 4, 3), np.nan)
+    prog = sweep.Progressed(history=np.zeros((3, 10, 9)), evals=evals)
+    assert sweep.eval_note(prog) == ""  # nothing evaluated after episode 0 yet
+    evals[:, 0, 2] = [0.06, 0.061, 0.059]
+    evals[:, 1, 2] = [0.02, np.nan, 0.04]  # the second run had stopped
+    assert sweep.eval_note(prog) == "eval steady RMSE best 0.0200 median 0.0300 rad (untrained 0.0600)"
