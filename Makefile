@@ -1,6 +1,7 @@
-# aerojax: every target builds .venv on first use (and again only when pyproject.toml changes).
-# make install: the package with the test tools and the light optional extras (gym, tensorboard);
-# make bench adds the heavy one (torch, for the benchmark's PyTorch peer).
+# aerojax: every target builds .venv on first use (and again only when pyproject.toml or constraints.txt changes).
+# make install: the package with the test tools and the light optional extras (gym, tensorboard),
+# at the exact versions of constraints.txt; make bench adds the heavy one (torch, for the
+# benchmark's PyTorch peer).
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -20,10 +21,10 @@ PROCESSES ?=
 
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev,gym,tensorboard]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev,gym,tensorboard]'
 	@touch $(STAMP)
 
 test: $(STAMP)
@@ -43,7 +44,7 @@ sensitivity: $(STAMP)
 	$(PY) experiments/sensitivity.py $(if $(REUSE),--reuse)
 
 bench: $(STAMP)
-	$(PY) -m pip install --quiet -e '.[bench]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[bench]'
 	$(PY) benchmarks/run_all.py
 
 clean:

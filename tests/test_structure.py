@@ -206,3 +206,38 @@ def test_domains_describe_and_check():
     assert not fields.POSITIVE_INT.contains(0) and not fields.POSITIVE_INT.contains(True)
     assert fields.FRACTION.describe() == "a finite float in [0, 1)"
     assert dataclasses.is_dataclass(train.TrainConfig)
+
+
+def test_console_scripts_are_the_command_lines():
+    """pyproject.toml's scripts name the functions `python -m aerojax.NAME` runs, and every
+    pinned version of constraints.txt lies within pyproject.toml's range."""
+    import importlib
+    import tomllib
+
+    root = ROOT.parent
+    project = tomllib.loads((root / "pyproject.toml").read_text())["project"]
+    scripts = project["scripts"]
+    assert {"aerojax", "aerojax-train", "aerojax-sweep", "aerojax-evaluate", "aerojax-export", "aerojax-deploy",
+            "aerojax-launch"} <= set(scripts)
+    for target in scripts.values():
+        module, _, name = target.partition(":")
+        assert callable(getattr(importlib.import_module(module), name)), target
+    pins = dict(line.split("==") for line in (root / "constraints.txt").read_text().splitlines()
+                if line and not line.startswith("#"))
+    reqs = project["dependencies"] + [r for extra in project["optional-dependencies"].values() for r in extra]
+    for req in reqs:
+        name, _, spec = req.partition(">=")
+        lo, _, hi = spec.partition(",<")
+        version = tuple(int(x) for x in pins[name].split("."))
+        assert version >= tuple(int(x) for x in lo.split(".")), req
+        assert not hi or version < tuple(int(x) for x in hi.split(".")), req
+    # installed by pip (make install), the scripts exist and run
+    import importlib.metadata
+    import subprocess
+    import sys
+
+    installed = {e.name for e in importlib.metadata.entry_points(group="console_scripts")}
+    if "aerojax-train" in installed:
+        exe = pathlib.Path(sys.executable).parent / "aerojax-train"
+        res = subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=120)
+        assert res.returncode == 0 and "--episodes" in res.stdout
