@@ -18,6 +18,10 @@ of the paper: feedback linearisation (4) with the agent's action as the compensa
   "alpha_dot0" (rad/s).
 - The 60 s limit is `truncated`; |alpha| > alpha_limit (pi) or a non-finite state is `terminated`.
 - info: "voltage" (V), "eta" (rad/s, at t_{k+1}), "t" (s), "d_hat" (rad/s^2).
+- render_mode "rgb_array": `render()` returns a (RENDER_SIZE, RENDER_SIZE, 3) uint8 picture drawn
+  with NumPy alone: the pitch arm (black), the reference alpha_d (red) and a bar of the voltage
+  last applied (blue, full width at 40 V), so `gymnasium.make(id, render_mode="rgb_array")` works
+  with video recorders.
 
 Stepping this environment gives, bit for bit, the trajectory `rollout.episode` computes for the
 same initial state and actions (tests/test_gym_env.py).
@@ -37,6 +41,34 @@ from gymnasium import spaces
 from aerojax import env
 
 ALPHA_DOT_BOUND = 100.0  # rad/s
+RENDER_SIZE = 160  # pixels
+RENDER_VOLTS = 40.0  # V at the full width of the voltage bar
+
+
+def _segment(img: np.ndarray, angle: float, length: float, colour, width: int = 2) -> None:
+    """A line from the centre of img at `angle` (rad, 0 = level, positive up) of `length` pixels."""
+    n = img.shape[0]
+    c = n / 2.0
+    s = np.linspace(0.0, length, int(length) * 2 + 2)
+    x, y = c + s * math.cos(angle), c - s * math.sin(angle)
+    for dx in range(-(width // 2), width - width // 2):
+        for dy in range(-(width // 2), width - width // 2):
+            xi, yi = np.clip((x + dx).astype(int), 0, n - 1), np.clip((y + dy).astype(int), 0, n - 1)
+            img[yi, xi] = colour
+
+
+def frame(alpha: float, alpha_d: float, voltage: float, size: int = RENDER_SIZE) -> np.ndarray:
+    """The picture render() returns: pitch arm, reference and voltage bar, (size, size, 3) uint8."""
+    img = np.full((size, size, 3), 255, np.uint8)
+    length = 0.42 * size
+    _segment(img, float(alpha_d), length, (220, 40, 40), width=1)
+    _segment(img, float(alpha), length, (0, 0, 0), width=3)
+    v = float(np.clip(voltage / RENDER_VOLTS, -1.0, 1.0)) if math.isfinite(voltage) else 0.0
+    mid, w = size // 2, int(abs(v) * (size // 2 - 4))
+    lo, hi = (mid, mid + w) if v >= 0 else (mid - w, mid)
+    img[size - 10:size - 4, lo:hi + 1] = (40, 80, 220)
+    img[size - 12:size - 2, mid] = (0, 0, 0)
+    return img
 
 
 def observation_bounds(params: env.EnvParams) -> np.ndarray:
@@ -53,9 +85,15 @@ class AeroPitchEnv(gym.Env):
     (nominal reference, no injected disturbance): pass e.g. env.paper_params(ref_spread=0.2,
     disturbance=DisturbanceRange()) for randomised references and disturbances."""
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, params: env.EnvParams | None = None, action_bound: float = 10.0):
+    def __init__(self, params: env.EnvParams | None = None, action_bound: float = 10.0,
+                 render_mode: str | None = None):
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode: got {render_mode!r}; expected None or one of "
+                             f"{', '.join(self.metadata['render_modes'])}")
+        self.render_mode = render_mode
+        self._voltage = 0.0
         self.params = env.paper_params() if params is None else params
         self.action_bound = float(action_bound)
         high = observation_bounds(self.params)
@@ -84,7 +122,7 @@ class AeroPitchEnv(gym.Env):
                             jnp.float32(options.get("alpha_dot0", state.alpha_dot))])
             state = env.init_state(self.params, x0, state.reference, state.disturbance)
             obs = env.observe(state)
-        self._state = state
+        self._state, self._voltage = state, 0.0
         return self._obs(obs, 0.0), {"t": 0.0}
 
     def step(self, action):
@@ -98,11 +136,21 @@ class AeroPitchEnv(gym.Env):
         t = float(info["t"])
         out_info = {"voltage": float(info["voltage"]), "eta": float(info["eta"]), "t": t,
                     "d_hat": float(info["d_hat"])}
+        self._voltage = out_info["voltage"]
         return self._obs(obs, t), float(r), terminated, truncated, out_info
 
+    def render(self):
+        """With render_mode "rgb_array": the picture of the current state (`frame`); else None."""
+        if self.render_mode != "rgb_array" or self._state is None:
+            return None
+        obs = np.asarray(env.observe(self._state))
+        return frame(float(self._state.alpha), float(obs[2]), self._voltage)
 
-def register(env_id: str = "aerojax/AeroPitch-v0") -> str:
+
+def register(env_id: str = "aerojax/AeroPitch-v0", max_episode_steps: int | None = None) -> str:
     """Register AeroPitchEnv with Gymnasium's registry (call it yourself: importing aerojax
-    changes no global state), so `gymnasium.make(env_id)` works; returns the id."""
-    gym.register(id=env_id, entry_point="aerojax.gym_env:AeroPitchEnv")
+    changes no global state), so `gymnasium.make(env_id)` works, with its time limit
+    max_episode_steps (default: the paper's episode, 600 control periods of 0.1 s); returns the id."""
+    steps = env.EpisodeSpec().steps if max_episode_steps is None else max_episode_steps
+    gym.register(id=env_id, entry_point="aerojax.gym_env:AeroPitchEnv", max_episode_steps=steps)
     return env_id

@@ -80,3 +80,22 @@ def test_register_makes_gymnasium_make_work():
     obs, _ = made.reset(seed=0)
     assert made.observation_space.contains(obs)
     made.close()
+
+
+def test_render_rgb_array_through_make_and_the_time_limit():
+    env_id = gym_env.register("aerojax/AeroPitchRender-v0")
+    made = gym.make(env_id, render_mode="rgb_array")
+    assert made.spec.max_episode_steps == 600
+    made.reset(seed=0, options={"alpha0": 0.0, "alpha_dot0": 0.0})
+    level = made.render()
+    assert level.shape == (gym_env.RENDER_SIZE, gym_env.RENDER_SIZE, 3) and level.dtype == np.uint8
+    for _ in range(5):
+        made.step(np.array([0.0], np.float32))
+    moved = made.render()
+    assert np.any(moved != level)  # the arm, the reference and the voltage bar have moved
+    made.close()
+    with pytest.raises(ValueError, match="^render_mode: got 'human'"):
+        gym_env.AeroPitchEnv(render_mode="human")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(gym.make(env_id, render_mode="rgb_array").unwrapped)  # the render check included
