@@ -246,7 +246,7 @@ part_dir, mark_done, pending = rundir.part_dir, rundir.mark_done, rundir.pending
 
 def merge(out: pathlib.Path) -> list[dict]:
     """Write the merged outputs of a finished multi-process sweep into `out` from its parts:
-    state.npz, metrics.csv, returns.npy, history.npz, runs.json, params.npz and the figures, as
+    state.npz, metrics.csv, eval.csv, returns.npy, history.npz, runs.json, params.npz and the figures, as
     one process over the whole grid writes them (the runs in grid order). Returns the run
     summaries."""
     out = pathlib.Path(out)
@@ -265,7 +265,16 @@ def merge(out: pathlib.Path) -> list[dict]:
     next_chunk = max(n for _, _, _, n in parts)
     rundir.save_state(out, state, history, evals, next_chunk)
     rundir.rewrite_metrics_csv(out, runs, history, min(next_chunk * cfg.chunk, cfg.episodes), cfg.chunk)
-    return rundir.write_outputs(out, runs, state, history, evals, train.eval_episodes(cfg))
+    return rundir.write_outputs(out, runs, state, history, evals, train.eval_episodes(cfg), _merged_fl(out, layout, order))
+
+
+def _merged_fl(out: pathlib.Path, layout: dict, order: np.ndarray) -> np.ndarray | None:
+    """FL alone's evaluations (runs, len(EVAL_OUTPUTS)) from the parts' history.npz, in grid order
+    (None when a part has none: a training without periodic evaluations)."""
+    hs = [rundir.read_history(part_dir(out, p)) for p in range(layout["num_processes"])]
+    if not all(k in h for h in hs for k in rundir.fl_keys()):
+        return None
+    return np.concatenate([np.stack([h[k] for k in rundir.fl_keys()], axis=1) for h in hs])[order]
 
 
 def _merged_state(states, index: list[list[int]], padded: int):

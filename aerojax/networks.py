@@ -119,6 +119,14 @@ def layers(params: dict) -> list[dict]:
     return [params[f"layer_{i}"] for i in range(sum(k.startswith("layer_") for k in params))]
 
 
+def zero_output(actor_params: dict) -> dict:
+    """The actor with a zero last layer (kernel and bias): mu_theta(s) = 0 exactly for every s,
+    so d_hat = 0 (14) and the controller is feedback linearisation alone. Works on a single
+    actor's or on a batch of them (leading run axis)."""
+    last = f"layer_{len(layers(actor_params)) - 1}"
+    return {**actor_params, last: jax.tree.map(jnp.zeros_like, actor_params[last])}
+
+
 def _dense(layer: dict, x: jax.Array) -> jax.Array:
     """One dense layer (kernel (in, out), bias (out,)): the operations of flax.linen.Dense."""
     y = jax.lax.dot_general(x, layer["kernel"], (((x.ndim - 1,), (0,)), ((), ())))

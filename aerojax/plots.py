@@ -87,10 +87,14 @@ def _style(runs: list, groups: dict, key: tuple) -> tuple[str, object]:
     return label, cmap(lrs.index(lr) / max(len(lrs) - 1, 1) * 0.85)
 
 
-def eval_figure(episodes: np.ndarray, steady_rmse: np.ndarray, runs: list[dict], path) -> None:
+def eval_figure(episodes: np.ndarray, steady_rmse: np.ndarray, runs: list[dict], path,
+                fl: np.ndarray | None = None) -> None:
     """The periodic deterministic evaluation: steady RMSE (rad, log scale) of the mean policy
     against training episodes, per (algorithm, learning rate): the median over seeds (one collapsed
-    seed would dominate a mean on this log scale) with a min-max band."""
+    seed would dominate a mean on this log scale) with a min-max band. `fl` (runs,): feedback
+    linearisation alone's steady RMSE in the same evaluation, drawn as a black dotted line (the
+    median over runs; the runs of a grid over lam or the plant have different ones, shown as a grey
+    band from the smallest to the largest)."""
     groups = _groups(runs)
     fig, ax = plt.subplots(figsize=(9, 5))
     for key, idx in sorted(groups.items()):
@@ -103,6 +107,11 @@ def eval_figure(episodes: np.ndarray, steady_rmse: np.ndarray, runs: list[dict],
         ax.plot(episodes, m, "-" if algo == "baseline" else "--", color=colour, lw=1.2, label=label)
         if len(idx) > 1:
             ax.fill_between(episodes, lo, hi, color=colour, alpha=0.15, lw=0)
+    if fl is not None and np.isfinite(fl).any():
+        lo, mid, hi = np.nanmin(fl), np.nanmedian(fl), np.nanmax(fl)
+        ax.axhline(mid, color="black", ls=":", lw=1.2, label=f"FL alone (d_hat = 0): {mid:.4f} rad")
+        if hi > lo:
+            ax.axhspan(lo, hi, color="grey", alpha=0.12, lw=0)
     ax.set_yscale("log")
     ax.set_xlabel("episode")
     ax.set_ylabel("steady RMSE (rad)")

@@ -16,6 +16,7 @@ grid.program_dir(values) (hidden-8, hidden-16x16). Bad input raises ValueError w
 
 from __future__ import annotations
 
+import dataclasses
 import pathlib
 from typing import Callable
 
@@ -65,9 +66,10 @@ def run_programs(cfg: run.TrainConfig | None, runs: list[dict] | None, programs:
             run.validate(c)
         write_programs(top, programs, runs)
     if train_one is None:
-        def train_one(c, r, out, again):
-            return session.train(None if again else c, None if again else r, out, resume=again, host=host,
-                                 label=label, log=log)
+        def train_one(c, r, out, again):  # TensorBoard: one sub-directory per program, as the run directories
+            tb = None if host.tensorboard is None else str(pathlib.Path(host.tensorboard) / out.name)
+            return session.train(None if again else c, None if again else r, out, resume=again,
+                                 host=dataclasses.replace(host, tensorboard=tb), label=label, log=log)
     names = [grid.program_dir(st) for st in programs]
     log(f"[{label}] the grid changes compile-time values ({', '.join(programs[0])}): {len(programs)} programs, "
         f"compiled and trained one after the other, {len(runs)} runs each -> {', '.join(names)} in {top}")

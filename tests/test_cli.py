@@ -7,18 +7,35 @@ from tensorboardX.proto import event_pb2
 from aerojax import cli, evaluate, rundir, sweep, train
 
 
-def _tensorboard_scalars(logdir) -> dict[str, dict[int, float]]:
-    """tag -> {step: value} from the TFRecord event files in logdir (length, crc, Event, crc)."""
-    out: dict[str, dict[int, float]] = {}
+def _events(logdir):
+    """Every Event of the TFRecord event files in logdir (length, crc, Event, crc), in order."""
     for f in sorted(logdir.glob("events.out.tfevents.*")):
         data, i = f.read_bytes(), 0
         while i < len(data):
             (n,) = struct.unpack("<Q", data[i:i + 8])
-            ev = event_pb2.Event.FromString(data[i + 12:i + 12 + n])
+            yield event_pb2.Event.FromString(data[i + 12:i + 12 + n])
             i += 12 + n + 4
-            for v in ev.summary.value:
+
+
+def _tensorboard_scalars(logdir) -> dict[str, dict[int, float]]:
+    """tag -> {step: value} of the scalars in logdir's event files."""
+    out: dict[str, dict[int, float]] = {}
+    for ev in _events(logdir):
+        for v in ev.summary.value:
+            if not v.metadata.plugin_data.plugin_name:
                 out.setdefault(v.tag, {})[ev.step] = v.simple_value
     return out
+
+
+def _hparams(logdir) -> dict:
+    """The hparams plugin's session start record of a run's log directory: name -> value."""
+    from tensorboardX.proto import plugin_hparams_pb2
+    for ev in _events(logdir):
+        for v in ev.summary.value:
+            if v.metadata.plugin_data.plugin_name == "hparams" and v.tag == "_hparams_/session_start_info":
+                data = plugin_hparams_pb2.HParamsPluginData.FromString(v.metadata.plugin_data.content)
+                return {k: (x.string_value or x.number_value) for k, x in data.session_start_info.hparams.items()}
+    return {}
 
 
 def test_train_then_evaluate_the_checkpoint(tmp_path):
@@ -27,20 +44,33 @@ def test_train_then_evaluate_the_checkpoint(tmp_path):
     rc = cli.train_main(["--lr", "1e-3", "1e-4", "--episodes", "20", "--window", "10", "--patience", "10",
                          "--stop-return", "discounted", "--chunk", "10", "--out", str(out), "--no-progress", "--tensorboard", str(tb)])
     assert rc == 0
-    # metrics.csv and the TensorBoard scalars hold exactly the per-episode history
+    # metrics.csv, eval.csv and the TensorBoard scalars (one log directory per run, the same tags in
+    # each) hold exactly the history; the hparams table has each run's settings
     hist = np.load(out / "history.npz")
-    csv = rundir.read_metrics_csv(out)
+    csv, ev_csv = rundir.read_metrics_csv(out), rundir.read_eval_csv(out)
     assert len(csv["episode"]) == 2 * 20
-    scalars = _tensorboard_scalars(tb)
-    assert len(scalars) == 2 * len(train.OUTPUTS)
+    assert sorted(p.name for p in tb.iterdir()) == ["run000_baseline_lr0.001_seed0", "run001_baseline_lr0.0001_seed0"]
+    steps = list(hist["eval_episode"])
+    assert steps == [0, 20] and len(ev_csv["episode"]) == 2 * len(steps)
     for i in range(2):
         rows = csv["run"] == i
         np.testing.assert_array_equal(csv["episode"][rows], np.arange(1, 21))
-        tag = f"run{i:03d}_baseline_lr{[1e-3, 1e-4][i]:g}_seed0"
+        run_dir = tb / f"run{i:03d}_baseline_lr{[1e-3, 1e-4][i]:g}_seed0"
+        scalars = _tensorboard_scalars(run_dir)
+        assert len(scalars) == len(train.OUTPUTS) + len(train.EVAL_OUTPUTS) + 1
         for name in train.OUTPUTS:
             np.testing.assert_array_equal(csv[name][rows], hist[name][i])
-            tb_run = scalars[f"{name}/{tag}"]
-            np.testing.assert_array_equal([tb_run[e] for e in range(1, 21)], hist[name][i])
+            np.testing.assert_array_equal([scalars[f"train/{name}"][e] for e in range(1, 21)], hist[name][i])
+        erows = ev_csv["run"] == i
+        np.testing.assert_array_equal(ev_csv["episode"][erows], steps)
+        for name in train.EVAL_OUTPUTS:
+            np.testing.assert_array_equal(ev_csv[name][erows], hist[name][i])
+            tag = "eval/" + name.removeprefix("eval_")
+            np.testing.assert_array_equal([scalars[tag][e] for e in steps], hist[name][i])
+        fl = hist["fl_eval_steady_rmse"][i]
+        np.testing.assert_array_equal(ev_csv["fl_eval_steady_rmse"][erows], [fl] * len(steps))
+        np.testing.assert_array_equal([scalars["eval/fl_steady_rmse"][e] for e in steps], [fl] * len(steps))
+        assert _hparams(run_dir) == {"algo": "baseline", "lr": [1e-3, 1e-4][i], "seed": 0}
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["devices"] == 2 and cfg["train"]["gamma"] == 0.999 and cfg["train"]["stop"]["delta"] == 0.01
     runs = json.loads((out / "runs.json").read_text())

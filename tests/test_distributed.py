@@ -48,7 +48,7 @@ def _same(a, b):
         for k in x.files:
             np.testing.assert_array_equal(x[k], y[k], err_msg=f"{f}:{k}")
     assert json.loads((a / "runs.json").read_text()) == json.loads((b / "runs.json").read_text())
-    for f in ("metrics.csv", "returns.png", "eval.png"):
+    for f in ("metrics.csv", "eval.csv", "returns.png", "eval.png"):
         assert filecmp.cmp(a / f, b / f, shallow=False), f
 
 

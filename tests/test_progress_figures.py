@@ -51,3 +51,20 @@ def test_the_progress_line_shows_the_last_periodic_evaluation():
     evals[:, 0, 2] = [0.06, 0.061, 0.059]
     evals[:, 1, 2] = [0.02, np.nan, 0.04]  # the second run had stopped
     assert sweep.eval_note(prog) == "eval steady RMSE best 0.0200 median 0.0300 rad (untrained 0.0600)"
+    prog.fl = np.array([[0, 0, 0.05], [0, 0, 0.9], [0, 0, 0.07]])  # FL alone's, of the runs evaluated
+    assert sweep.eval_note(prog) == "eval steady RMSE best 0.0200 median 0.0300 rad (FL alone 0.0600)"
+
+
+def test_tensorboard_logs_are_named_by_the_run_and_its_place_in_the_grid(tmp_path):
+    from aerojax import run, tblog
+
+    made = []
+
+    class Fake:
+        def __init__(self, logdir):
+            made.append(logdir)
+
+    runs = [run.Run.make("baseline", 1e-3, 0, gamma=0.99), run.Run.make("reinforce", 1e-4, 2)]
+    tblog.RunLogs(tmp_path, runs, index=[7, 12], factory=Fake)  # a part of a multi-process sweep
+    assert made == [str(tmp_path / "run007_baseline_lr0.001_seed0_gamma0.99"), str(tmp_path / "run012_reinforce_lr0.0001_seed2")]
+    assert tblog.hparams_of(runs[0]) == {"algo": "baseline", "lr": 1e-3, "seed": 0, "gamma": 0.99}

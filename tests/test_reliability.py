@@ -148,9 +148,9 @@ def _outputs(d):
     with np.load(d / "params.npz") as p:
         params = {k: p[k] for k in p.files}
     with np.load(d / "history.npz") as h:
-        evals = {k: h[k] for k in h.files if k.startswith("eval_")}
+        evals = {k: h[k] for k in h.files if k.startswith(("eval_", "fl_eval_"))}
     return (np.load(d / "returns.npy"), params, json.loads((d / "runs.json").read_text()),
-            (d / "metrics.csv").read_text(), evals)
+            (d / "metrics.csv").read_text(), evals, (d / "eval.csv").read_text())
 
 
 def _wait_for_checkpoint(proc, d, chunks=3, timeout=240):
@@ -209,6 +209,7 @@ def test_interrupted_and_resumed_equals_uninterrupted(sig, reference_run, tmp_pa
         np.testing.assert_array_equal(ref[1][k], got[1][k])
     assert ref[2] == got[2]
     assert ref[3] == got[3]  # metrics.csv: rows written after the last checkpoint are not doubled
-    assert set(ref[4]) == {"eval_episode", *train.EVAL_OUTPUTS}
+    assert set(ref[4]) == {"eval_episode", *train.EVAL_OUTPUTS, *("fl_" + k for k in train.EVAL_OUTPUTS)}
     for k in ref[4]:
         np.testing.assert_array_equal(ref[4][k], got[4][k])
+    assert ref[5] == got[5]  # eval.csv: the one an uninterrupted training writes

@@ -12,7 +12,7 @@ import aerojax
 from aerojax import cli, evaluate, fields, stopping, sweep, train
 
 ROOT = pathlib.Path(aerojax.__file__).parent
-LAZY_ALLOWED = {("aerojax.sweep", "tensorboardX")}
+LAZY_ALLOWED = {("aerojax.tblog", "tensorboardX")}
 """Function-level imports that must stay lazy: tensorboardX is an optional extra."""
 
 

@@ -118,15 +118,24 @@ def test_the_periodic_evaluation_is_the_mean_policy_on_fixed_conditions():
     actor = jax.tree.map(lambda x: np.asarray(x)[0], init.params["actor"])
     params = train.env_params(cfg)
     t = np.asarray(rollout.control_times(cfg.spec))
-    rows = []
-    for x0 in np.asarray(train.eval_conditions(cfg)):
-        tr = rollout.episode(params, env.init_state(params, jnp.asarray(x0)),
-                             lambda obs, xi: networks.d_hat_deploy(cfg.net, actor, obs), jnp.zeros(cfg.spec.steps))
-        r = np.asarray(tr.reward, np.float64)
-        err = np.asarray(tr.error, np.float64)[t >= 10.0]
-        rows.append([np.sum(r * 0.999 ** np.arange(r.size)), r.sum(), np.sqrt(np.mean(err ** 2))])
-    np.testing.assert_allclose(a.evals[0, 0], np.mean(rows, axis=0), rtol=1e-4)
+
+    def independent(d_hat):
+        rows = []
+        for x0 in np.asarray(train.eval_conditions(cfg)):
+            tr = rollout.episode(params, env.init_state(params, jnp.asarray(x0)), d_hat, jnp.zeros(cfg.spec.steps))
+            r = np.asarray(tr.reward, np.float64)
+            err = np.asarray(tr.error, np.float64)[t >= 10.0]
+            rows.append([np.sum(r * 0.999 ** np.arange(r.size)), r.sum(), np.sqrt(np.mean(err ** 2))])
+        return np.mean(rows, axis=0)
+
+    np.testing.assert_allclose(a.evals[0, 0], independent(lambda obs, xi: networks.d_hat_deploy(cfg.net, actor, obs)),
+                               rtol=1e-4)
     assert summ[0]["final_eval_steady_rmse"] == pytest.approx(float(a.evals[0, -1, 2]))
+    # FL alone (the reference line and the progress line's level): the same evaluation with d_hat = 0
+    np.testing.assert_allclose(a.fl[0], independent(lambda obs, xi: jnp.zeros(())), rtol=1e-4)
+    np.testing.assert_array_equal(a.fl[0], a.fl[1])  # one environment: the same for every run
+    assert not np.array_equal(a.fl[0], a.evals[0, 0])  # the untrained policy is not exactly FL alone
+    assert summ[0]["fl_eval_steady_rmse"] == pytest.approx(float(a.fl[0, 2]))
 
 
 def test_the_stopping_rule_sees_the_return_it_is_told_to():

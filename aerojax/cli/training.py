@@ -178,8 +178,8 @@ def _train(cfg, runs, out: pathlib.Path, resume: bool, host: sweep.HostConfig, l
     rows = rundir.settings_table(summaries, cfg)
     if len(rows) >= 2:
         _print_settings(rows)
-    print(f"wrote {out}/config.json, metrics.csv, returns.npy, history.npz, runs.json, params.npz, state.npz, "
-          f"returns.png{', eval.png' if cfg.eval_every else ''}")
+    print(f"wrote {out}/config.json, metrics.csv{', eval.csv' if cfg.eval_every else ''}, returns.npy, history.npz, "
+          f"runs.json, params.npz, state.npz, returns.png{', eval.png' if cfg.eval_every else ''}")
     return summaries
 
 
@@ -235,8 +235,8 @@ def _merged(out: pathlib.Path, summaries: list[dict]) -> int:
     rows = rundir.settings_table(summaries, rundir.read_config(out)[0])
     if len(rows) >= 2:
         _print_settings(rows)
-    print(f"wrote {out}/ the merged outputs: state.npz, metrics.csv, returns.npy, history.npz, runs.json, params.npz, "
-          f"returns.png, eval.png")
+    print(f"wrote {out}/ the merged outputs: state.npz, metrics.csv, eval.csv, returns.npy, history.npz, runs.json, "
+          f"params.npz, returns.png, eval.png")
     return 0
 
 

@@ -28,7 +28,7 @@ from typing import Callable
 import jax
 import numpy as np
 
-from aerojax import rundir, run as run_mod, train
+from aerojax import networks, rundir, run as run_mod, tblog, train
 from aerojax.grid import factorial, grid, sample  # noqa: F401 (the grid's one definition; re-exported)
 from aerojax.schedule import (LADDER, Packed, bucket, calls, chunk_program, eval_program, init_host_state,  # noqa: F401
                               local, make_mesh, place, shard)
@@ -50,8 +50,9 @@ class HostConfig:
     checkpoint_every: int = param(1000, "save the full training state every N episodes, rounded up to whole "
                                         "chunks (0: only at the end; default 1000)", NONNEG_INT)
     progress: bool = param(True, "show the progress line")
-    tensorboard: str | None = param(None, "also write TensorBoard event files (return, steady RMSE, log sigma "
-                                          "of every run) into DIR", metavar="DIR")
+    tensorboard: str | None = param(None, "also write TensorBoard event files into DIR, one log directory per run "
+                                          "(every per-episode output, the periodic evaluations, FL alone's "
+                                          "level, the hparams table)", metavar="DIR")
     repack: bool = param(True, "repack the runs still training into each algorithm's own program at every chunk "
                                "(stopped runs cost nothing, REINFORCE runs skip the critic); results agree with "
                                "one program over all runs to float32 rounding")
@@ -72,11 +73,14 @@ class Progressed:
     """Host-side record of a sweep: per-episode outputs (runs, episodes, len(OUTPUTS)), NaN where
     a run did not train; the periodic evaluations (runs, n_evals, len(EVAL_OUTPUTS)), evaluation
     j after train.eval_episodes(cfg)[j] episodes, NaN where the run had stopped before; the index
-    of the next chunk."""
+    of the next chunk; `fl` (runs, len(EVAL_OUTPUTS)): the same evaluation of feedback
+    linearisation alone (d_hat = 0) in each run's environment, the reference a collapse is judged
+    against (None before it is computed or without periodic evaluations)."""
 
     history: np.ndarray
     evals: np.ndarray
     next_chunk: int = 0
+    fl: np.ndarray | None = None
 
     @staticmethod
     def empty(cfg: train.TrainConfig, n_runs: int) -> "Progressed":
@@ -128,24 +132,33 @@ class InterruptGuard:
 
 
 class Reporter:
-    """Per-chunk host work that writes no file and decides nothing: the progress line and, with
-    host.tensorboard, TensorBoard scalars. A recorder is anything with start(state, prog, resume),
-    chunk(e0, outs, state, prog), interrupted(state, prog) and finish(state, prog); `run` calls
-    every recorder it is given (this one, and rundir.Writer for a run directory)."""
+    """Per-chunk host work that writes no file of the run directory and decides nothing: the
+    progress line and, with host.tensorboard, TensorBoard scalars (aerojax.tblog: one log
+    directory per run, `index` the runs' numbers in the whole grid). A recorder is anything with
+    start(state, prog, resume), chunk(e0, outs, state, prog), interrupted(state, prog) and
+    finish(state, prog); `run` calls every recorder it is given (this one, and rundir.Writer for a
+    run directory)."""
 
     def __init__(self, cfg: train.TrainConfig, runs: list[dict], host: HostConfig, label: str,
-                 writer_factory: Callable | None = None):
+                 writer_factory: Callable | None = None, index: list[int] | None = None):
         self.cfg, self.runs = cfg, runs
         self.bar = Progress(cfg.episodes, len(runs), label=label, enabled=host.progress)
         self.run_eps = 0
+        self.eval_at = train.eval_episodes(cfg)
         self.tb = None
         if host.tensorboard is not None:
-            self.tb = (writer_factory or tensorboard_writer)(host.tensorboard)
+            self.tb = tblog.RunLogs(host.tensorboard, runs, index, writer_factory)
 
     def start(self, state, prog: Progressed, resume: bool = False) -> None:
-        """Before the first chunk: the episodes already trained (on resume); says it compiles."""
+        """Before the first chunk: the episodes already trained (on resume); says it compiles;
+        TensorBoard's hparams and the untrained policy's evaluation (a fresh training)."""
         self.run_eps = int(np.isfinite(prog.history[:, :, 0]).sum())
         self.bar.compiling()
+        if self.tb is not None and not resume:
+            self.tb.hparams()
+            if self.eval_at:
+                self.tb.evaluation(0, prog.evals[:, 0], prog.fl)
+            self.tb.flush()
 
     def chunk(self, e0: int, outs: np.ndarray, state, prog: Progressed) -> None:
         """The outputs (runs, episodes of the chunk, len(OUTPUTS)) of the chunk after episode e0."""
@@ -154,22 +167,16 @@ class Reporter:
         self.bar.update(e1, active_runs(state, len(self.runs)), self.run_eps,
                         _best_recent_mean(prog.history[:, max(0, e1 - 100):e1, 0]), note=eval_note(prog))
         if self.tb is not None:
-            self._scalars(e0, outs)
-
-    def _scalars(self, e0: int, outs: np.ndarray) -> None:
-        for i, r in enumerate(self.runs):
-            tag = f"run{i:03d}_{r.algo}_lr{r.lr:g}_seed{r.seed}"
-            for j in range(outs.shape[1]):
-                if np.isfinite(outs[i, j, 0]):
-                    for k, name in enumerate(train.OUTPUTS):
-                        self.tb.add_scalar(f"{name}/{tag}", float(outs[i, j, k]), e0 + j + 1)
-        self.tb.flush()
+            self.tb.episodes(e0, outs)
+            if e1 in self.eval_at:
+                self.tb.evaluation(e1, prog.evals[:, self.eval_at.index(e1)], prog.fl)
+            self.tb.flush()
 
     def interrupted(self, state, prog: Progressed) -> None:  # noqa: D102
         pass
 
     def finish(self, state, prog: Progressed) -> None:
-        """The final progress line; closes the TensorBoard writer."""
+        """The final progress line; closes the TensorBoard writers."""
         last = np.stack([_last_finite(h, 100) for h in prog.history[:, :, 0]])
         done = min(prog.next_chunk * self.cfg.chunk, self.cfg.episodes)
         self.bar.update(done, active_runs(state, len(self.runs)), self.run_eps, _best_recent_mean(last), final=True,
@@ -180,28 +187,31 @@ class Reporter:
 
 def eval_note(prog: Progressed) -> str:
     """The last periodic evaluation in a few words: the best and the median steady RMSE over the
-    runs evaluated, against the median at episode 0 (the untrained policy: FL with d_hat ~ 0)."""
-    rmse = prog.evals[:, :, train.EVAL_OUTPUTS.index("eval_steady_rmse")] if prog.evals.size else None
+    runs evaluated, against FL alone's (d_hat = 0; the median over those runs), or without it the
+    median at episode 0 (the untrained policy, d_hat ~ 0)."""
+    k = train.EVAL_OUTPUTS.index("eval_steady_rmse")
+    rmse = prog.evals[:, :, k] if prog.evals.size else None
     if rmse is None:
         return ""
     done = [j for j in range(rmse.shape[1]) if np.isfinite(rmse[:, j]).any()]
     if len(done) < 2:
         return ""
-    last, first = rmse[:, done[-1]], rmse[:, done[0]]
-    last = last[np.isfinite(last)]
-    return (f"eval steady RMSE best {np.min(last):.4f} median {np.median(last):.4f} rad "
-            f"(untrained {np.nanmedian(first):.4f})")
+    ok = np.isfinite(rmse[:, done[-1]])
+    last = rmse[ok, done[-1]]
+    ref = (f"FL alone {np.nanmedian(prog.fl[ok, k]):.4f}" if prog.fl is not None
+           else f"untrained {np.nanmedian(rmse[:, done[0]]):.4f}")
+    return f"eval steady RMSE best {np.min(last):.4f} median {np.median(last):.4f} rad ({ref})"
 
 
-def tensorboard_writer(logdir: str):
-    """A tensorboardX SummaryWriter (the optional `tensorboard` extra: pip install -e '.[tensorboard]').
-    Imported here, not at the top: it is optional, and a training without --tensorboard must not
-    need it."""
-    try:
-        from tensorboardX import SummaryWriter  # lazy: optional dependency
-    except ImportError as exc:
-        raise RuntimeError("--tensorboard needs tensorboardX: pip install -e '.[tensorboard]'") from exc
-    return SummaryWriter(logdir)
+def fl_alone(evaluator: Callable, put: Callable, host_state: train.TrainState, n_runs: int) -> np.ndarray:
+    """The periodic evaluation of feedback linearisation alone in every run's environment: the
+    evaluation program already compiled, on a copy of the (host) state whose actor has a zero last
+    layer (so mu_theta = 0 exactly, networks.zero_output); (n_runs, len(EVAL_OUTPUTS)). Costs one
+    periodic evaluation; nothing of the state changes."""
+    actor = networks.zero_output(host_state.params["actor"])
+    copy = jax.tree.map(lambda x: np.array(x, copy=True), host_state.replace(params={**host_state.params, "actor": actor}))
+    _, ev = evaluator(put(copy), np.arange(np.asarray(copy.reason).shape[0]) < n_runs, False)
+    return np.asarray(ev)[:n_runs].astype(np.float32)
 
 
 def _evaluation(cfg: train.TrainConfig, evaluator, state, prog: Progressed, episodes: int,
@@ -294,12 +304,17 @@ def run(cfg: train.TrainConfig, runs: list, devices: int, out_dir=None, *, resum
     writer = rundir.Writer(out, cfg, runs, devices, host.checkpoint_every, pad_to, layout) if out is not None else None
     if resume:
         st, history, evals, next_chunk = start if start is not None else rundir.load_state(out, cfg, runs, devices)
-        state, prog = put(st), Progressed(history=history, evals=evals, next_chunk=next_chunk)
+        prog = Progressed(history=history, evals=evals, next_chunk=next_chunk)
     else:
-        state, prog = put(init_host_state(cfg, runs, devices, pad_to)), Progressed.empty(cfg, len(runs))
+        st, prog = init_host_state(cfg, runs, devices, pad_to), Progressed.empty(cfg, len(runs))
+    if cfg.eval_every:
+        prog.fl = fl_alone(evaluator, put, st, len(runs))
+    state = put(st)
+    if not resume:
         # the untrained policy: FL with d_hat ~ 0
         state = _evaluation(cfg, evaluator, state, prog, 0, np.ones(len(runs), bool), len(runs))
-    recorders = [Reporter(cfg, runs, host, label)] if recorders is None else list(recorders)
+    index = layout["parts"][layout["process_id"]] if layout and "process_id" in layout else None
+    recorders = [Reporter(cfg, runs, host, label, index=index)] if recorders is None else list(recorders)
     recorders += [writer] if writer is not None else []
     for rec in recorders:
         rec.start(state, prog, resume)
@@ -310,7 +325,8 @@ def run(cfg: train.TrainConfig, runs: list, devices: int, out_dir=None, *, resum
                 rec.interrupted(state, prog)
     for rec in recorders:
         rec.finish(state, prog)
-    summaries = writer.summaries if writer is not None else rundir.summaries(runs, state, prog.history, prog.evals)
+    summaries = writer.summaries if writer is not None else rundir.summaries(runs, state, prog.history, prog.evals,
+                                                                                    prog.fl)
     if guard.requested:
         raise KeyboardInterrupt
     return state, prog, summaries

@@ -5,10 +5,11 @@
 | config.json | Writer.start (write_config) | the run description: TrainConfig, the runs (run.Run.to_dict), devices, checkpoint_every, jax version, the multi-process layout |
 | state.npz | Writer (checkpoints, interrupt, end): save_state | complete training state + history + next chunk (--resume); load_state checks it leaf by leaf |
 | metrics.csv | Writer.chunk (append), Writer.start on resume (rewrite) | run, algo, lr, seed, episode and train.OUTPUTS: one row per trained episode |
-| returns.npy, history.npz | Writer.finish (write_outputs) | per-episode outputs (runs, episodes), NaN after a run stopped; history.npz also `eval_episode` and the periodic evaluations `eval_*` |
+| eval.csv | Writer.start and Writer.chunk after every periodic evaluation (rewritten) | run, algo, lr, seed, episode, train.EVAL_OUTPUTS and FL alone's steady RMSE: one row per evaluation of a run (tables.EVAL_COLUMNS) |
+| returns.npy, history.npz | Writer.finish (write_outputs) | per-episode outputs (runs, episodes), NaN after a run stopped; history.npz also `eval_episode`, the periodic evaluations `eval_*` (runs, evaluations) and FL alone's `fl_eval_*` (runs,) |
 | runs.json | Writer.finish | one summary per run (`summaries`) |
 | params.npz | Writer.finish | every run's final actor and critic parameters (load_params) |
-| returns.png, eval.png | Writer.finish | the Fig. 3 analogue; the periodic evaluation's steady RMSE |
+| returns.png, eval.png | Writer.finish and every checkpoint | the Fig. 3 analogue; the periodic evaluation's steady RMSE, FL alone as a reference line |
 | summary.csv | write_summary_csv | the settings table (settings_table), ranked |
 | programs.json | write_programs | a grid over static values: each program's values and sub-directory |
 | process-I/ | part_dir | process I's own run directory in a multi-process sweep (the same files) |
@@ -17,12 +18,12 @@
 The training loop (aerojax.sweep.loop) knows no file: it reports to recorders, and `Writer` is the
 recorder of a run directory. Everything else (the command lines, evaluation, export, the
 experiments) reads a directory through these functions: `read_description` for the run
-description, `read_layout` for the multi-process layout.
+description, `read_layout` for the multi-process layout. The CSV tables are in
+aerojax.rundir.tables (re-exported here).
 """
 
 from __future__ import annotations
 
-import csv
 import functools
 import json
 import math
@@ -32,10 +33,10 @@ import time
 import jax
 import numpy as np
 
-from aerojax import checkpoint, configio, metrics, networks, plots, train
-
-CSV_COLUMNS = ("run", "algo", "lr", "seed", "episode") + train.OUTPUTS
-
+from aerojax import checkpoint, configio, networks, plots, train
+from aerojax.rundir.tables import (CSV_COLUMNS, EVAL_COLUMNS, SUMMARY_COLUMNS, append_metrics_csv,  # noqa: F401
+                                   rank_rows, read_eval_csv, read_metrics_csv, rewrite_metrics_csv, settings_table,
+                                   value_text, write_eval_csv, write_summary_csv)
 
 def write_config(out: pathlib.Path, cfg: train.TrainConfig, runs: list[dict], devices: int,
                  checkpoint_every: int, padded: int | None = None, processes: dict | None = None) -> None:
@@ -167,10 +168,11 @@ def load_state(out: pathlib.Path, cfg: train.TrainConfig, runs: list[dict],
 
 
 def summaries(runs: list[dict], state: train.TrainState, history: np.ndarray,
-              evals: np.ndarray | None = None) -> list[dict]:
+              evals: np.ndarray | None = None, fl: np.ndarray | None = None) -> list[dict]:
     """runs.json: per run its settings, episodes done, stop episode and reason, the mean return
     and steady RMSE of its last 100 trained episodes (None if it trained none), the last periodic
-    evaluation's steady RMSE (None without evaluations), `non_finite`."""
+    evaluation's steady RMSE and FL alone's in the same evaluation (None without evaluations),
+    `non_finite`."""
     runs = train.run.as_runs(runs)
     reason = np.asarray(state.reason)[: len(runs)]
     stop_ep = np.asarray(state.stop.stop_episode)[: len(runs)]
@@ -188,6 +190,7 @@ def summaries(runs: list[dict], state: train.TrainState, history: np.ndarray,
             "final_mean_return": float(last.mean()) if last.size else None,
             "final_steady_rmse": float(np.nanmean(history[i, :, 1][ok][-100:])) if last.size else None,
             "final_eval_steady_rmse": _last_eval(evals, i),
+            "fl_eval_steady_rmse": _fl_eval(fl, i),
             "non_finite": bool(reason[i] == train.DIVERGED),
         })
     return out
@@ -196,7 +199,8 @@ def summaries(runs: list[dict], state: train.TrainState, history: np.ndarray,
 class Writer:
     """The recorder of a run directory (aerojax.sweep.run calls it; the loop knows no file):
     config.json at the start (metrics.csv emptied, or on resume rewritten to the checkpoint's
-    episodes), metrics.csv after every chunk, the complete state and the figures so far every
+    episodes), metrics.csv after every chunk, eval.csv after every periodic evaluation (and at the
+    start: the untrained policy's), the complete state and the figures so far every
     `checkpoint_every` episodes (rounded up to whole chunks; 0: only at the end), the state when
     interrupted, and at the end
     the state and every output file (write_outputs; `summaries` holds runs.json's records)."""
@@ -207,6 +211,7 @@ class Writer:
         self.devices, self.every, self.padded, self.processes = devices, checkpoint_every, padded, processes
         self.ckpt_chunks = max(1, math.ceil(checkpoint_every / cfg.chunk)) if checkpoint_every else 0
         self.summaries: list[dict] = []
+        self.eval_at = train.eval_episodes(cfg)
 
     def start(self, state, prog, resume: bool = False) -> None:
         """A fresh training: config.json, no metrics.csv; a resumed one: metrics.csv as the
@@ -214,18 +219,23 @@ class Writer:
         if resume:
             rewrite_metrics_csv(self.out, self.runs, prog.history,
                                 min(prog.next_chunk * self.cfg.chunk, self.cfg.episodes), self.cfg.chunk)
-            return
-        self.out.mkdir(parents=True, exist_ok=True)
-        write_config(self.out, self.cfg, self.runs, self.devices, self.every, self.padded, self.processes)
-        (self.out / "metrics.csv").unlink(missing_ok=True)
+        else:
+            self.out.mkdir(parents=True, exist_ok=True)
+            write_config(self.out, self.cfg, self.runs, self.devices, self.every, self.padded, self.processes)
+            (self.out / "metrics.csv").unlink(missing_ok=True)
+        (self.out / "eval.csv").unlink(missing_ok=True)
+        if self.eval_at:
+            write_eval_csv(self.out, self.runs, prog.evals, self.eval_at, prog.fl)
 
     def chunk(self, e0: int, outs: np.ndarray, state, prog) -> None:
         """metrics.csv rows of the chunk; a checkpoint when one is due and some run still trains."""
         append_metrics_csv(self.out, self.runs, e0, outs)
+        if e0 + outs.shape[1] in self.eval_at:
+            write_eval_csv(self.out, self.runs, prog.evals, self.eval_at, prog.fl)
         running = int((np.asarray(state.reason)[: len(self.runs)] == train.RUNNING).sum())
         if self.ckpt_chunks and prog.next_chunk % self.ckpt_chunks == 0 and running:
             save_state(self.out, state, prog.history, prog.evals, prog.next_chunk)
-            write_figures(self.out, self.runs, prog.history, prog.evals, train.eval_episodes(self.cfg))
+            write_figures(self.out, self.runs, prog.history, prog.evals, self.eval_at, prog.fl)
 
     def interrupted(self, state, prog) -> None:
         """Save the state (the training continues with --resume)."""
@@ -234,8 +244,7 @@ class Writer:
     def finish(self, state, prog) -> None:
         """The state and every output file."""
         save_state(self.out, state, prog.history, prog.evals, prog.next_chunk)
-        self.summaries = write_outputs(self.out, self.runs, state, prog.history, prog.evals,
-                                       train.eval_episodes(self.cfg))
+        self.summaries = write_outputs(self.out, self.runs, state, prog.history, prog.evals, self.eval_at, prog.fl)
 
 
 def _last_eval(evals: np.ndarray | None, i: int) -> float | None:
@@ -246,117 +255,51 @@ def _last_eval(evals: np.ndarray | None, i: int) -> float | None:
     return float(v[-1]) if v.size else None
 
 
+def _fl_eval(fl: np.ndarray | None, i: int) -> float | None:
+    if fl is None or not np.isfinite(fl[i, train.EVAL_OUTPUTS.index("eval_steady_rmse")]):
+        return None
+    return float(fl[i, train.EVAL_OUTPUTS.index("eval_steady_rmse")])
+
+
+def fl_keys() -> tuple[str, ...]:
+    """history.npz's names of FL alone's evaluation (runs,): fl_eval_return, ..."""
+    return tuple("fl_" + k for k in train.EVAL_OUTPUTS)
+
+
 def write_outputs(out: pathlib.Path, runs: list[dict], state: train.TrainState, history: np.ndarray,
-                  evals: np.ndarray, eval_episodes: tuple[int, ...], figure: bool = True) -> list[dict]:
+                  evals: np.ndarray, eval_episodes: tuple[int, ...], fl: np.ndarray | None = None,
+                  figure: bool = True) -> list[dict]:
     """returns.npy, history.npz (the per-episode outputs, and `eval_episode` with the periodic
-    evaluations), runs.json, params.npz and (optionally) returns.png and eval.png; returns the
-    run summaries."""
+    evaluations and FL alone's, `fl` (runs, len(EVAL_OUTPUTS))), runs.json, eval.csv (with
+    evaluations), params.npz and (optionally) returns.png and eval.png; returns the run summaries."""
     np.save(out / "returns.npy", history[:, :, 0])
     ev = {k: evals[:, :, i] for i, k in enumerate(train.EVAL_OUTPUTS)}
     ev["eval_episode"] = np.asarray(eval_episodes, np.int64)
+    if fl is not None:
+        ev.update({k: fl[:, i] for i, k in enumerate(fl_keys())})
     np.savez(out / "history.npz", **{k: history[:, :, i] for i, k in enumerate(train.OUTPUTS)}, **ev)
-    summ = summaries(runs, state, history, evals)
+    summ = summaries(runs, state, history, evals, fl)
+    if eval_episodes:
+        write_eval_csv(out, runs, evals, eval_episodes, fl)
     (out / "runs.json").write_text(json.dumps(summ, indent=2))
     params = jax.tree.map(lambda x: np.asarray(x)[: len(runs)], state.params)
     checkpoint.save_tree(out / "params.npz", params)
     if figure:
-        write_figures(out, runs, history, evals, eval_episodes)
+        write_figures(out, runs, history, evals, eval_episodes, fl)
     return summ
 
 
 def write_figures(out: pathlib.Path, runs: list, history: np.ndarray, evals: np.ndarray,
-                  eval_episodes: tuple[int, ...]) -> None:
-    """returns.png and (with periodic evaluations) eval.png from the history so far: at the end
-    and at every checkpoint, so a long training can be watched while it runs."""
+                  eval_episodes: tuple[int, ...], fl: np.ndarray | None = None) -> None:
+    """returns.png and (with periodic evaluations) eval.png, FL alone's steady RMSE `fl` (runs,
+    len(EVAL_OUTPUTS)) as its reference, from the history so far: at the end and at every
+    checkpoint, so a long training can be watched while it runs."""
     runs = train.run.as_runs(runs)
     plots.returns_figure(history[:, :, 0], runs, out / "returns.png")
     if evals.shape[1]:
         plots.eval_figure(np.asarray(eval_episodes, np.int64), evals[:, :, train.EVAL_OUTPUTS.index("eval_steady_rmse")],
-                          runs, out / "eval.png")
-
-
-SUMMARY_COLUMNS = ("rank", "algo", "lr", *train.HYPER, "seeds", "final_mean_return", "return_ci95_lo",
-                   "return_ci95_hi", "final_eval_steady_rmse", "eval_ci95_lo", "eval_ci95_hi", "eval_rank")
-
-
-def settings_table(summaries: list[dict], cfg: train.TrainConfig) -> list[dict]:
-    """One row per setting (algo, lr and the HYPER values; seeds pooled): the mean over seeds of
-    the final mean return and of the last deterministic evaluation's steady RMSE with Student-t
-    95 % intervals over seeds; ranked by the return (rank) and by the evaluation (eval_rank)."""
-    groups: dict[tuple, list[dict]] = {}
-    for s in summaries:
-        h = train.Run.from_dict(s).hyper(cfg)
-        groups.setdefault((s["algo"], s["lr"], *(h[k] for k in train.HYPER)), []).append(s)
-    rows = []
-    for key, ss in groups.items():
-        row = {"algo": key[0], "lr": key[1], **dict(zip(train.HYPER, key[2:])), "seeds": len(ss)}
-        for name, lo, hi in (("final_mean_return", "return_ci95_lo", "return_ci95_hi"),
-                             ("final_eval_steady_rmse", "eval_ci95_lo", "eval_ci95_hi")):
-            v = np.array([s[name] for s in ss if s[name] is not None], np.float64)
-            m, _, a, b = metrics.mean_ci95(v) if v.size else (np.nan,) * 4
-            row.update({name: float(m), lo: float(a), hi: float(b)})
-        rows.append(row)
-    return rank_rows(rows)
-
-
-def rank_rows(rows: list[dict]) -> list[dict]:
-    """The rows of settings_table (of one sweep, or of several: a grid over shapes) ranked by the
-    final mean return (rank, best first) and by the evaluation's steady RMSE (eval_rank)."""
-    order = sorted(range(len(rows)), key=lambda i: -np.nan_to_num(rows[i]["final_mean_return"], nan=-np.inf))
-    for r, i in enumerate(order):
-        rows[i]["rank"] = r + 1
-    by_eval = sorted(range(len(rows)), key=lambda i: np.nan_to_num(rows[i]["final_eval_steady_rmse"], nan=np.inf))
-    for r, i in enumerate(by_eval):
-        rows[i]["eval_rank"] = r + 1
-    return [rows[i] for i in order]
-
-
-def value_text(v):
-    """A grid value as written in files: a width list as 64x64x64, anything else as it is."""
-    return "x".join(map(str, v)) if isinstance(v, (tuple, list)) else v
-
-
-def write_summary_csv(out: pathlib.Path, rows: list[dict], extra: tuple[str, ...] = ()) -> None:
-    """summary.csv: the settings table (settings_table), best final mean return first; `extra`
-    columns first (a grid's static values, value_text)."""
-    with open(pathlib.Path(out) / "summary.csv", "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow((*extra, *SUMMARY_COLUMNS))
-        w.writerows([[value_text(row[c]) for c in (*extra, *SUMMARY_COLUMNS)] for row in rows])
-
-
-def _csv_rows(runs: list, e0: int, outs: np.ndarray):
-    for i, r in enumerate(train.run.as_runs(runs)):
-        for j in range(outs.shape[1]):
-            if np.isfinite(outs[i, j, 0]):
-                yield [i, r.algo, repr(r.lr), r.seed, e0 + j + 1, *(repr(float(v)) for v in outs[i, j])]
-
-
-def append_metrics_csv(out: pathlib.Path, runs: list[dict], e0: int, outs: np.ndarray) -> None:
-    """Append the trained episodes of one chunk, outs (runs, chunk, len(OUTPUTS)) starting after
-    episode e0, to metrics.csv (header written with the first rows); episodes count from 1."""
-    path = out / "metrics.csv"
-    new = not path.exists()
-    with open(path, "a", newline="") as fh:
-        w = csv.writer(fh)
-        if new:
-            w.writerow(CSV_COLUMNS)
-        w.writerows(_csv_rows(runs, e0, outs))
-
-
-def rewrite_metrics_csv(out: pathlib.Path, runs: list[dict], history: np.ndarray, episodes: int,
-                        chunk: int) -> None:
-    """metrics.csv anew from the history of the first `episodes` episodes, in the order the chunks
-    appended it (on --resume, so rows written after the last checkpoint by an interrupted process
-    are not duplicated and the file is the one an uninterrupted training writes)."""
-    path = out / "metrics.csv"
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(CSV_COLUMNS)
-        for e0 in range(0, episodes, chunk):
-            w.writerows(_csv_rows(runs, e0, history[:, e0:min(e0 + chunk, episodes)]))
-    tmp.replace(path)
+                          runs, out / "eval.png",
+                          fl=None if fl is None else fl[:, train.EVAL_OUTPUTS.index("eval_steady_rmse")])
 
 
 def read_history(out: pathlib.Path) -> dict[str, np.ndarray]:
@@ -364,15 +307,6 @@ def read_history(out: pathlib.Path) -> dict[str, np.ndarray]:
     and the periodic evaluations (runs, evaluations) by name of train.EVAL_OUTPUTS."""
     with np.load(pathlib.Path(out) / "history.npz") as f:
         return dict(f)
-
-
-def read_metrics_csv(out: pathlib.Path) -> dict[str, np.ndarray]:
-    """metrics.csv as columns (numpy arrays)."""
-    with open(pathlib.Path(out) / "metrics.csv", newline="") as fh:
-        rows = list(csv.reader(fh))
-    cols = list(zip(*rows[1:])) if len(rows) > 1 else [()] * len(rows[0])
-    conv = {"run": int, "seed": int, "episode": int, "algo": str}
-    return {name: np.asarray([conv.get(name, float)(v) for v in col]) for name, col in zip(rows[0], cols)}
 
 
 def load_params(out: pathlib.Path, cfg: train.TrainConfig, n_runs: int) -> dict:
