@@ -1,7 +1,7 @@
 # aerojax: every target builds .venv on first use (and again only when pyproject.toml or constraints.txt changes).
-# make install: the package with the test tools and the light optional extras (gym, tensorboard),
-# at the exact versions of constraints.txt; make bench adds the heavy one (torch, for the
-# benchmark's PyTorch peer).
+# make install: the package with the test tools and the light optional extras (gym, gymnax, tensorboard),
+# at the exact versions of constraints.txt; make bench adds the heavy ones (torch, for the
+# benchmark's PyTorch peer, and rejax with TensorFlow Probability, benchmarks/rejax_ppo.py).
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -24,7 +24,7 @@ install: $(STAMP)
 $(STAMP): pyproject.toml constraints.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev,gym,tensorboard]'
+	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev,gym,gymnax,tensorboard]'
 	@touch $(STAMP)
 
 test: $(STAMP)

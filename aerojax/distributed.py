@@ -78,7 +78,7 @@ class ProcessConfig:
     """Where this process stands in a multi-process sweep (None coordinator: one process)."""
 
     coordinator: str | None = param(None, "HOST:PORT of process 0, which serves JAX's coordination service "
-                                          "(several processes; default $AEROJAX_COORDINATOR, none: one process)",
+                                          "when several processes train (default $AEROJAX_COORDINATOR, none: one process)",
                                     metavar="HOST:PORT")
     num_processes: int | None = param(None, "how many processes train the sweep together (default "
                                             "$AEROJAX_NUM_PROCESSES or $SLURM_NTASKS, else 1)", POSITIVE_INT)

@@ -53,7 +53,7 @@ class NetConfig:
         (1.0, 1.0, 1.0, 1.0), "divisors of the 4 state components before the networks (default 1 1 1 1)",
         POSITIVE, nargs=4)
     actor_out_gain: float = param(0.01, "orthogonal-init gain of the actor's last layer (default 0.01)", POSITIVE)
-    critic_time: bool = param(False, "the critic also sees t / duration (default: V(s) as the paper)")
+    critic_time: bool = param(False, "the critic also sees t / duration (default: off, V(s) as the paper)")
 
 
 def _torso(x: jax.Array, hidden: tuple[int, ...]) -> jax.Array:

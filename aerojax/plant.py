@@ -97,9 +97,9 @@ the compensator learns the mismatch); `--v-max` overrides the preset's limit."""
 
 def v_max_param():
     """The `v_max` field of the training and evaluation configs (`--v-max`)."""
-    return param(None, "amplifier limit, V: the commanded voltage of (4) is clipped to +-V before the plant "
-                       "(default: the --plant preset's, none for paper, 24 for aero2; AERO 2: 24 max, 18 "
-                       "recommended)", POSITIVE)
+    return param(None, "amplifier limit, V (AERO 2: 24 max, 18 recommended): the commanded voltage of (4) is "
+                       "clipped to +-V before the plant (default: the --plant preset's, none for paper, 24 for "
+                       "aero2)", POSITIVE)
 
 
 def preset_param():

@@ -107,6 +107,11 @@ def eval_figure(episodes: np.ndarray, steady_rmse: np.ndarray, runs: list[dict],
         ax.plot(episodes, m, "-" if algo == "baseline" else "--", color=colour, lw=1.2, label=label)
         if len(idx) > 1:
             ax.fill_between(episodes, lo, hi, color=colour, alpha=0.15, lw=0)
+    if not (np.isfinite(steady_rmse) & (steady_rmse > 0)).any():
+        ax.text(0.5, 0.5, "no periodic evaluation yet", ha="center", va="center", transform=ax.transAxes)
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        return
     if fl is not None and np.isfinite(fl).any():
         lo, mid, hi = np.nanmin(fl), np.nanmedian(fl), np.nanmax(fl)
         ax.axhline(mid, color="black", ls=":", lw=1.2, label=f"FL alone (d_hat = 0): {mid:.4f} rad")

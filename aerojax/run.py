@@ -37,7 +37,7 @@ class TrainConfig:
 
     episodes: int = param(20_000, "episode budget = horizon of the linear learning-rate decay (paper: 20000)",
                           POSITIVE_INT)
-    chunk: int = param(100, "episodes per jitted call (default 100; results do not depend on it)", POSITIVE_INT)
+    chunk: int = param(100, "episodes per jitted call; results do not depend on it (default 100)", POSITIVE_INT)
     gamma: float = param(0.999, "discount factor gamma, Eq. (6) (paper: 0.999)", UNIT)
     gae_beta: float = param(0.98, "GAE smoothing beta, Eq. (10) (paper: 0.98)", UNIT)
     lam: float = param(ctl.LAM, "controller gain lambda, Eq. (4), 1/s (paper: 3)", POSITIVE)
@@ -52,8 +52,8 @@ class TrainConfig:
     stop_return: str = param("eval", "the return the early-stopping rule sees: discounted (G_0 of each "
                                            "training episode, the sum in Eq. (6)), undiscounted (the plain sum "
                                            "of its rewards) or eval (G_0 of the periodic deterministic "
-                                           "evaluation, the default; window and patience count episodes, "
-                                           "multiples of --eval-every)",
+                                           "evaluation; window and patience count episodes, multiples of "
+                                           "--eval-every) (default eval; paper: discounted)",
                              one_of("discounted", "undiscounted", "eval"))
     reward_time_unit: float = param(env.REWARD_TIME_UNIT, "r = -|eta| ln(1 + t / unit), Eq. (15), unit in s (paper: t in seconds)",
                                     POSITIVE)

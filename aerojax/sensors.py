@@ -55,12 +55,12 @@ class SensorModel:
     rate: str = param("measured", "the rate the controller sees: measured (true rate plus noise) or difference "
                                   "(filtered finite difference of the measured pitch)",
                       one_of("measured", "difference"), flag="--sensor-rate")
-    rate_noise: float = param(0.02, "std of the rate measurement's noise, rad/s (default 0.02: about one "
+    rate_noise: float = param(0.02, "std of the rate measurement's noise, rad/s (default 0.02, about one "
                                     "encoder count per control period)", NONNEG)
     alpha_noise: float = param(0.0, "std of additive noise on the pitch before quantisation, rad (default 0)",
                                NONNEG)
-    rate_tau: float = param(0.1, "time constant of the difference's low-pass filter, s (default 0.1: one "
-                                 "control period; 0: the raw difference)", NONNEG)
+    rate_tau: float = param(0.1, "time constant of the difference's low-pass filter, s, 0: the raw difference "
+                                 "(default 0.1, one control period)", NONNEG)
 
 
 @struct.dataclass

@@ -45,9 +45,9 @@ class StopRule:
     patience: int = param(2000, "early-stopping patience P, episodes (default 2000; paper: 400)", POSITIVE_INT)
     delta: float = param(0.01, "minimum Wasserstein improvement delta, in the unit of --delta-mode "
                                "(default 0.01; paper: 500 units of return)", NONNEG)
-    delta_mode: str = param("relative", "what delta is measured in: absolute (units of return, the paper), "
-                                        "relative (a fraction of |mean| of the best window; default) or spread "
-                                        "(its std)", one_of("absolute", "relative", "spread"))
+    delta_mode: str = param("relative", "what delta is measured in: absolute (units of return), relative (a "
+                                        "fraction of |mean| of the best window) or spread (its std) (default "
+                                        "relative; paper: absolute)", one_of("absolute", "relative", "spread"))
 
     def can_fire(self, episodes: int) -> bool:
         """Whether the rule can stop a run within a budget of `episodes` (earliest stop: W + P)."""

@@ -367,7 +367,7 @@ def _cell(c, m, fmt="{:.4f}"):
 def _controllers(doc) -> list[str]:
     rows = doc["controllers"]
     by = {r["condition"]: r for r in rows}
-    lines = ["## 5. FL + RL against classical compensators, saturation, sensors and the AERO 2 preset (issue 12)", "",
+    lines = ["## 5. FL + RL against classical compensators, saturation, sensors and the AERO 2 preset", "",
              "`python experiments/controllers.py experiments/runs`: every controller on the same 100 runs per "
              "condition (`python -m aerojax.evaluate --controller fl fl_rl fl_smc fl_eso` with the condition's flags). "
              "FL + SMC: smooth sliding-mode term, k = the bound of the lumped disturbance on the simulated plant, "
@@ -442,7 +442,7 @@ def _sensitivity(doc) -> list[str]:
     g = sv["grid"]
     n_runs = len(sv["runs"])
     stopped = sum(r["reason"] == "early_stop" for r in sv["runs"])
-    lines = ["## 7. Sensitivity to gamma, GAE beta and the learning rate (issue 14)", "",
+    lines = ["## 7. Sensitivity to gamma, GAE beta and the learning rate", "",
              f"`make sensitivity` (experiments/sensitivity.py, not part of `make reproduce`; run on {sv['date']}, "
              f"training {sv['train_s'] / 60:.1f} min): REINFORCE-with-baseline, gamma "
              f"{{{', '.join(map(str, g['gamma']))}}} x beta {{{', '.join(map(str, g['gae_beta']))}}} x lr "

@@ -241,3 +241,62 @@ def test_console_scripts_are_the_command_lines():
         exe = pathlib.Path(sys.executable).parent / "aerojax-train"
         res = subprocess.run([str(exe), "--help"], capture_output=True, text=True, timeout=120)
         assert res.returncode == 0 and "--episodes" in res.stdout
+
+
+def _parser_of(main, argv=("--help",)):
+    """The argparse parser a command line builds (captured when it parses)."""
+    import argparse
+    from unittest import mock
+
+    seen = []
+
+    def spy(self, *a, **k):
+        seen.append(self)
+        raise SystemExit(0)
+
+    with mock.patch.object(argparse.ArgumentParser, "parse_known_args", spy), pytest.raises(SystemExit):
+        main(list(argv))
+    return seen[0]
+
+
+@pytest.mark.parametrize("main", [cli.train_main, cli.sweep_main, cli.evaluate_main])
+def test_every_default_is_written_one_way(main):
+    """At most one default note per flag, at its end: (default: X), (default: X, as the paper) or
+    (default: X; paper: Y); the paper's value never elsewhere."""
+    import re
+
+    note = re.compile(r"\(default: (?:[^;()]|\([^()]*\))+(?:; paper: [^()]+| as the paper)?\)$")
+    for a in _parser_of(main)._actions:
+        h = a.help or ""
+        assert h.count("(default") <= 1 and h.count("paper:") <= 1, (a.dest, h)
+        if "(default" in h:
+            assert note.search(h), (a.dest, h)
+            assert "paper:" not in h[:h.index("(default")], (a.dest, h)
+        assert "(paper:" not in h, (a.dest, h)
+    assert cli.flags.with_default("gain, 1/s (paper: 3)", 3.0) == "gain, 1/s (default: 3, as the paper)"
+    assert cli.flags.with_default("W (default 2000; paper: 400)") == "W (default: 2000; paper: 400)"
+    assert cli.flags.with_default("episodes per call", 100) == "episodes per call (default: 100)"
+
+
+@pytest.mark.parametrize("main", [cli.train_main, cli.sweep_main])
+def test_training_help_is_in_sections(main):
+    p = _parser_of(main)
+    groups = [g for g in p._action_groups if g.title in cli.flags.GROUPS]
+    assert [g.title for g in groups] == list(cli.flags.GROUPS)
+    placed = {a.dest for g in groups for a in g._group_actions}
+    assert {a.dest for a in p._actions} - placed == {"help"}
+    section = {a.option_strings[0]: g.title for g in groups for a in g._group_actions}
+    assert section["--lam"] == "episode" and section["--window"] == "stopping" and section["--hidden"] == "network"
+    assert section["--gamma"] == "algorithm" and section["--eval-every"] == "evaluation"
+    assert section["--tensorboard"] == "output" and section["--num-processes"] == "multi-process"
+
+
+def test_the_citation_file_names_the_paper_and_the_software():
+    yaml = pytest.importorskip("yaml")  # PyYAML comes with flax
+    doc = yaml.safe_load((ROOT.parent / "CITATION.cff").read_text())
+    assert doc["cff-version"] == "1.2.0" and doc["type"] == "software" and doc["version"] == aerojax.__version__
+    paper = doc["preferred-citation"]
+    assert paper["title"] == "Learning-based control of a single-DOF Aero system"
+    assert [a["family-names"] for a in paper["authors"]] == ["da Silva Lima", "Bessa"]
+    readme = (ROOT.parent / "README.md").read_text()
+    assert "Gabriel da Silva Lima and Wallace Moreira Bessa" in readme and len(readme.splitlines()) <= 200

@@ -8,13 +8,13 @@ import sys
 
 from aerojax import checkpoint, compensators, configio, evaluate, export, fields, rundir
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests, setup_jax,
-                               value_type, writable_dir)
+                               value_type, with_default, writable_dir)
 
 
 def evaluate_main(argv: list[str] | None = None) -> int:
     """`python -m aerojax.evaluate [--checkpoint DIR [--run I]] [--runs N] [--disturbance] ...`."""
     p = Parser(prog="python -m aerojax.evaluate", description=evaluate.__doc__.split("\n\n")[0])
-    p.add_argument("--out", default="runs/evaluate", help="output directory (default runs/evaluate)")
+    p.add_argument("--out", default="runs/evaluate", help=with_default("output directory", "runs/evaluate"))
     p.add_argument("--checkpoint", default=None, help="training output directory: add the learned controller, "
                                                      "in the environment the run was trained in (plant, lambda, "
                                                      "voltage limit, sensors, timing) unless a flag overrides it")

@@ -62,31 +62,103 @@ def value_type(domain: fields.Domain | None, kind: type = str):
     return parse
 
 
+_DEFAULT_NOTE = re.compile(r"\s*\((?=default|paper:)(?:default:?\s*(?P<d>(?:[^;()]|\([^()]*\))*))?"
+                           r"(?:;\s*)?(?:paper:\s*(?P<p>[^()]*))?\)$")
+
+
+def value_text(v) -> str:
+    """A default as a flag is written: 64 64 64, 3, 0.999, none."""
+    if v is None:
+        return "none"
+    if isinstance(v, (tuple, list)):
+        return " ".join(value_text(x) for x in v)
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def with_default(help: str, default=None, show: bool = True) -> str:
+    """A help text with its default written one way, at the end: `(default: X; paper: Y)` where
+    the paper's value differs, `(default: X, as the paper)` where it is the paper's, `(default: X)`
+    where the paper is silent. The text may end with `(default TEXT)`, `(paper: Y)` or `(default
+    TEXT; paper: Y)` (TEXT replaces the value where the default needs words); `show`: write the
+    value when the text gives none (not for on/off switches)."""
+    m = _DEFAULT_NOTE.search(help)
+    base, d, paper = (help[:m.start()], m.group("d"), m.group("p")) if m else (help, None, None)
+    d = d.strip() if d else (value_text(default) if show else None)
+    if d is None:
+        return base
+    if paper is None:
+        return f"{base} (default: {d})"
+    paper = paper.strip()
+    if paper == d or paper.startswith(d + ","):
+        return f"{base} (default: {paper}, as the paper)"
+    return f"{base} (default: {d}; paper: {paper})"
+
+
+GROUPS = {
+    "training": "the runs and how long they train",
+    "algorithm": "the learning rule and the reward",
+    "network": "actor and critic",
+    "stopping": "Wasserstein early stopping",
+    "episode": "the simulated episode, plant, controller and sensors",
+    "evaluation": "the periodic deterministic evaluation",
+    "output": "files, checkpoints, progress",
+    "multi-process": "devices, program packing, several processes",
+}
+"""The help's sections, in order (train and sweep)."""
+
+_GROUP_OF = {"episodes": "training", "chunk": "multi-process", "gamma": "algorithm", "gae_beta": "algorithm",
+             "max_grad_norm": "algorithm", "reward_rate": "algorithm", "reward_time_unit": "algorithm",
+             "stop_return": "stopping", "eval_every": "evaluation", "eval_runs": "evaluation",
+             "steady_after": "evaluation", "checkpoint_every": "output", "progress": "output",
+             "tensorboard": "output"}
+
+
+def group_of(path: str, cls) -> str:
+    """The help section of a config field: by its nested config (stop., net., spec., sensor.), by
+    name, else the episode's (TrainConfig) or the several processes' (host and process config)."""
+    head = path.split(".", 1)[0]
+    nested = {"stop": "stopping", "net": "network", "spec": "episode", "sensor": "episode"}
+    if head in nested and "." in path:
+        return nested[head]
+    return _GROUP_OF.get(path, "episode" if cls is train.TrainConfig else "multi-process")
+
+
+def grouped(p: argparse.ArgumentParser, groups: dict[str, str] = GROUPS) -> argparse.ArgumentParser:
+    """Give parser `p` its help sections (argument groups, in the order of `groups`), `p.sections`."""
+    p.sections = {name: p.add_argument_group(name, text) for name, text in groups.items()}
+    return p
+
+
 def _flag(path: str, f: dataclasses.Field) -> str:
     return f.metadata.get("flag") or "--" + path.rsplit(".", 1)[-1].replace("_", "-")
 
 
 def add_config_flags(p: argparse.ArgumentParser, cls, dest: str) -> None:
     """One flag per documented field of config class `cls` (fields.documented), stored as
-    `dest`__path; defaults, help texts and domains come from the fields."""
+    `dest`__path; defaults, help texts and domains come from the fields, the default written one
+    way (with_default). A parser with sections (`grouped`) gets each flag in its section
+    (group_of)."""
     for path, f in fields.documented(cls):
         name, meta, default = _flag(path, f), f.metadata, f.default
         key = f"{dest}__{path.replace('.', '__')}"
+        sections = getattr(p, "sections", None)
+        g = sections[group_of(path, cls)] if sections else p
         if isinstance(default, bool):
+            text = with_default(meta["help"], show=False)
             if default:
-                p.add_argument("--no-" + name[2:], dest=key, action="store_false", default=True,
-                               help=f"do not {meta['help'][0].lower()}{meta['help'][1:]}")
+                g.add_argument("--no-" + name[2:], dest=key, action="store_false", default=True,
+                               help=f"do not {text[0].lower()}{text[1:]}")
             else:
-                p.add_argument(name, dest=key, action="store_true", default=False, help=meta["help"])
+                g.add_argument(name, dest=key, action="store_true", default=False, help=text)
             continue
         kw = {"nargs": meta["nargs"]} if "nargs" in meta else {}
         dom = meta.get("domain")
-        kw["metavar"] = meta.get("metavar") or (
-            "{" + ",".join(dom.choices) + "}" if dom is not None and dom.choices else name[2:].replace("-", "_").upper())
         kind = type(default[0] if isinstance(default, tuple) else default) if default is not None else str
-        p.add_argument(name, dest=key, type=value_type(dom, kind), default=default,
-                       help=f"{meta['help']}" + ("" if default is None or "default" in meta["help"]
-                                                  or "paper" in meta["help"] else f" (default {default})"), **kw)
+        kw["metavar"] = meta.get("metavar") or (
+            "{" + ",".join(dom.choices) + "}" if dom is not None and dom.choices
+            else {int: "N", float: "X"}.get(dom.kind if dom is not None else kind, name[2:].replace("-", "_").upper()))
+        g.add_argument(name, dest=key, type=value_type(dom, kind), default=default,
+                       help=with_default(meta["help"], default, show=default is not None), **kw)
 
 
 def config_from_args(cls, args: argparse.Namespace, dest: str):

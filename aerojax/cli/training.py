@@ -14,7 +14,7 @@ import sys
 
 from aerojax import configio, distributed, fields, grid, processes, programs, rundir, run, session, sweep, train
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests, flag_error,
-                               setup_jax, value_type, writable_dir)
+                               grouped, setup_jax, value_type, with_default, writable_dir)
 
 ALGO_HELP = "baseline = REINFORCE-with-baseline, reinforce = vanilla REINFORCE"
 STATIC_FILE = programs.STATIC_FILE
@@ -23,20 +23,21 @@ STATIC_FILE = programs.STATIC_FILE
 def training_parser(prog: str, description: str, default_out: str) -> Parser:
     """Flags shared by train and sweep: output, resume, first seed, every TrainConfig field and
     every HostConfig field."""
-    p = Parser(prog=prog, description=description)
-    p.add_argument("--out", default=default_out, help=f"output directory (default {default_out})")
-    p.add_argument("--resume", default=None, metavar="DIR",
+    p = grouped(Parser(prog=prog, description=description, usage="%(prog)s [FLAG ...]"))
+    out, tr = p.sections["output"], p.sections["training"]
+    out.add_argument("--out", default=default_out, help=with_default("output directory", default_out))
+    out.add_argument("--resume", default=None, metavar="DIR",
                    help="continue the training saved in DIR with its saved configuration (a training flag "
                         "that changes it is refused; --no-progress and --tensorboard apply; to change it, start a "
                         "new run with --config DIR)")
-    p.add_argument("--config", default=None, metavar="FILE",
+    tr.add_argument("--config", default=None, metavar="FILE",
                    help="start from the training configuration in FILE, then apply the other flags: a run "
                         "directory's config.json (or the directory), the JSON --print-config prints, or a TOML "
                         "file with the same keys (aerojax/configio.py)")
-    p.add_argument("--print-config", action="store_true",
+    out.add_argument("--print-config", action="store_true",
                    help="print the resolved training configuration as JSON (usable with --config) and exit")
-    p.add_argument("--seed", type=value_type(fields.NONNEG_INT), default=0, help="first seed (default 0)")
-    p.add_argument("--preset", choices=sorted(train.PRESETS), default=None,
+    tr.add_argument("--seed", type=value_type(fields.NONNEG_INT), default=0, metavar="N", help=with_default("first seed", 0))
+    tr.add_argument("--preset", choices=sorted(train.PRESETS), default=None,
                    help="start from a named set of training values, then apply the other flags: paper = the "
                         "stopping rule read literally (window 400, patience 400, absolute delta 500 on each "
                         "episode's G_0)")
@@ -323,10 +324,12 @@ def _settings(args: argparse.Namespace) -> list[dict] | None:
 def train_main(argv: list[str] | None = None) -> int:
     """`python -m aerojax.train --algo baseline --lr 1e-4 --seeds 1 --episodes 600 --out DIR`."""
     p = training_parser("python -m aerojax.train", "Train runs of one algorithm in parallel.", "runs/train")
-    p.add_argument("--algo", choices=sorted(train.ALGOS), default="baseline", help=f"{ALGO_HELP} (default baseline)")
-    p.add_argument("--lr", type=value_type(fields.POSITIVE), nargs="+", default=[1e-4],
-                   help="initial learning rate(s) kappa (default 1e-4)")
-    p.add_argument("--seeds", type=value_type(fields.POSITIVE_INT), default=1, help="seeds per learning rate (default 1)")
+    tr = p.sections["training"]
+    tr.add_argument("--algo", choices=sorted(train.ALGOS), default="baseline", help=with_default(ALGO_HELP, "baseline"))
+    tr.add_argument("--lr", type=value_type(fields.POSITIVE), nargs="+", default=[1e-4], metavar="X",
+                    help=with_default("initial learning rate(s) kappa (default 1e-4; paper: 1e-3 1e-4 1e-5)"))
+    tr.add_argument("--seeds", type=value_type(fields.POSITIVE_INT), default=1, metavar="N",
+                    help=with_default("seeds per learning rate", 1))
     args = parse_training(p, argv, lambda a: grid.grid([a.algo], a.lr, a.seeds, a.seed))
     return run_training(args, grid.grid([args.algo], args.lr, args.seeds, args.seed), "train")
 
@@ -334,18 +337,20 @@ def train_main(argv: list[str] | None = None) -> int:
 def sweep_main(argv: list[str] | None = None) -> int:
     """`python -m aerojax.sweep`: the paper's protocol (both algorithms x 3 learning rates x seeds)."""
     p = training_parser("python -m aerojax.sweep", "The paper's learning-rate sweep as one program.", "runs/sweep")
-    p.add_argument("--algos", choices=sorted(train.ALGOS), nargs="+", default=["baseline", "reinforce"],
-                   help=f"{ALGO_HELP} (default both)")
-    p.add_argument("--lrs", type=value_type(fields.POSITIVE), nargs="+", default=list(sweep.PAPER_LRS),
-                   help="initial learning rates (default 1e-3 1e-4 1e-5)")
-    p.add_argument("--seeds", type=value_type(fields.POSITIVE_INT), default=3, help="seeds per setting (default 3)")
-    p.add_argument("--merge", default=None, metavar="DIR",
+    tr = p.sections["training"]
+    tr.add_argument("--algos", choices=sorted(train.ALGOS), nargs="+", default=["baseline", "reinforce"],
+                    help=with_default(f"{ALGO_HELP} (default baseline reinforce; paper: baseline reinforce)"))
+    tr.add_argument("--lrs", type=value_type(fields.POSITIVE), nargs="+", default=list(sweep.PAPER_LRS), metavar="X",
+                    help=with_default("initial learning rates (default 1e-3 1e-4 1e-5; paper: 1e-3 1e-4 1e-5)"))
+    tr.add_argument("--seeds", type=value_type(fields.POSITIVE_INT), default=3, metavar="N",
+                    help=with_default("seeds per setting", 3))
+    p.sections["multi-process"].add_argument("--merge", default=None, metavar="DIR",
                    help="merge the parts of a finished multi-process sweep in DIR into its outputs, and do nothing else")
-    p.add_argument("--grid", nargs="+", default=None, metavar="NAME=V1,V2",
+    tr.add_argument("--grid", nargs="+", default=None, metavar="NAME=V1,V2",
                    help=f"also vary these values, full factorial: {', '.join(train.HYPER)} in the same program "
                         f"(delta is the stopping threshold); {', '.join(train.STATIC)} (widths written 64x64x64) "
                         "stay constants: one program and sub-directory per combination, one after the other")
-    p.add_argument("--sample", nargs="+", default=None, metavar="N NAME=lo:hi[:log]",
+    tr.add_argument("--sample", nargs="+", default=None, metavar="N NAME=lo:hi[:log]",
                    help="also vary these hyperparameters over N settings drawn at random (seeded by --seed), "
                         "uniformly or log-uniformly within each range")
     args = parse_training(p, argv, lambda a: grid.grid(a.algos, a.lrs, a.seeds, a.seed, _settings(a)))

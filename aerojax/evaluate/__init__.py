@@ -59,7 +59,7 @@ class EvalConfig:
     disturbance: bool = param(False, "inject a random d(t) per run")
     param_spread: float = param(0.0, "draw each run's true I_p, M_b, D_m, K_v, D_t uniformly within +-S "
                                      "(a fraction) of the --plant preset's; the controller keeps its nominal model "
-                                     "(default 0: the preset itself)", FRACTION)
+                                     "(default 0, the preset itself)", FRACTION)
     disturbance_range: dist_mod.DisturbanceRange = dataclasses.field(default=dist_mod.DisturbanceRange())
     steady_after: float = param(metrics.STEADY_AFTER, "start of the steady window of the metrics, s (default 10)",
                                 NONNEG)

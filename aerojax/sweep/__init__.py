@@ -48,7 +48,7 @@ class HostConfig:
     devices: int | None = param(None, "CPU devices to shard runs over (default: the number of cores, at most "
                                       "the number of runs)", POSITIVE_INT)
     checkpoint_every: int = param(1000, "save the full training state every N episodes, rounded up to whole "
-                                        "chunks (0: only at the end; default 1000)", NONNEG_INT)
+                                        "chunks, 0: only at the end (default 1000)", NONNEG_INT)
     progress: bool = param(True, "show the progress line")
     tensorboard: str | None = param(None, "also write TensorBoard event files into DIR, one log directory per run "
                                           "(every per-episode output, the periodic evaluations, FL alone's "
@@ -58,7 +58,7 @@ class HostConfig:
                                "one program over all runs to float32 rounding")
     group: int | None = param(None, "most runs per device in one program call; larger sweeps make several calls "
                                     "per chunk (default: the fastest size on this machine, measured once and "
-                                    "cached by the entry points, aerojax/calibrate.py; 16 where not measured)",
+                                    "cached by the entry points, aerojax/calibrate.py, else 16)",
                               POSITIVE_INT)
 
 
