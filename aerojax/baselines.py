@@ -1,5 +1,6 @@
-"""Classical compensators for the evaluation protocol (issue 12, item 4): a smooth sliding-mode term
-and a linear extended state observer.
+"""Classical compensators for the evaluation protocol: a smooth sliding-mode term, a linear
+extended state observer, integral action on eta, and two references: FL with the true model
+(oracle) and FL with lambda retuned (the second half of this module).
 
 FL + SMC puts d_hat = k sat(eta / phi) into the law (4). With the closed loop (5),
 eta' = -lam eta + d - d_hat, outside the boundary layer |eta| > phi this gives
@@ -42,10 +43,11 @@ from typing import Callable
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from aerojax import disturbance as dist_mod
-from aerojax import plant
+from aerojax import env, metrics, plant, rollout
 
 
 V_BOUND = 40.0
@@ -143,3 +145,133 @@ def eso_for(params) -> ESO:
     """The observer's rule for an environment (env.EnvParams): its nominal model and its control
     period (the observer runs at the episode's rate)."""
     return eso_design(nominal=params.controller.nominal, control_dt=params.timing.control_dt)
+
+
+# --- FL + integral action, oracle FL, FL with lambda retuned -----------------------------------
+#
+# FL + PI on eta puts d_hat = k_p eta + k_i I, I' = eta, into (4). With the closed loop (5),
+# eta' = -lam eta + d - d_hat, the eta loop becomes s^2 + (lam + k_p) s + k_i for d; a constant d
+# is then rejected exactly (eta -> 0, I -> d / k_i), which FL alone leaves as eta = d / lam.
+# Design rule (written before any evaluation): pole placement of the eta loop, both poles at
+# s = -p with p dt = 0.5 (5 rad/s at 10 Hz: the sampling rule of the observer above), so
+# k_p = max(2 p - lam, 0) and k_i = p^2 (k_p = 7 1/s, k_i = 25 1/s^2 for lam = 3); the integrator
+# runs at the control rate (forward Euler over the period). The eta loop with the 10 Hz hold keeps
+# its discrete poles inside the unit circle (tests/test_baselines.py checks the spectral radius).
+# Anti-windup under a voltage limit: conditional integration, the integrator holds while the
+# applied voltage sits at +-v_max and integrating would push it further (d_hat enters (4) as
+# -d_hat / b_hat, so at +v_max an eta < 0 would raise V further).
+#
+# Oracle FL is (4) with the true plant's parameters as its model: d = d_ext only, and without an
+# injected disturbance the remaining error is the zero-order hold's (the floor any compensator
+# approaches). FL with lambda retuned: the best lambda of LAM_SWEEP on the simulator (rule: the
+# smallest mean steady RMSE, t >= STEADY_AFTER at the control instants, of FL alone over
+# LAM_DESIGN_RUNS initial conditions from rho_0 drawn with the design seed LAM_DESIGN_SEED, never
+# the evaluation's; the environment's plant, voltage limit and timing, the nominal reference, no
+# injected disturbance), among the lambdas whose mean RMS voltage stays within LAM_VOLTAGE_BUDGET
+# (+10 %, about what the learned compensator spends) of FL's at the environment's own lambda.
+# Without that budget the rule would take the largest lambda: lambda = 16 cuts the steady error
+# to 2.4 mrad with an RMS voltage of 311 V and peaks of 3,600 V (measured when this rule was set).
+
+LAM_SWEEP = (1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0)
+"""The lambdas (1/s) the retuning rule tries."""
+LAM_DESIGN_RUNS = 16
+LAM_DESIGN_SEED = 2026
+LAM_VOLTAGE_BUDGET = 1.1
+"""The retuned lambda's mean RMS voltage may be at most this times FL's at the environment's lambda."""
+
+
+@struct.dataclass
+class IntegralAction:
+    """FL + PI on eta: gains k_p (1/s), k_i (1/s^2), lam (1/s) of eta, control period dt (s),
+    the amplifier limit v_max (V; inf without one) for the anti-windup."""
+
+    k_p: jax.Array | float
+    k_i: jax.Array | float
+    lam: jax.Array | float
+    v_max: jax.Array | float = float("inf")
+    dt: float = struct.field(pytree_node=False, default=0.1)
+
+
+def integral_design(lam: float = 3.0, control_dt: float = 0.1, v_max: float | None = None) -> IntegralAction:
+    """The pole-placement rule above: double pole at p = 0.5 / dt."""
+    p = 0.5 / control_dt
+    return IntegralAction(k_p=max(2.0 * p - lam, 0.0), k_i=p * p, lam=lam,
+                          v_max=float("inf") if v_max is None else float(v_max), dt=control_dt)
+
+
+def integral_for(params) -> IntegralAction:
+    """The rule for an environment (env.EnvParams): its lambda, control period and voltage limit."""
+    return integral_design(float(params.controller.lam), params.timing.control_dt, params.v_max)
+
+
+def _eta(p, obs: jax.Array) -> jax.Array:
+    return (obs[1] - obs[3]) + p.lam * (obs[0] - obs[2])
+
+
+def integral_init(p: IntegralAction, obs0: jax.Array) -> jax.Array:
+    """The integral of eta at the start: 0 (rad)."""
+    return jnp.zeros((), obs0.dtype)
+
+
+def integral_d_hat(p: IntegralAction, obs: jax.Array, c: jax.Array) -> jax.Array:
+    """d_hat = k_p eta + k_i I (rad/s^2)."""
+    return p.k_p * _eta(p, obs) + p.k_i * c
+
+
+def integral_update(p: IntegralAction, c: jax.Array, obs: jax.Array, voltage: jax.Array) -> jax.Array:
+    """I <- I + dt eta, held while the voltage is at a limit and eta would drive it further."""
+    eta = _eta(p, obs)
+    at_limit = jnp.abs(voltage) >= p.v_max * (1.0 - 1e-6)
+    windup = at_limit & (jnp.sign(voltage) * eta < 0)
+    return jnp.where(windup, c, c + p.dt * eta)
+
+
+INTEGRAL_COMPENSATOR = Stateful(integral_init, integral_d_hat, integral_update)
+
+
+@dataclasses.dataclass(frozen=True)
+class OracleFL:
+    """A `tune` of evaluate.simulate: the controller's model is the run's true plant."""
+
+    def __call__(self, params):
+        return params.replace(controller=params.controller.replace(nominal=params.plant))
+
+
+@dataclasses.dataclass(frozen=True)
+class SetLam:
+    """A `tune` of evaluate.simulate: the controller's lambda set to `lam` (1/s)."""
+
+    lam: float
+
+    def __call__(self, params):
+        return params.replace(controller=params.controller.replace(lam=jnp.asarray(self.lam, jnp.float32)))
+
+
+def retuned_lam(params, lams=LAM_SWEEP, runs: int = LAM_DESIGN_RUNS, seed: int = LAM_DESIGN_SEED,
+                budget: float = LAM_VOLTAGE_BUDGET) -> tuple[float, dict]:
+    """The retuning rule above for an environment (env.EnvParams): (the chosen lambda, {lambda:
+    {"steady_rmse" (rad), "rms_voltage" (V), "within_budget"}}) of FL alone over the design
+    conditions; a diverging lambda scores inf. The environment's own lambda is always tried."""
+    own = float(params.controller.lam)
+    lams = tuple(sorted(set(map(float, lams)) | {own}))
+    x0s = jax.vmap(env.initial_state)(jax.random.split(jax.random.PRNGKey(seed), runs))
+    t = rollout.control_times(params.timing)
+    zeros = jnp.zeros(params.timing.steps)
+
+    def score(lam):
+        p = params.replace(controller=params.controller.replace(lam=lam))
+
+        def one(x0):
+            traj = rollout.episode(p, env.init_state(p, x0), lambda obs, xi: jnp.zeros((), obs.dtype), zeros)
+            return jnp.stack([metrics.steady_rmse(t, traj.obs[:, 0] - traj.obs[:, 2]),
+                              jnp.sqrt(jnp.mean(traj.voltage ** 2))])
+        return jnp.mean(jax.vmap(one)(x0s), axis=0)
+
+    res = np.asarray(jax.jit(jax.vmap(score))(jnp.asarray(lams, jnp.float32)), np.float64)
+    res = np.where(np.isfinite(res), res, np.inf)
+    limit = budget * res[lams.index(own), 1]
+    ok = res[:, 1] <= limit
+    table = {lam: {"steady_rmse": float(r), "rms_voltage": float(v), "within_budget": bool(o)}
+             for lam, (r, v), o in zip(lams, res, ok)}
+    best = min((i for i in range(len(lams)) if ok[i]), key=lambda i: res[i, 0])
+    return lams[best], table

@@ -11,6 +11,12 @@ lambda, control period and voltage limit.
 | fl_rl | mu_theta(s), Eq. (14): the learned compensator of a checkpoint (`policy`) |
 | fl_smc | k sat(eta / phi): the smooth sliding-mode term, baselines.smc_for |
 | fl_eso | the extended state observer's estimate, baselines.eso_for |
+| fl_int | k_p eta + k_i integral of eta: integral action (PI on the sliding variable), baselines.integral_for |
+| fl_oracle | 0, with the true plant as the law's model: the floor (the zero-order hold's error) |
+| fl_lam | 0, with lambda retuned on the simulator (baselines.retuned_lam) |
+
+Every classical design follows a rule written in aerojax/baselines.py before any evaluation;
+`designs` records the values it gave.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ import jax.numpy as jnp
 
 from aerojax import baselines
 
-NAMES = ("fl", "fl_rl", "fl_smc", "fl_eso")
+NAMES = ("fl", "fl_rl", "fl_smc", "fl_eso", "fl_int", "fl_oracle", "fl_lam")
 
 
 def zero_compensator(params, obs):
@@ -28,9 +34,10 @@ def zero_compensator(params, obs):
 
 
 def build(names, params, policy=None) -> tuple[dict, dict]:
-    """({name: (mean_fn, compensator params)}, {name: its design values}) for `names` in the
-    environment `params`; `policy` (mean_fn, actor params) is fl_rl's. ValueError for an unknown
-    name or fl_rl without a policy."""
+    """({name: (mean_fn, compensator params[, tune])}, {name: its design values}) for `names` in
+    the environment `params` (tune: the change of each run's environment, evaluate.simulate);
+    `policy` (mean_fn, actor params) is fl_rl's. ValueError for an unknown name or fl_rl without
+    a policy."""
     controllers, designs = {}, {}
     for name in names:
         if name == "fl":
@@ -47,6 +54,18 @@ def build(names, params, policy=None) -> tuple[dict, dict]:
             eso = baselines.eso_for(params)
             controllers[name] = (baselines.ESO_COMPENSATOR, eso)
             designs[name] = {"omega_o": float(eso.omega_o), "dt": eso.dt}
+        elif name == "fl_int":
+            pi = baselines.integral_for(params)
+            controllers[name] = (baselines.INTEGRAL_COMPENSATOR, pi)
+            designs[name] = {"k_p": float(pi.k_p), "k_i": float(pi.k_i), "lam": float(pi.lam), "dt": pi.dt}
+        elif name == "fl_oracle":
+            controllers[name] = (zero_compensator, None, baselines.OracleFL())
+            designs[name] = {"model": "the true plant of each run"}
+        elif name == "fl_lam":
+            lam, table = baselines.retuned_lam(params)
+            controllers[name] = (zero_compensator, None, baselines.SetLam(lam))
+            designs[name] = {"lam": lam, "sweep": table, "design_runs": baselines.LAM_DESIGN_RUNS,
+                             "design_seed": baselines.LAM_DESIGN_SEED}
         else:
             raise ValueError(f"controller: got {name!r}; expected one of {', '.join(NAMES)}")
     return controllers, designs

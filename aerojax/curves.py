@@ -12,6 +12,18 @@ converges. For comparisons across seeds, a run that did not converge within its 
 dropped: it is *censored* at the budget (`convergence_times`), and settings are compared by the
 restricted mean time to convergence, mean(min(T, budget)) with censored runs counted at the budget
 (a lower bound of their true time, so the comparison can only flatter the slower setting).
+
+That criterion measures progress relative to a run's own final level, so it cannot tell a plateau
+from a run that merely stopped moving because its learning rate decayed to zero: with the lr
+decaying linearly from kappa to 0 over the budget B, a run that improves in proportion to the
+cumulative lr, e - e^2 / (2B), never plateaus yet "converges" at ~0.68 B. The plateau criterion
+(`plateau_episode`, on the periodic evaluations) does not have that defect: a run has converged at
+the first evaluation from which every later evaluation stays within an absolute `band` (the
+metric's units) of the run's final level, *and* at which the learning rate is still above
+`min_lr_fraction` (25 %) of its initial value (linear decay: lr_fraction(e) = 1 - e / B,
+`linear_lr_fraction`). A curve that only settles once the lr has (nearly) vanished has not
+converged (None), nor has one whose final level is worse than its first evaluation by more than
+the band (a collapse).
 """
 
 from __future__ import annotations
@@ -75,3 +87,48 @@ def still_improving(returns: np.ndarray, at: int, width: int = 1000, tol: float 
         return None
     before, last = r[at - width:at].mean(), r[-width:].mean()
     return bool(last - before > tol * abs(before))
+
+
+def linear_lr_fraction(episodes, budget: int) -> np.ndarray:
+    """The learning rate at each episode as a fraction of its initial value under the linear
+    decay to 0 over `budget` episodes: 1 - episode / budget, clipped to [0, 1]."""
+    if budget <= 0:
+        raise ValueError(f"budget: got {budget!r}; expected a positive number of episodes")
+    return np.clip(1.0 - np.asarray(episodes, dtype=np.float64) / budget, 0.0, 1.0)
+
+
+def plateau_episode(values, episodes, lr_fraction, band: float, min_lr_fraction: float = 0.25,
+                    higher_is_better: bool = True, final: int = 1) -> int | None:
+    """The episode at which an evaluation curve has converged by the module's plateau criterion,
+    or None. `values` (the metric's units, e.g. eval return or steady RMSE in rad) at `episodes`
+    (episodes trained before each evaluation); `lr_fraction`: the lr at each of them over its
+    initial value (linear_lr_fraction for the linear decay); `band`: the absolute tolerance around
+    the final level, the mean of the last `final` evaluations. NaN evaluations are ignored.
+    None when no evaluation starts a plateau, when the plateau starts with the lr at or below
+    min_lr_fraction (it stopped moving because the lr vanished), or when the final level is worse
+    than the first evaluation by more than `band` (higher_is_better tells which way is worse)."""
+    v = np.asarray(values, dtype=np.float64).ravel()
+    e = np.asarray(episodes).ravel()
+    f = np.asarray(lr_fraction, dtype=np.float64).ravel()
+    if e.size != v.size or f.size != v.size:
+        raise ValueError(f"episodes, lr_fraction: got {e.size}, {f.size} entries; expected one per value ({v.size})")
+    if not band >= 0:
+        raise ValueError(f"band: got {band!r}; expected an absolute tolerance >= 0")
+    if not 0.0 <= min_lr_fraction <= 1.0:
+        raise ValueError(f"min_lr_fraction: got {min_lr_fraction!r}; expected a fraction in [0, 1]")
+    if final < 1:
+        raise ValueError(f"final: got {final!r}; expected a positive number of evaluations")
+    ok = ~np.isnan(v)
+    v, e, f = v[ok], e[ok], f[ok]
+    if v.size < final:
+        return None
+    level = float(np.mean(v[-final:]))
+    worse = v[0] - level if higher_is_better else level - v[0]
+    if worse > band:
+        return None
+    inside = np.abs(v - level) <= band
+    stays = np.logical_and.accumulate(inside[::-1])[::-1]  # inside at this evaluation and every later one
+    start = np.nonzero(stays)[0]
+    if not start.size or not f[start[0]] > min_lr_fraction:
+        return None
+    return int(e[start[0]])

@@ -92,6 +92,7 @@ class EnvParams:
     (fraction) of it (0: nominal); disturbance: `reset` draws one d(t) per episode from this range,
     None: no injected disturbance; alpha0_range (rad) / rate0_range (rad/s): rho_0;
     reward_time_unit (s) in (15); alpha_limit (rad): divergence bound; timing: static EpisodeSpec;
+    reward_eta_unit (static): "rad" (eta in rad/s in (15), default) or "deg" (deg/s);
     reward_rate (static): "control", one reward per control period at t_{k+1} (default), or
     "substeps", r_k = sum over the RK4 substeps of -|eta(tau)| ln(1 + tau) at 100 Hz;
     v_max (static, V): the amplifier's limit, the commanded V_m of (4) is clipped to +-v_max before
@@ -111,6 +112,7 @@ class EnvParams:
     alpha_limit: jax.Array | float = ALPHA_LIMIT
     timing: EpisodeSpec = struct.field(pytree_node=False, default=EpisodeSpec())
     reward_rate: str = struct.field(pytree_node=False, default="control")
+    reward_eta_unit: str = struct.field(pytree_node=False, default="rad")
     v_max: float | None = struct.field(pytree_node=False, default=None)
     sensor: sensors.SensorModel | None = struct.field(pytree_node=False, default=None)
 
@@ -151,6 +153,7 @@ def build(cfg, scalars=None) -> EnvParams:
                      controller=ctl.Controller(plant.nominal_plant(), s.lam),
                      ref_spread=s.ref_spread, reward_time_unit=s.reward_time_unit,
                      alpha_limit=s.alpha_limit, timing=cfg.spec, reward_rate=cfg.reward_rate,
+                     reward_eta_unit=getattr(cfg, "reward_eta_unit", "rad"),
                      v_max=plant.preset_v_max(cfg.plant, cfg.v_max),
                      sensor=cfg.sensor if cfg.sensor.enabled else None)
 
@@ -214,6 +217,16 @@ def reward(eta_next: jax.Array, t_next: jax.Array, time_unit: float | jax.Array 
     return -jnp.abs(eta_next) * jnp.log1p(t_next / time_unit)
 
 
+ETA_UNITS = {"rad": 1.0, "deg": 180.0 / math.pi}
+"""The unit eta is measured in inside the reward (15) (eta itself is rad/s): rad/s (aerojax's
+reading) or deg/s (x 57.3, a reading of the paper's reward scale)."""
+
+
+def _in_reward_unit(eta: jax.Array, params: EnvParams) -> jax.Array:
+    """eta (rad/s) in the reward's unit; rad/s leaves the program unchanged (no multiplication)."""
+    return eta if params.reward_eta_unit == "rad" else eta * jnp.float32(ETA_UNITS[params.reward_eta_unit])
+
+
 def step(key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams,
          record_substeps: bool = False) -> tuple[jax.Array, EnvState, jax.Array, jax.Array, dict]:
     """One control period with d_hat = action (rad/s^2): returns (s_{k+1}, state, r_k, done, info).
@@ -258,9 +271,9 @@ def step(key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams,
         tau = n.astype(jnp.float32) * timing.plant_dt
         des_sub = ref_mod.desired(state.reference, tau)
         eta_sub = ctl.combined_error(ctrl.lam, *ctl.tracking_error((sub[:, 0], sub[:, 1]), des_sub[0], des_sub[1]))
-        r = jnp.sum(reward(eta_sub, tau, params.reward_time_unit))
+        r = jnp.sum(reward(_in_reward_unit(eta_sub, params), tau, params.reward_time_unit))
     else:
-        r = reward(eta_next, t_next, params.reward_time_unit)
+        r = reward(_in_reward_unit(eta_next, params), t_next, params.reward_time_unit)
     measured = None if params.sensor is None else sensors.next_reading(
         params.sensor, state.measured, x_next[0], x_next[1], k, timing.control_dt)
     new = state.replace(alpha=x_next[0], alpha_dot=x_next[1], k=k, t=t_next, measured=measured)

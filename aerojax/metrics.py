@@ -3,6 +3,18 @@
 All metrics are SI: errors in rad, IAE in rad s, voltages in V. Errors are sampled at the 100 Hz
 plant rate, including t = 0; voltages are the 10 Hz held values (each held for one control period,
 so a plain mean over them is the time average).
+
+Intervals (numpy only). Every interval says what varies under it:
+- `summarise` (the evaluate command's metrics.json): over the evaluation runs of one fixed
+  controller, i.e. over the initial conditions (and the disturbances / plant parameters when
+  these are drawn), never over training seeds;
+- rundir.settings_table (summary.csv, the sweep's table): over the training seeds of a setting.
+They are percentile bootstrap intervals (`bootstrap_ci`): the quantities are bounded (RMSE >= 0,
+returns <= 0, cuts <= 1) and often bimodal (a few runs fail), where a Student-t interval
+(`mean_ci95`, kept for backwards use) is symmetric by construction and can leave the possible
+range, e.g. a negative RMSE bound. A percentile interval of the mean never leaves the range of the
+data. Differences between two controllers or settings evaluated on the same runs/seeds are judged
+by `paired_diff_ci` (the interval of the mean paired difference), not by comparing two intervals.
 """
 
 from __future__ import annotations
@@ -68,16 +80,80 @@ def mean_ci95(values: np.ndarray) -> tuple[float, float, float, float]:
     return m, s, m - half, m + half
 
 
-def summarise(per_run: dict[str, np.ndarray]) -> dict:
-    """Averaged metrics with their spread: each metric's mean at the top level, plus `std`,
-    `ci95` ([lo, hi] of the mean) and `per_run` (lists) sub-dictionaries."""
-    stats = {name: mean_ci95(vals) for name, vals in per_run.items()}
-    out: dict = {name: st[0] for name, st in stats.items()}
-    out.update({"std": {}, "ci95": {}, "per_run": {}})
+BOOT_CHUNK = 4_000_000
+"""Most resampled values held at once by bootstrap_ci (bounds its memory: 32 MB of indices)."""
+
+
+def bootstrap_ci(values, stat=np.mean, level: float = 0.95, n_boot: int = 10_000,
+                 seed: int = 0) -> tuple[float, float, float]:
+    """(estimate, lo, hi): stat of the sample and its percentile bootstrap interval at `level`,
+    the (1 -+ level) / 2 quantiles of stat over n_boot resamples of the sample with replacement
+    (indices drawn from np.random.default_rng(seed): deterministic for a fixed seed). `stat` takes
+    an `axis` argument (np.mean, np.median, ...). The interval varies over whatever the sample's
+    entries differ in (runs, seeds). NaNs are dropped; one value gives the value itself, an empty
+    sample NaNs. For a location statistic (mean, median) it never leaves [min, max] of the data."""
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level: got {level!r}; expected a probability in (0, 1)")
+    if int(n_boot) < 1:
+        raise ValueError(f"n_boot: got {n_boot!r}; expected a positive integer")
+    v = np.asarray(values, dtype=np.float64).ravel()
+    v = v[~np.isnan(v)]
+    if v.size == 0:
+        return np.nan, np.nan, np.nan
+    est = float(stat(v))
+    if v.size == 1:
+        return est, est, est
+    rng = np.random.default_rng(seed)
+    boot = np.empty(int(n_boot))
+    rows = max(1, BOOT_CHUNK // v.size)
+    for i in range(0, boot.size, rows):
+        idx = rng.integers(0, v.size, size=(min(rows, boot.size - i), v.size))
+        boot[i:i + idx.shape[0]] = stat(v[idx], axis=1)
+    lo, hi = np.quantile(boot, [(1.0 - level) / 2, (1.0 + level) / 2])
+    return est, float(lo), float(hi)
+
+
+def paired_diff_ci(a, b, level: float = 0.95, n_boot: int = 10_000, seed: int = 0) -> tuple[float, float, float]:
+    """(mean difference, lo, hi) of a - b over pairs (a[i], b[i] on the same run/seed/plant): the
+    percentile bootstrap interval of mean(a - b), resampling pairs (bootstrap_ci). Pairs with a
+    NaN are dropped. It removes the variation the two share, so it can exclude 0 where the two
+    unpaired intervals overlap. ValueError unless a and b have the same length."""
+    a, b = np.asarray(a, dtype=np.float64).ravel(), np.asarray(b, dtype=np.float64).ravel()
+    if a.size != b.size:
+        raise ValueError(f"b: got {b.size} values; expected as many as a ({a.size}), paired")
+    return bootstrap_ci(a - b, np.mean, level, n_boot, seed)
+
+
+def summarise(per_run: dict[str, np.ndarray], n_boot: int = 10_000, seed: int = 0) -> dict:
+    """Averaged metrics of one controller over its evaluation runs, with their spread.
+
+    varies_over: the runs, i.e. the initial conditions (and the disturbances / plant parameters
+    when these are drawn) of one fixed controller, not training seeds. Keys: each metric's mean at
+    the top level, plus sub-dictionaries `std` (sample std, ddof 1; 0 for one run), `ci95` ([lo,
+    hi] percentile bootstrap interval of the mean over runs, bootstrap_ci), `median`, `range` ([min,
+    max] over runs), `constant` (True where the metric does not vary across runs, max - min <=
+    1e-12 max(1, |mean|): its ci95 is then [mean, mean], not an interval), `per_run` (lists), and
+    `runs`. A NaN in any run makes that metric's statistics NaN (a failed run is not dropped).
+    Units are the metrics' own (metrics.episode_metrics). Plain Python floats/bools (JSON)."""
+    out: dict = {}
+    subs = {k: {} for k in ("std", "ci95", "median", "range", "constant", "per_run")}
     for name, vals in per_run.items():
-        m, s, lo, hi = stats[name]
-        out["std"][name] = s
-        out["ci95"][name] = [lo, hi]
-        out["per_run"][name] = [float(x) for x in np.asarray(vals)]
+        v = np.asarray(vals, dtype=np.float64).ravel()
+        m = float(np.mean(v)) if v.size else np.nan
+        if v.size == 0 or np.isnan(v).any():
+            s, lo, hi, med, vmin, vmax, const = np.nan, np.nan, np.nan, np.nan, np.nan, np.nan, False
+        else:
+            vmin, vmax, med = float(np.min(v)), float(np.max(v)), float(np.median(v))
+            s = float(np.std(v, ddof=1)) if v.size > 1 else 0.0
+            const = bool(vmax - vmin <= 1e-12 * max(1.0, abs(m)))
+            lo, hi = (m, m) if const else bootstrap_ci(v, np.mean, 0.95, n_boot, seed)[1:]
+        out[name] = m
+        subs["std"][name] = s
+        subs["ci95"][name] = [float(lo), float(hi)]
+        subs["median"][name] = med
+        subs["range"][name] = [vmin, vmax]
+        subs["constant"][name] = const
+        subs["per_run"][name] = [float(x) for x in v]
+    out.update(subs)
     out["runs"] = int(len(next(iter(per_run.values()))))
     return out

@@ -12,11 +12,13 @@ import numpy as np  # noqa: E402
 
 from aerojax.curves import smooth  # noqa: E402
 
-LABELS = {"fl": "FL", "fl_rl": "FL + RL", "fl_smc": "FL + SMC", "fl_eso": "FL + ESO"}
+LABELS = {"fl": "FL", "fl_rl": "FL + RL", "fl_smc": "FL + SMC", "fl_eso": "FL + ESO", "fl_int": "FL + PI on eta",
+          "fl_oracle": "FL, true model", "fl_lam": "FL, lambda retuned"}
 """The label of each controller of aerojax.compensators; another name `fl_x` is labelled `FL + X`."""
-COLOURS = {"fl": "tab:blue", "fl_rl": "tab:red", "fl_smc": "tab:green", "fl_eso": "tab:purple"}
+COLOURS = {"fl": "tab:blue", "fl_rl": "tab:red", "fl_smc": "tab:green", "fl_eso": "tab:purple", "fl_int": "tab:orange",
+           "fl_oracle": "black", "fl_lam": "tab:cyan"}
 """One colour per controller; other names take the next of SPARE_COLOURS, never one of these."""
-SPARE_COLOURS = ("tab:orange", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+SPARE_COLOURS = ("tab:brown", "tab:pink", "tab:olive", "tab:gray")
 
 
 def controller_style(names) -> dict[str, tuple[str, str]]:

@@ -57,10 +57,18 @@ class TrainConfig:
                              one_of("discounted", "undiscounted", "eval"))
     reward_time_unit: float = param(env.REWARD_TIME_UNIT, "r = -|eta| ln(1 + t / unit), Eq. (15), unit in s (paper: t in seconds)",
                                     POSITIVE)
+    reward_eta_unit: str = param("rad", "the unit of eta in the reward (15): rad (rad/s) or deg (deg/s, x 57.3: a "
+                                        "reading of the paper's reward scale; the paper does not say)",
+                                 one_of("rad", "deg"))
     v_max: float | None = plant.v_max_param()
     plant: str = plant.preset_param()
     sensor: sensors.SensorModel = sensors.SensorModel()
     alpha_limit: float = param(env.ALPHA_LIMIT, "divergence bound on |alpha|, rad (default pi)", POSITIVE)
+    param_spread: float = param(0.0, "robust training: draw each training episode's true I_p, M_b, D_m, K_v, D_t "
+                                     "uniformly within +-S (a fraction) of the --plant preset's (as evaluate "
+                                     "--param-spread does); the controller keeps its nominal model, the periodic "
+                                     "evaluation the preset itself (default 0, the preset in every episode)",
+                                FRACTION)
     eval_every: int = param(200, "every N episodes (a multiple of --chunk; 0: never) evaluate the mean policy "
                                  "deterministically (Eq. (14)) from fixed initial conditions, nominal reference "
                                  "(default 200)", NONNEG_INT)
@@ -73,13 +81,14 @@ class TrainConfig:
 
 HYPER_PATHS = {"gamma": "gamma", "gae_beta": "gae_beta", "max_grad_norm": "max_grad_norm", "lam": "lam",
                "reward_time_unit": "reward_time_unit", "delta": "stop.delta", "ref_spread": "ref_spread",
-               "alpha_limit": "alpha_limit", "steady_after": "steady_after",
+               "alpha_limit": "alpha_limit", "steady_after": "steady_after", "param_spread": "param_spread",
                "mean_bound": "net.mean_bound", "mean_slope": "net.mean_slope", "log_std_init": "net.log_std_init",
                "value_scale": "net.value_scale", "actor_out_gain": "net.actor_out_gain"}
 """The scalar hyperparameters a sweep may vary in one program, by name (the config field's own name;
 `delta` is the stopping threshold TrainConfig.stop.delta), and where each lives in TrainConfig:
 gamma, GAE beta, the clip norm, lambda of (4) (1/s), the reward's time unit (s), delta, the
-reference's spread, the divergence bound (rad), the start of the logged steady window (s), and the
+reference's spread, the divergence bound (rad), the start of the logged steady window (s), the
+spread of the training episodes' plants (robust training), and the
 networks' scalars: the mean bound (rad/s^2), the mean's slope, the initial log sigma, the critic's
 value scale and the gain of the actor's last initial layer. None changes an array shape; what
 does stays static (STATIC)."""
@@ -87,7 +96,7 @@ HYPER = tuple(HYPER_PATHS)
 STATIC = {"hidden": "net.hidden", "duration": "spec.duration", "control_dt": "spec.control_dt",
           "substeps": "spec.substeps", "window": "stop.window", "patience": "stop.patience",
           "critic_time": "net.critic_time", "plant": "plant", "v_max": "v_max", "reward_rate": "reward_rate",
-          "delta_mode": "stop.delta_mode"}
+          "delta_mode": "stop.delta_mode", "reward_eta_unit": "reward_eta_unit"}
 """The values a sweep's grid may also vary that stay compile-time constants: they change array
 shapes or loop lengths (the networks' widths and the critic's inputs, the episode's length and
 steps, the stopping rule's buffers) or the program's structure (the plant preset, the voltage
@@ -125,6 +134,7 @@ class Hyper:
     ref_spread: Any = None
     alpha_limit: Any = None
     steady_after: Any = None
+    param_spread: Any = None
     mean_bound: Any = None
     mean_slope: Any = None
     log_std_init: Any = None

@@ -3,16 +3,30 @@ JSON that experiments/report.py renders. Every number is computed here from the 
 typed in.
 
 Definitions used throughout (also stated in REPORT.md):
-- training convergence: curves.convergence_episode on the 100-episode trailing mean of G_0
-  (90 % of the way from its first full window to its final level, the mean of its last 500
-  values); evaluation convergence: the same on the periodic deterministic evaluations' G_0 (every
-  100 episodes; trailing mean of 5 evaluations, final level = mean of the last 10). A run that does
-  not converge within its budget is censored at the budget (curves.convergence_times).
+- evaluation convergence (the claims): curves.plateau_episode on the periodic deterministic
+  evaluations' steady RMSE (every 100 episodes, the evaluation at episode 0 included): the first
+  evaluation from which every later one stays within PLATEAU_BAND x FL's steady RMSE (the run's
+  first evaluation, d_hat ~ 0) of the run's final level (the mean of its last PLATEAU_FINAL
+  evaluations), provided the learning rate is then still above PLATEAU_MIN_LR of kappa (linear
+  decay to 0 over the budget) and the final level is not worse than FL's by more than the band.
+  A band of 5 % of FL's RMSE is a band of +-0.05 on the cut: between settings the final cuts
+  differ by 0.01 to 0.6, and a converged run's evaluations scatter by well under 0.05.
+  A run that does not converge is censored at the budget (restricted mean).
+- for comparison only, the older criterion (curves.convergence_episode: 90 % of the way from the
+  first full window to the run's own final level) on the 100-episode trailing mean of G_0 (final
+  level = mean of its last 500 values) and on the evaluations' G_0 (trailing mean of 5, final level
+  = mean of the last 10). It measures progress relative to the run's own final level, so it cannot
+  tell a plateau from a run that stopped moving because the learning rate decayed to zero.
 - cut: 1 - steady RMSE / FL's steady RMSE of the deterministic evaluation (FL's = the evaluation
   before training, d_hat ~ 0); the episode to a 90 % cut is the first evaluation with a cut >= 0.9
   (censored at the budget).
 - collapse: the last evaluation's steady RMSE is above FL's (collapse.collapsed): the compensator
-  ends worse than none.
+  ends worse than none; counts of collapsed seeds come with exact Clopper-Pearson intervals and
+  two counts are compared by Fisher's exact test (collapse.collapse_counts).
+- intervals: percentile bootstrap (aerojax.metrics.bootstrap_ci, 10,000 resamples, seed 0), over
+  the seeds of a setting or over the evaluation runs (initial conditions, disturbances, plants) of
+  one controller, as each key says; two settings that share seeds are compared by the paired
+  interval of their per-seed differences (metrics.paired_diff_ci). No Student-t intervals.
 """
 
 from __future__ import annotations
@@ -35,6 +49,14 @@ LRS = (1e-3, 1e-4, 1e-5)
 ALGOS = ("baseline", "reinforce")
 BUDGET = 20000
 EVAL_E = 100  # evaluation period of the full-horizon trainings
+PLATEAU_BAND = 0.05  # plateau band: this fraction of FL's steady RMSE (= +-0.05 on the cut)
+PLATEAU_FINAL = 10  # the final level: mean of the last 10 evaluations (the last 1,000 episodes)
+PLATEAU_MIN_LR = 0.25  # a plateau must start while the lr is above 25 % of kappa (before 15,000 of 20,000)
+INTERVALS = {"method": "percentile bootstrap", "function": "aerojax.metrics.bootstrap_ci", "n_boot": 10_000,
+             "seed": 0, "level": 0.95, "paired": "aerojax.metrics.paired_diff_ci",
+             "counts": "Clopper-Pearson (collapse.clopper_pearson), Fisher exact (collapse.fisher_exact)"}
+"""How every interval in results.json is computed (report.py reads this key to know that the
+intervals over runs are bootstrap ones; a results.json without it predates the change)."""
 DEFAULT = stopping.StopRule()  # aerojax's default rule, applied to evaluations every 200 episodes
 DEFAULT_EVAL_EVERY = train.TrainConfig().eval_every
 CANDIDATES = [  # (name, what the rule sees, rule, evaluation period or None for training episodes)
@@ -106,9 +128,38 @@ def readings(full, sub) -> dict:
 
 
 def _conv_eval(t, i):
-    """Evaluation convergence episode of run i (None: did not converge)."""
+    """Evaluation convergence episode of run i by the older criterion (None: did not converge)."""
     e = curves.convergence_episode(t["h"]["eval_return"][i][1:], width=5, final=10)
     return None if e is None else e * EVAL_E
+
+
+def plateau(t, i) -> int | None:
+    """Evaluation convergence episode of run i by the plateau criterion of the module docstring
+    (curves.plateau_episode on the steady RMSE; None: did not converge)."""
+    ev = np.asarray(t["h"]["eval_steady_rmse"][i], np.float64)
+    ep = t["h"]["eval_episode"]
+    return curves.plateau_episode(ev, ep, curves.linear_lr_fraction(ep, t["cfg"].episodes),
+                                  band=PLATEAU_BAND * float(ev[0]), min_lr_fraction=PLATEAU_MIN_LR,
+                                  higher_is_better=False, final=PLATEAU_FINAL)
+
+
+def last_evals_scatter(t) -> dict:
+    """The scatter the plateau band has to tolerate: per run that does not collapse, the standard
+    deviation of the cut over its last PLATEAU_FINAL evaluations; their median and largest value."""
+    sds = [float(np.nanstd(cut(t, i)[-PLATEAU_FINAL:], ddof=1)) for i in range(len(t["runs"]))
+           if not collapse.collapsed(t["h"]["eval_steady_rmse"][i])]
+    return {"median": float(np.median(sds)), "max": float(np.max(sds)), "runs": len(sds)}
+
+
+def seed_ci(values) -> list[float]:
+    """[mean, lo, hi]: the mean over seeds and its 95 % percentile bootstrap interval."""
+    return list(metrics.bootstrap_ci(np.asarray(values, np.float64)))
+
+
+def median_range(values) -> list[float]:
+    """[median, min, max] over seeds."""
+    v = np.asarray(values, np.float64)
+    return [float(np.median(v)), float(np.min(v)), float(np.max(v))]
 
 
 def settings(t, with_conv: bool) -> list[dict]:
@@ -118,10 +169,11 @@ def settings(t, with_conv: bool) -> list[dict]:
             idx = _idx(t, a, lr)
             ret = t["h"]["return"][idx]
             finals = [float(r[np.isfinite(r)][-100:].mean()) for r in ret]
-            row = {"algo": a, "lr": lr, "episodes": [t["summ"][i]["episodes"] for i in idx],
-                   "final_return": finals, "final_return_ci": list(metrics.mean_ci95(np.array(finals))),
+            row = {"algo": a, "lr": lr, "seeds": [t["runs"][i]["seed"] for i in idx],
+                   "episodes": [t["summ"][i]["episodes"] for i in idx],
+                   "final_return": finals, "final_return_ci": seed_ci(finals),
                    "final_eval_cut": [float(cut(t, i)[np.isfinite(cut(t, i))][-1]) for i in idx]}
-            row["final_eval_cut_ci"] = list(metrics.mean_ci95(np.array(row["final_eval_cut"])))
+            row["final_eval_cut_median_range"] = median_range(row["final_eval_cut"])
             if with_conv:
                 tt, ok = curves.convergence_times(ret, BUDGET)
                 row["conv_train"] = [int(x) if k else None for x, k in zip(tt, ok)]
@@ -129,6 +181,9 @@ def settings(t, with_conv: bool) -> list[dict]:
                 ce = [_conv_eval(t, i) for i in idx]
                 row["conv_eval"] = ce
                 row["conv_eval_rmst"] = curves.restricted_mean_time([BUDGET if c is None else c for c in ce], BUDGET)
+                pe = [plateau(t, i) for i in idx]
+                row["plateau_eval"] = pe
+                row["plateau_eval_rmst"] = curves.restricted_mean_time([BUDGET if c is None else c for c in pe], BUDGET)
                 row["still_improving_15000"] = [curves.still_improving(r, 15000) for r in ret]
                 row["return_at"] = {str(n): [float(curves.smooth(r, 100)[n - 1]) for r in ret] for n in (2500, 15000, 20000)}
                 row["smoothed"] = _band(ret)
@@ -157,7 +212,7 @@ def study(studies: dict[str, dict], lrs_of: dict[str, tuple]) -> list[dict]:
                 fin.append(float(c[-1]))
                 col.append(collapse.collapsed(t["h"]["eval_steady_rmse"][i]))
             times = [BUDGET if x is None else x for x in c90]
-            rows.append({"variant": name, "lr": lr, "cut90_episode": c90,
+            rows.append({"variant": name, "lr": lr, "seeds": [t["runs"][i]["seed"] for i in idx], "cut90_episode": c90,
                          "cut90_rmst": curves.restricted_mean_time(times, BUDGET), "final_cut": fin,
                          "final_cut_median": float(np.median(fin)), "collapsed": col, "n_collapsed": int(sum(col)),
                          "final_eval_rmse": [float(t["h"]["eval_steady_rmse"][i][-1]) for i in idx]})
@@ -195,13 +250,51 @@ def evaluate_seeds(t, disturbance: bool, figure: pathlib.Path | None) -> dict:
         doc = evaluate.metrics_json(res, cfg)
         seed = t["runs"][i]["seed"]
         per_seed.append({"seed": seed, "run": i,
-                         **{n: {m: doc[n][m] for m in metrics.METRIC_NAMES} | {"ci95": doc[n]["ci95"]}
+                         **{n: {m: doc[n][m] for m in metrics.METRIC_NAMES}
+                            | {k: {m: doc[n][k][m] for m in metrics.METRIC_NAMES}
+                               for k in ("ci95", "median", "range", "constant") if k in doc[n]}
                             for n in ("fl", "fl_rl")}})
         if figure is not None and seed == 0:
             what = "with injected disturbance" if disturbance else "random initial conditions"
             plots.response(res, figure, title=f"100 runs, seed 0, {what}")
-    across = {m: list(metrics.mean_ci95(np.array([s["fl_rl"][m] for s in per_seed]))) for m in metrics.METRIC_NAMES}
-    return {"per_seed": per_seed, "fl_rl_across_seeds": across, "fl": per_seed[0]["fl"]}
+    across = {m: seed_ci([s["fl_rl"][m] for s in per_seed]) for m in metrics.METRIC_NAMES}
+    return {"varies_over": "per seed: the 100 runs (initial conditions, and disturbances when drawn); across "
+                           "seeds: the seeds' 100-run means", "runs": cfg.runs,
+            "per_seed": per_seed, "fl_rl_across_seeds": across, "fl": per_seed[0]["fl"]}
+
+
+def collapse_seeds(dir_vs: pathlib.Path, dir_vst: pathlib.Path, algo: str = "baseline", lr: float = 1e-3) -> dict | None:
+    """The collapse re-measured on many seeds with the critic V(s) (dir_vs) and V(s, t) (dir_vst,
+    `--critic-time`): per variant the seeds of (algo, lr) that collapsed (collapse.collapsed, the
+    definition of experiments/collapse.py), their onsets (collapse.onset), the count with its exact
+    Clopper-Pearson 95 % interval and, with both variants present, the two-sided Fisher exact p
+    (collapse.collapse_counts). A directory without a finished training is listed in `missing`;
+    None when neither is there."""
+    flags, per = {}, {}
+    missing = []
+    for name, d in (("V(s)", pathlib.Path(dir_vs)), ("V(s, t)", pathlib.Path(dir_vst))):
+        if not rundir.is_finished(d):
+            missing.append(str(d))
+            continue
+        cfg, runs, _, _ = rundir.read_config(d)
+        h = rundir.read_history(d)
+        idx = [i for i, r in enumerate(runs) if r["algo"] == algo and r["lr"] == lr]
+        ev = h["eval_steady_rmse"]
+        flags[name] = [collapse.collapsed(ev[i]) for i in idx]
+        per[name] = {"dir": str(d), "critic_time": bool(cfg.net.critic_time),
+                     "budget": cfg.episodes, "eval_every": cfg.eval_every,
+                     "per_seed": [{"seed": runs[i]["seed"], "collapsed": c,
+                                   "onset_episode": collapse.onset(ev[i], h["eval_episode"]) if c else None,
+                                   "fl_eval_rmse": float(ev[i][0]),
+                                   "final_eval_rmse": float(ev[i][np.isfinite(ev[i])][-1])}
+                                  for i, c in zip(idx, flags[name])]}
+    if not flags:
+        return None
+    out = collapse.collapse_counts(flags)
+    for name, v in out["variants"].items():
+        v.update(per[name])
+    out.update({"algo": algo, "lr": lr, "missing": missing})
+    return out
 
 
 def analyse(runs_dir: pathlib.Path, results: pathlib.Path, seeds: int) -> dict:
@@ -218,16 +311,23 @@ def analyse(runs_dir: pathlib.Path, results: pathlib.Path, seeds: int) -> dict:
     lrs_of = {"spec (slope 1)": LRS, "critic_time": (1e-3, 1e-4), "value_scale 1000": (1e-3, 1e-4),
               "slope 3": LRS, "slope 10": LRS}
     study_figure(studies, results / "collapse_study.png")
-    doc = {"seeds": seeds, "budget": BUDGET,
+    control = runs_dir / "control"
+    seeds20 = collapse_seeds(control / "collapse_vs", control / "collapse_vst")
+    counts = {f"{a} {lr:g}": [collapse.collapsed(full["h"]["eval_steady_rmse"][i]) for i in _idx(full, a, lr)]
+              for a in ALGOS for lr in LRS}
+    doc = {"seeds": seeds, "budget": BUDGET, "intervals": INTERVALS,
+           "plateau": {"band_fraction_of_fl": PLATEAU_BAND, "final_evaluations": PLATEAU_FINAL,
+                       "min_lr_fraction": PLATEAU_MIN_LR, "metric": "eval_steady_rmse",
+                       "last_evals_cut_std": last_evals_scatter(full)},
            "readings": readings(full, t["full_substeps"]),
            "trainings": {"paper": {"config": t["paper"]["cfg"].__class__.__name__,
                                    "settings": settings(t["paper"], False)},
                          "full": {"settings": settings(full, True)}},
            "collapse": {"diagnosis": collapse.diagnose(full["dir"], "baseline", 1e-3),
-                        "contrast": {f"{a} {lr:g}": [collapse.collapsed(full["h"]["eval_steady_rmse"][i])
-                                                     for i in _idx(full, a, lr)] for a in ALGOS for lr in LRS},
+                        "contrast": counts,  # report.py gives the counts exact intervals and Fisher p
                         "min_grad_norm_actor": float(np.nanmin(full["h"]["grad_norm_actor"])),
-                        "max_grad_norm": full["cfg"].max_grad_norm},
+                        "max_grad_norm": full["cfg"].max_grad_norm,
+                        **({"seeds20": seeds20} if seeds20 is not None else {})},
            "study": study(studies, lrs_of),
            "evaluation": {n: evaluate_seeds(t[n], False, results / f"fig4_{n}.png") for n in ("paper", "full")},
            "robustness": {n: evaluate_seeds(t[n], True, results / f"fig5_{n}.png") for n in ("paper", "full")},

@@ -1,4 +1,4 @@
-"""The controller comparison of issue 12: FL, FL + RL, FL + SMC and FL + ESO on the same conditions.
+"""The controller comparison: FL, FL + RL, FL + SMC and FL + ESO on the same conditions.
 
 `python experiments/controllers.py RUNS_DIR` evaluates every controller on 100 runs (seed 0
 initial conditions, `python -m aerojax.evaluate`) under each condition of CONDITIONS: the paper's
@@ -12,8 +12,9 @@ FL + RL is the deterministic compensator of REINFORCE-with-baseline at lr 1e-4 a
 the AERO 2 conditions also the one trained on the AERO 2 preset (RUNS_DIR/aero2, `--plant aero2`),
 for +-24 V also the one trained with that limit (RUNS_DIR/sat24, `--v-max 24`); none saw the
 sensors or the disturbance in training. FL, SMC and ESO: the mean
-over the 100 runs with the 95 % interval over runs; FL + RL: the mean over the 5 seeds of each
-seed's 100-run mean with the 95 % interval over seeds. SMC and ESO are designed by their written
+over the 100 runs with the 95 % bootstrap interval over runs (initial conditions); FL + RL: the
+mean over the 5 seeds of each seed's 100-run mean with the 95 % bootstrap interval over seeds. FL +
+PI, oracle FL and FL with lambda retuned: experiments/control_study.py (REPORT section 8). SMC and ESO are designed by their written
 rules (aerojax/baselines.py) for each condition's plant and limit, never tuned on these results.
 """
 
@@ -75,9 +76,10 @@ def row(runs_dir: pathlib.Path, name: str, runs: int = 100) -> dict:
 
 
 def _across(values) -> list[float]:
-    """[mean, lo, hi]: the mean and its Student-t 95 % interval."""
-    mean, _, lo, hi = metrics.mean_ci95(np.asarray(values, np.float64))
-    return [mean, lo, hi]
+    """[mean, lo, hi]: the mean and its 95 % percentile-bootstrap interval (over what the caller
+    passes: the 100 runs' initial conditions for a classical controller, the seeds for FL + RL);
+    it never leaves the range of the values, so an RMSE bound is never negative."""
+    return list(metrics.bootstrap_ci(np.asarray(values, np.float64)))
 
 
 def table(runs_dir: pathlib.Path, runs: int = 100) -> list[dict]:

@@ -1,4 +1,4 @@
-"""Reproduce the paper's experiments (section 4) and the studies of issue 10: `make reproduce`.
+"""Reproduce the paper's experiments (section 4) and the studies around them: `make reproduce`.
 
 Trainings (each one `python -m aerojax.sweep` into experiments/runs/NAME, 5 seeds):
 - paper: the paper's protocol read literally (`--preset paper`: window 400, patience 400, absolute
@@ -15,10 +15,13 @@ Trainings (each one `python -m aerojax.sweep` into experiments/runs/NAME, 5 seed
 - for the controller comparison of issue 12 (experiments/controllers.py), REINFORCE-with-baseline at
   lr 1e-4 for 20,000 episodes on the AERO 2 preset (aero2, `--plant aero2`) and on Table 1's plant
   with the +-24 V limit (sat24, `--v-max 24`).
+Then the control study's trainings (experiments/control_study.py: robust training, readings of the
+reward's scale, other control periods, the collapse on 20 seeds) into experiments/runs/control/.
 Then the analysis (experiments/analysis.py): the readings table, the claims judged with censored
 convergence on training returns and on the evaluations, the collapse diagnosis and remedies, the
 slope x lr study, Fig. 4/5 analogues, the robustness table and the controller comparison; experiments/results/results.json, the
-figures, and experiments/REPORT.md (rendered from the JSON by experiments/report.py).
+figures, and experiments/REPORT.md (rendered from the JSON by experiments/report.py); the control
+study's measurements go into results.json's "control" (and results/control.json).
 
 `--reuse` skips a training whose output directory is complete and was trained with exactly the
 configuration asked for (its config.json); the report then states the time the training took when
@@ -41,6 +44,8 @@ RUNS = HERE / "runs"
 RESULTS = HERE / "results"
 sys.path.insert(0, str(HERE))
 import analysis  # noqa: E402  (experiments/analysis.py, beside this script)
+import control_study  # noqa: E402
+import controllers  # noqa: E402
 import report  # noqa: E402
 
 SEEDS = 5
@@ -63,13 +68,18 @@ def wanted_config(args: list[str]) -> dict:
     """The config.json `train` section and runs a sweep with these flags writes (no training)."""
     from aerojax import cli, configio, sweep
 
+    from aerojax import grid
+
     p = cli.training_parser("reproduce", "", "x")
     p.add_argument("--algos", nargs="+", default=["baseline", "reinforce"])
     p.add_argument("--lrs", type=float, nargs="+", default=list(sweep.PAPER_LRS))
     p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--grid", nargs="+", default=None)
     ns = cli.parse_training(p, args)
+    settings = grid.expand(grid.parse_grid(ns.grid))[0] if ns.grid else None
     return {"train": json.loads(json.dumps(configio.to_dict(cli.training_config(ns)))),
-            "runs": sweep.grid(ns.algos, ns.lrs, ns.seeds, ns.seed)}
+            "runs": [r.to_dict() if hasattr(r, "to_dict") else r
+                     for r in sweep.grid(ns.algos, ns.lrs, ns.seeds, ns.seed, settings)]}
 
 
 def complete(out: pathlib.Path, args: list[str]) -> bool:
@@ -85,8 +95,14 @@ def complete(out: pathlib.Path, args: list[str]) -> bool:
 
 
 def train(name: str, reuse: bool) -> float:
+    """One of TRAININGS (SEEDS seeds) into RUNS/name; its wall time (s)."""
+    return train_args(name, ["--seeds", str(SEEDS), *TRAININGS[name]], reuse)
+
+
+def train_args(name: str, args: list[str], reuse: bool) -> float:
+    """`python -m aerojax.sweep ARGS --out RUNS/name` (reused when complete with the same
+    configuration and `reuse`); its wall time (s), also written to wall_s.txt."""
     out = RUNS / name
-    args = ["--seeds", str(SEEDS), *TRAININGS[name]]
     wall = out / "wall_s.txt"
     if reuse and complete(out, args):
         print(f"[reproduce] reusing {out} (trained in {float(wall.read_text()):.0f} s)", flush=True)
@@ -105,12 +121,17 @@ def main(argv=None) -> int:
     p.add_argument("--reuse", action="store_true", help="reuse complete training outputs in experiments/runs")
     args = p.parse_args(argv)
     timing = {name: train(name, args.reuse) for name in TRAININGS}
+    timing.update({f"control/{name}": train_args(f"control/{name}", a, args.reuse)
+                   for name, a in control_study.TRAININGS.items()})
     from aerojax import cli
 
     cli.setup_jax(devices=1)
     RESULTS.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     doc = analysis.analyse(RUNS, RESULTS, SEEDS)
+    analysis_s = time.perf_counter() - t0
+    doc["control"] = control_study.analyse(RUNS, controllers.CONDITIONS)
+    (RESULTS / "control.json").write_text(json.dumps(doc["control"], indent=1))
     analysis_s = time.perf_counter() - t0
     doc["timing"] = {"train_s": timing, "analysis_s": analysis_s, "total_s": sum(timing.values()) + analysis_s}
     doc["machine"] = f"{os.cpu_count()} cores"

@@ -4,8 +4,11 @@
 that setting in the training directory DIR, FL alone and FL + the learned compensator on 100 runs
 whose true I_p, M_b, D_m, K_v, D_t are drawn within +-S of Table 1 (`evaluate --param-spread S`),
 S in {0, 0.1, 0.2, 0.3}, and with the injected disturbance at S = 0.2. Prints, per S, the steady
-RMSE and RMS voltage: FL (the mean over the 100 runs; FL does not depend on the seed) and FL + RL
-(the mean over seeds of each seed's 100-run mean, with the Student-t 95 % interval over seeds).
+RMSE and RMS voltage: FL (the mean over the 100 runs; FL does not depend on the seed, so it has no
+interval over seeds) and FL + RL (the mean over seeds of each seed's 100-run mean, with the 95 %
+percentile bootstrap interval over the seeds, aerojax.metrics.bootstrap_ci; the per-seed values
+are kept in `fl_rl_per_seed`). Every seed sees the same 100 perturbed plants (seeded), so FL and
+FL + RL are paired over the plants.
 """
 
 from __future__ import annotations
@@ -34,10 +37,12 @@ def table(train_dir: pathlib.Path, algo: str, lr: float, runs: int = 100) -> lis
             res = evaluate.evaluate(cfg, {"fl": (evaluate.zero_compensator, None), "fl_rl": (fn, params)})
             fl = {m: float(res["fl"][m].mean()) for m in ("rmse_steady", "rms_voltage")}
             rl.append({m: float(res["fl_rl"][m].mean()) for m in ("rmse_steady", "rms_voltage")})
-        row = {"param_spread": spread, "disturbance": dist, "seeds": len(seeds), "fl": fl}
+        row = {"param_spread": spread, "disturbance": dist, "seeds": len(seeds), "runs": runs, "fl": fl,
+               "seed_ids": [specs[i]["seed"] for i in seeds],
+               "fl_rl_per_seed": {m: [r[m] for r in rl] for m in ("rmse_steady", "rms_voltage")},
+               "interval": "percentile bootstrap over seeds"}
         for m in ("rmse_steady", "rms_voltage"):
-            mean, _, lo, hi = metrics.mean_ci95(np.array([r[m] for r in rl]))
-            row[f"fl_rl_{m}"] = [mean, lo, hi]
+            row[f"fl_rl_{m}"] = list(metrics.bootstrap_ci(np.array([r[m] for r in rl])))
         rows.append(row)
     return rows
 
@@ -51,7 +56,8 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     cli.setup_jax(devices=1)
     rows = table(args.train_dir, args.algo, args.lr)
-    print("| S | disturbance | FL rmse_steady (rad) | FL+RL rmse_steady (rad) [95 % CI] | FL rms V | FL+RL rms V [95 % CI] |")
+    print("| S | disturbance | FL rmse_steady (rad) | FL+RL rmse_steady (rad) [95 % bootstrap CI over seeds] | FL rms V | "
+          "FL+RL rms V [95 % bootstrap CI over seeds] |")
     print("|---|---|---|---|---|---|")
     for r in rows:
         a, v = r["fl_rl_rmse_steady"], r["fl_rl_rms_voltage"]

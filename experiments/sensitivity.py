@@ -11,7 +11,12 @@ Eq. (14), from the fixed initial conditions; what the run would deploy), its ste
 its undiscounted return (comparable across gammas, unlike the discounted G_0). Effects are
 ratios of steady RMSE, on a log scale: per factor level the geometric mean over the other two
 factors and the seeds; against the paper's (gamma, beta) at the same lr the paired ratio over the
-5 seeds with its Student-t 95 % interval. A choice *matters* when that interval excludes 1.
+5 seeds (seed s against seed s: the geometric mean of the per-seed ratios) with its 95 % percentile
+bootstrap interval (aerojax.metrics.paired_diff_ci on the log RMSE). A choice *matters* when that
+interval excludes 1. Per setting, `rmse_ci` and `eval_return_sum_ci` are [mean, lo, hi] with the
+percentile bootstrap interval over the 5 seeds (aerojax.metrics.bootstrap_ci). With 5 seeds a
+percentile bootstrap interval is narrower than its nominal 95 % (the resampled means take at most
+126 distinct values and the interval has no small-sample correction): read it as descriptive.
 
 Outputs: experiments/runs/sensitivity (the sweep), experiments/results/sensitivity.json and
 sensitivity.png, and the section of experiments/REPORT.md (experiments/report.py). Not part of
@@ -70,11 +75,12 @@ def _last(x: np.ndarray) -> float:
     return float(x[ok][-1]) if ok.any() else float("nan")
 
 
-def _ratio_ci(log_ratios: np.ndarray) -> list[float]:
-    """Geometric mean ratio and its 95 % interval from per-seed log ratios."""
+def ratio_ci(rmse, paper_rmse) -> list[float]:
+    """[geometric mean ratio, lo, hi] of rmse / paper_rmse over paired seeds (the same order): the
+    exponentiated paired 95 % percentile bootstrap interval of the mean log ratio."""
     from aerojax import metrics
 
-    m, _, lo, hi = metrics.mean_ci95(log_ratios)
+    m, lo, hi = metrics.paired_diff_ci(np.log(np.asarray(rmse, np.float64)), np.log(np.asarray(paper_rmse, np.float64)))
     return [float(np.exp(m)), float(np.exp(lo)), float(np.exp(hi))]
 
 
@@ -104,11 +110,12 @@ def analyse(out: pathlib.Path) -> dict:
                 paper = sorted(pick(lr=lr, **PAPER), key=lambda p: p["seed"])
                 row = {"lr": lr, "gamma": g, "gae_beta": b, "rmse": rmse.tolist(),
                        "rmse_geo": float(np.exp(np.mean(np.log(rmse)))),
-                       "rmse_ci": list(metrics.mean_ci95(rmse)),
-                       "eval_return_sum_ci": list(metrics.mean_ci95(np.array([p["eval_return_sum"] for p in ps]))),
+                       "seeds": [p["seed"] for p in ps],
+                       "rmse_ci": list(metrics.bootstrap_ci(rmse)),
+                       "eval_return_sum_ci": list(metrics.bootstrap_ci(np.array([p["eval_return_sum"] for p in ps]))),
                        "episodes": [p["episodes"] for p in ps], "reasons": [p["reason"] for p in ps]}
                 if (g, b) != (PAPER["gamma"], PAPER["gae_beta"]):
-                    row["vs_paper"] = _ratio_ci(np.log(rmse) - np.log([p["rmse"] for p in paper]))
+                    row["vs_paper"] = ratio_ci(rmse, [p["rmse"] for p in paper])
                 settings.append(row)
     effects = {}
     for name, levels in (("gamma", GAMMAS), ("gae_beta", BETAS), ("lr", LRS)):
@@ -116,6 +123,7 @@ def analyse(out: pathlib.Path) -> dict:
                          for v in levels]
     fl = float(np.median([p["first_rmse"] for p in per_run]))  # the untrained policy is FL plus d_hat ~ 0
     return {"grid": {"gamma": GAMMAS, "gae_beta": BETAS, "lr": LRS, "seeds": SEEDS, "paper": PAPER},
+            "intervals": "percentile bootstrap over seeds (aerojax.metrics.bootstrap_ci / paired_diff_ci)",
             "args": ARGS, "runs": per_run, "settings": settings, "effects": effects, "fl_rmse": fl,
             "earliest_stop": cfg.stop.window + cfg.stop.patience, "budget": cfg.episodes}
 

@@ -62,3 +62,47 @@ def test_posthoc_stop_equals_the_rule_inside_training():
     ep = stopping.stop_episode(r, rule)
     assert ep is not None and 200 < ep <= 240
     assert stopping.stop_episode(r[:ep - 1], rule) is None  # it does not fire earlier
+
+
+BUDGET = 20000
+EVAL_EPISODES = np.arange(0, BUDGET + 1, 500)  # an evaluation every 500 episodes, 0 = untrained
+
+
+def _lr_limited(e):
+    """A run that improves in proportion to the cumulative learning rate (lr decaying linearly
+    from kappa to 0 over the budget): it never plateaus, it only stops when the lr vanishes."""
+    return -300.0 + 400.0 * (e - e ** 2 / (2.0 * BUDGET)) / BUDGET  # -300 at 0, -100 at the budget
+
+
+def test_a_run_stopped_only_by_the_vanishing_lr_has_not_converged():
+    n = np.arange(1, BUDGET + 1, dtype=np.float64)
+    old = curves.convergence_episode(_lr_limited(n))
+    assert 12500 < old < 15000  # the old criterion: "converged" at ~14,000 (0.68 of the budget)
+    lr = curves.linear_lr_fraction(EVAL_EPISODES, BUDGET)
+    assert curves.plateau_episode(_lr_limited(EVAL_EPISODES), EVAL_EPISODES, lr, band=5.0) is None
+    # it settles within the band only at ~16,800 episodes, where the lr is < 25 % of its start
+    assert curves.plateau_episode(_lr_limited(EVAL_EPISODES), EVAL_EPISODES, lr, band=5.0,
+                                  min_lr_fraction=0.0) in range(16500, 17500)
+
+
+def test_a_run_that_plateaus_early_has_converged_early():
+    lr = curves.linear_lr_fraction(EVAL_EPISODES, BUDGET)
+    early = -100.0 - 200.0 * np.exp(-EVAL_EPISODES / 1000.0)  # time constant 1,000 episodes
+    # within 5 of -100 from 1000 ln 40 = 3689 episodes on: the next evaluation, at 80 % of the lr
+    assert curves.plateau_episode(early, EVAL_EPISODES, lr, band=5.0) == 4000
+    rmse = 0.003 + 0.05 * np.exp(-EVAL_EPISODES / 1000.0)  # lower is better
+    assert curves.plateau_episode(rmse, EVAL_EPISODES, lr, band=1e-3, higher_is_better=False) == 4000
+
+
+def test_plateau_of_a_constant_run_a_collapse_and_bad_input():
+    lr = curves.linear_lr_fraction(EVAL_EPISODES, BUDGET)
+    assert curves.plateau_episode(np.full(EVAL_EPISODES.size, -100.0), EVAL_EPISODES, lr, band=0.0) == 0
+    collapse = np.where(EVAL_EPISODES < 2000, -100.0, -300.0)  # flat again, but far worse than at the start
+    assert curves.plateau_episode(collapse, EVAL_EPISODES, lr, band=5.0) is None
+    late = np.where(EVAL_EPISODES < 9000, -300.0 + EVAL_EPISODES / 45.0, -100.0)
+    late[np.arange(late.size) % 7 == 3] = np.nan  # evaluations missing: ignored
+    assert curves.plateau_episode(late, EVAL_EPISODES, lr, band=1.0) == 9000
+    with pytest.raises(ValueError, match=r"^episodes, lr_fraction: got"):
+        curves.plateau_episode(late, EVAL_EPISODES[:-1], lr, band=1.0)
+    with pytest.raises(ValueError, match=r"^band: got -1.0; expected"):
+        curves.plateau_episode(late, EVAL_EPISODES, lr, band=-1.0)

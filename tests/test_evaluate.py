@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from aerojax import cli, evaluate, metrics, plant
+from aerojax import cli, evaluate, metrics, plant, stability, transients
 
 
 def test_metrics_on_a_known_signal():
@@ -22,15 +22,23 @@ def test_ci95_uses_student_t():
     assert m == 3.0 and hi - m == pytest.approx(2.776 * np.std([1, 2, 3, 4, 5], ddof=1) / np.sqrt(5), rel=1e-3)
 
 
-def test_cli_writes_metrics_trajectories_and_figure(tmp_path):
+def test_cli_writes_metrics_trajectories_and_figure(tmp_path, capsys):
     out = tmp_path / "ev"
     assert cli.evaluate_main(["--out", str(out), "--runs", "4", "--seed", "3", "--alpha0", "0.9"]) == 0
     doc = json.loads((out / "metrics.json").read_text())
-    for k in metrics.METRIC_NAMES:
+    for k in (*metrics.METRIC_NAMES, *transients.NAMES):
         assert np.isfinite(doc["fl"][k]) and len(doc["fl"]["per_run"][k]) == 4
     assert doc["fl"]["rmse_steady"] > 0.03  # FL alone with the paper's model mismatch
+    assert doc["fl"]["settled_2"] == 0.0 and doc["fl"]["settling_time_2"] == 60.0  # censored: never in 2 %
+    st = doc["fl"]["stability"]
+    assert st["runs"] == 4 and all(len(st["per_run"][k]) == 4 for k in stability.NAMES)
+    assert 0.0 < st["eta_bound_ratio"] <= 1.0 and st["inside_bound"] == 1.0 and np.isnan(st["corr_d_hat_d"])
     tr = np.load(out / "trajectories.npz")
     assert tr["fl/alpha"].shape == (4, 6001) and np.all(tr["fl/alpha"][:, 0] == np.float32(0.9))
+    assert tr["fl/d_lumped"].shape == tr["fl/d_tilde"].shape == (4, 6001)
+    np.testing.assert_array_equal(tr["fl/d_tilde"], tr["fl/d_lumped"])  # FL alone: d_hat = 0
+    printed = capsys.readouterr().out
+    assert "transient: overshoot" in printed and "stability: epsilon" in printed
     assert (out / "response.png").stat().st_size > 10_000
 
 

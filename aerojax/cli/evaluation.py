@@ -23,9 +23,11 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     p.add_argument("--controller", nargs="+", choices=compensators.NAMES, default=None,
                    help="controllers to evaluate on the same conditions: fl (feedback linearisation alone), "
                         "fl_rl (plus the learned compensator of --checkpoint), fl_smc (plus the smooth "
-                        "sliding-mode term), fl_eso (plus the extended state observer's estimate), both of "
-                        "aerojax/baselines.py and designed by their rules for the episode's plant, lambda and "
-                        "control period (default: fl, and fl_rl with --checkpoint)")
+                        "sliding-mode term), fl_eso (plus the extended state observer's estimate), fl_int (plus "
+                        "integral action: a PI on eta), fl_oracle (FL with the true plant as its model: the "
+                        "floor), fl_lam (FL with lambda retuned on the simulator), all of aerojax/baselines.py "
+                        "and designed by their rules for the episode's plant, lambda, control period and "
+                        "voltage limit (default: fl, and fl_rl with --checkpoint)")
     add_config_flags(p, evaluate.EvalConfig, "eval")
     args = p.parse_args(argv)
     given = explicit_dests(p, argv)
@@ -57,8 +59,27 @@ def evaluate_main(argv: list[str] | None = None) -> int:
               f"iae {m['iae']:.3f} rad s  max|e|_steady {m['max_abs_error_steady']:.4f} rad  "
               f"rms V {m['rms_voltage']:.2f} V  max|V| {m['max_abs_voltage']:.2f} V"
               + (f"  saturated {100 * m['saturation_fraction']:.1f} % of the time" if params.v_max else ""))
+        print(f"{'':6s} transient: overshoot {100 * m['overshoot']:.1f} % of |e0| "
+              f"({100 * m['overshoot_beyond_steady']:.1f} % beyond the steady band)  rise {m['rise_time']:.2f} s  "
+              f"settling {_settling_text(m, 2)}, {_settling_text(m, 5)}  "
+              f"steady band from {m['steady_band_entry']:.2f} s  peak |V| {m['peak_voltage']:.2f} V")
+        s = m["stability"]
+        worst = max(s["per_run"]["eta_bound_ratio"])
+        print(f"{'':6s} stability: epsilon {s['epsilon']:.3f} rad/s^2  max|eta|_steady {s['eta_max_steady']:.3f} "
+              f"rad/s  max|eta| lam/epsilon {s['eta_bound_ratio']:.3f} (worst run {worst:.3f}; <= 1: inside "
+              f"epsilon/lam)  inside {100 * s['inside_bound']:.1f} % of the time  corr(d_hat, d) "
+              f"{s['corr_d_hat_d']:.3f}  rms d_tilde {s['d_tilde_rms_steady']:.3f} rad/s^2")
     print(f"wrote {args.out}/metrics.json, trajectories.npz, response.png")
     return 0
+
+
+def _settling_text(m: dict, pct: int) -> str:
+    """'2 % 3.12 s (7/10 settled)': the mean settling time over the runs that settled in the band
+    (a censored time is not averaged in), 'never' when none did."""
+    times, flags = m["per_run"][f"settling_time_{pct}"], m["per_run"][f"settled_{pct}"]
+    done = [t for t, f in zip(times, flags) if f > 0.5]
+    mean = f"{sum(done) / len(done):.2f} s" if done else "never"
+    return f"{pct} % {mean} ({len(done)}/{len(flags)} settled)"
 
 
 def _source_text(path: str, v: dict) -> str:

@@ -108,6 +108,7 @@ GROUPS = {
 
 _GROUP_OF = {"episodes": "training", "chunk": "multi-process", "gamma": "algorithm", "gae_beta": "algorithm",
              "max_grad_norm": "algorithm", "reward_rate": "algorithm", "reward_time_unit": "algorithm",
+             "reward_eta_unit": "algorithm", "param_spread": "episode",
              "stop_return": "stopping", "eval_every": "evaluation", "eval_runs": "evaluation",
              "steady_after": "evaluation", "checkpoint_every": "output", "progress": "output",
              "tensorboard": "output"}

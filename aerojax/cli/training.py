@@ -304,7 +304,8 @@ def _print_settings(rows: list[dict], static: tuple[str, ...] = ()) -> None:
         return f"{v:17.6g}" if number else f"{grid.value_text(v):>17s}"
 
     print("rank  eval  algo       lr     " + "".join(f"{k:>17s}" for k in varied)
-          + "  seeds  final mean return [95 % CI]        eval steady RMSE (rad) [95 % CI]")
+          + "  seeds  final mean return [95 % CI]        eval steady RMSE (rad) [95 % CI]"
+          + "  (CI: bootstrap over seeds)")
     for r in rows:
         print(f"{r['rank']:4d}  {r['eval_rank']:4d}  {r['algo']:9s}  {r['lr']:.0e}"
               + "".join(cell(r[k]) for k in varied)

@@ -18,6 +18,17 @@ padded, so one program serves all), every run's metrics are kept, the figure's m
 are accumulated over all runs batch by batch, and full trajectories are kept for the first
 `keep_traces` runs only. Writes DIR/metrics.json, DIR/trajectories.npz and DIR/response.png
 (see `write_outputs`).
+
+Per run, besides the tracking and effort metrics (aerojax.metrics): the transient metrics of
+aerojax.transients (overshoot and overshoot_beyond_steady as fractions of |e0|, rise_time,
+settling_time_2/_5 with their settled_2/_5 flags, as a censored time equals the duration,
+steady_band_entry, peak_voltage; in s and V), at the top level of each controller's
+metrics.json entry; and the evidence for the Lyapunov bound (16)-(18) of aerojax.stability
+(epsilon = sup |d_tilde|, eta_max_steady, eta_bound_ratio = eta_max_steady lam / epsilon, <= 1
+inside epsilon/lam, inside_bound, corr_d_hat_d (NaN where d_hat is constant, as FL alone),
+d_tilde_rms_steady; over t >= steady_after), under its "stability" key. The lumped disturbance
+d = (f - f_hat)(alpha) + (b - b_hat) V + d_ext and d_tilde = d - d_hat of the kept runs go into
+trajectories.npz (`<controller>/d_lumped`, `<controller>/d_tilde`, fine grid, rad/s^2).
 """
 
 from __future__ import annotations
@@ -34,14 +45,16 @@ import numpy as np
 
 from aerojax import baselines, compensators
 from aerojax import disturbance as dist_mod
-from aerojax import env, fields, metrics, networks, plots, rundir, rollout, run, sensors
+from aerojax import env, fields, metrics, networks, plots, rundir, rollout, run, sensors, stability, transients
 from aerojax import reference as ref_mod
 from aerojax import plant
 from aerojax.fields import FINITE, FRACTION, NONNEG, NONNEG_INT, POSITIVE, POSITIVE_INT, param, validated
 
 MeanFn = Callable[[object, jax.Array], jax.Array]
-TRACES = ("alpha", "alpha_d", "error", "voltage", "d_hat", "d_ext")
+TRACES = ("alpha", "alpha_d", "error", "voltage", "d_hat", "d_ext", *stability.TRACES)
 """Per-run traces: on the fine grid `time` except voltage and d_hat (control instants)."""
+RUN_METRICS = (*metrics.METRIC_NAMES, *transients.NAMES, *stability.NAMES)
+"""Every per-run metric `evaluate` collects: tracking and effort, transients, stability evidence."""
 
 
 zero_compensator = compensators.zero_compensator
@@ -137,20 +150,26 @@ def sensor_keys(cfg: EvalConfig) -> jax.Array | None:
     return jax.random.split(jax.random.fold_in(jax.random.PRNGKey(cfg.seed), 2), cfg.runs)
 
 
-@functools.partial(jax.jit, static_argnames=("mean_fn", "steady_after"))
+@functools.partial(jax.jit, static_argnames=("mean_fn", "steady_after", "tune"))
 def simulate(params: env.EnvParams, x0s: jax.Array, dists, policy_params, mean_fn: MeanFn,
-             steady_after: float = metrics.STEADY_AFTER, plants=None, keys=None) -> dict[str, jax.Array]:
+             steady_after: float = metrics.STEADY_AFTER, plants=None, keys=None,
+             tune: Callable | None = None) -> dict[str, jax.Array]:
     """Run len(x0s) deterministic episodes of `params` (one per initial state, disturbance and,
-    when given, true plant and sensor-noise key) with d_hat = mean_fn(policy_params, obs). Returns arrays with a
+    when given, true plant and sensor-noise key) with d_hat = mean_fn(policy_params, obs); `tune`
+    (hashable, static): a change of each run's environment after its true plant is set (the
+    controller's own model or gain: baselines.OracleFL, baselines.SetLam). Returns arrays with a
     leading run axis: `alpha`,
     `alpha_d`, `error` on the fine grid `time` (100 Hz incl. t = 0), `voltage` and `d_hat` at the
-    control instants `time_control`, the injected `d_ext` on the fine grid, and every metric."""
+    control instants `time_control`, the injected `d_ext` on the fine grid, the lumped
+    disturbance `d_lumped` and `d_tilde` on the fine grid (stability.evidence, with the run's tuned
+    environment), and every metric of RUN_METRICS."""
     spec = params.timing
     dt, n = spec.plant_dt, spec.steps * spec.substeps
     time = jnp.arange(n + 1, dtype=jnp.float32) * dt
 
     def one(x0, dist, true_plant, key):
         p = params if true_plant is None else params.replace(plant=true_plant)
+        p = p if tune is None else tune(p)
         state0 = env.init_state(p, x0, disturbance=dist, sensor_key=key)
         if isinstance(mean_fn, baselines.Stateful):  # an observer: its state is carried through the episode
             c0 = mean_fn.init(policy_params, env.observe(state0))
@@ -161,12 +180,15 @@ def simulate(params: env.EnvParams, x0s: jax.Array, dists, policy_params, mean_f
             traj = rollout.episode(p, state0, lambda obs, xi: mean_fn(policy_params, obs), jnp.zeros(spec.steps),
                                    record_substeps=True)
         states = jnp.concatenate([x0[None], traj.substates.reshape(n, 2)])
-        alpha_d = ref_mod.desired(state0.reference, time)[0]
+        alpha_d, alpha_d_dot, _ = ref_mod.desired(state0.reference, time)
         error = states[:, 0] - alpha_d
         d_ext = jnp.zeros_like(time) if dist is None else dist_mod.disturbance(dist, time)
         out = {"alpha": states[:, 0], "alpha_dot": states[:, 1], "alpha_d": alpha_d, "error": error,
                "voltage": traj.voltage, "d_hat": traj.d_hat, "d_ext": d_ext}
         out.update(metrics.episode_metrics(time, error, traj.voltage, steady_after, params.v_max))
+        out.update(transients.transient_metrics(time, error, traj.voltage, steady_after))
+        out.update(stability.evidence(p, time, states[:, 0], states[:, 1], alpha_d, alpha_d_dot, traj.voltage,
+                                      traj.d_hat, d_ext, steady_after))
         return out
 
     out = jax.vmap(one)(x0s, dists, plants, keys)
@@ -205,11 +227,12 @@ def _batches(cfg: EvalConfig, *conditions):
 
 def evaluate(cfg: EvalConfig, controllers: dict[str, tuple[MeanFn, object]],
              params: env.EnvParams | None = None) -> dict[str, dict[str, np.ndarray]]:
-    """Simulate every named controller (name -> (mean_fn, policy params)) on the same conditions,
-    in the environment `params` (default: env_params(cfg), cfg's own; a checkpoint's is
-    env_params(cfg, policy.config), as `evaluate --checkpoint` uses it).
+    """Simulate every named controller (name -> (mean_fn, policy params) or (mean_fn, policy
+    params, tune), see simulate) on the same conditions, in the environment `params` (default:
+    env_params(cfg), cfg's own; a checkpoint's is env_params(cfg, policy.config), as `evaluate
+    --checkpoint` uses it).
 
-    Per controller: every metric of METRIC_NAMES per run (runs,); the traces of TRACES for the
+    Per controller: every metric of RUN_METRICS per run (runs,); the traces of TRACES for the
     first min(runs, keep_traces) runs (kept, T); `mean/<trace>` and `std/<trace>` over all runs;
     `time` and `time_control`."""
     params = env_params(cfg) if params is None else params
@@ -217,13 +240,14 @@ def evaluate(cfg: EvalConfig, controllers: dict[str, tuple[MeanFn, object]],
     keys = sensor_keys(cfg)
     kept = min(cfg.runs, cfg.keep_traces)
     results = {}
-    for name, (mean_fn, policy_params) in controllers.items():
-        per_run = {m: [] for m in metrics.METRIC_NAMES}
+    for name, (mean_fn, policy_params, *tune) in controllers.items():
+        tune = tune[0] if tune else None
+        per_run = {m: [] for m in RUN_METRICS}
         traces = {k: [] for k in TRACES}
         moments = {k: _Moments() for k in TRACES}
         for start, count, x0b, db, pb, kb in _batches(cfg, x0s, dists, plants, keys):
-            out = simulate(params, x0b, db, policy_params, mean_fn, cfg.steady_after, pb, kb)
-            for m in metrics.METRIC_NAMES:  # copies: a view would keep the batch's buffers alive
+            out = simulate(params, x0b, db, policy_params, mean_fn, cfg.steady_after, pb, kb, tune)
+            for m in RUN_METRICS:  # copies: a view would keep the batch's buffers alive
                 per_run[m].append(np.asarray(out[m])[:count].copy())
             for k in TRACES:
                 a = np.asarray(out[k])[:count]
@@ -242,8 +266,13 @@ def evaluate(cfg: EvalConfig, controllers: dict[str, tuple[MeanFn, object]],
 
 
 def metrics_json(results: dict[str, dict[str, np.ndarray]], cfg: EvalConfig) -> dict:
-    """metrics.json content: per controller the run-averaged metrics with std, ci95, per_run."""
-    doc = {name: metrics.summarise({m: r[m] for m in metrics.METRIC_NAMES}) for name, r in results.items()}
+    """metrics.json content: per controller metrics.summarise of the metrics of METRIC_NAMES and
+    transients.NAMES (run means at the top level, with std, ci95, per_run, ...) and, under
+    "stability", the same summary of stability.NAMES."""
+    doc = {}
+    for name, r in results.items():
+        doc[name] = metrics.summarise({m: r[m] for m in (*metrics.METRIC_NAMES, *transients.NAMES)})
+        doc[name]["stability"] = metrics.summarise({m: r[m] for m in stability.NAMES})
     doc["config"] = dataclasses.asdict(cfg)
     return doc
 

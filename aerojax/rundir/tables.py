@@ -20,8 +20,12 @@ SUMMARY_COLUMNS = ("rank", "algo", "lr", *train.HYPER, "seeds", "final_mean_retu
 
 def settings_table(summaries: list[dict], cfg: train.TrainConfig) -> list[dict]:
     """One row per setting (algo, lr and the HYPER values; seeds pooled): the mean over seeds of
-    the final mean return and of the last deterministic evaluation's steady RMSE with Student-t
-    95 % intervals over seeds; ranked by the return (rank) and by the evaluation (eval_rank)."""
+    the final mean return and of the last deterministic evaluation's steady RMSE (rad), each with
+    its 95 % percentile bootstrap interval over seeds (metrics.bootstrap_ci: what varies is the
+    training seed; with one seed the interval is the value itself). It never leaves the range the
+    seeds reached, so it respects the bounds (RMSE >= 0, return <= 0). Seeds without a value (None) are left out; a NaN
+    in any seed makes the setting's value and interval NaN (ranked last). Ranked by the return
+    (rank) and by the evaluation (eval_rank). Columns: SUMMARY_COLUMNS (*_ci95_lo/hi)."""
     groups: dict[tuple, list[dict]] = {}
     for s in summaries:
         h = train.Run.from_dict(s).hyper(cfg)
@@ -32,7 +36,7 @@ def settings_table(summaries: list[dict], cfg: train.TrainConfig) -> list[dict]:
         for name, lo, hi in (("final_mean_return", "return_ci95_lo", "return_ci95_hi"),
                              ("final_eval_steady_rmse", "eval_ci95_lo", "eval_ci95_hi")):
             v = np.array([s[name] for s in ss if s[name] is not None], np.float64)
-            m, _, a, b = metrics.mean_ci95(v) if v.size else (np.nan,) * 4
+            m, a, b = metrics.bootstrap_ci(v) if v.size and not np.isnan(v).any() else (np.nan,) * 3
             row.update({name: float(m), lo: float(a), hi: float(b)})
         rows.append(row)
     return rank_rows(rows)

@@ -36,7 +36,7 @@ import numpy as np
 import optax
 from flax import struct
 
-from aerojax import env, losses, metrics, networks, returns, rollout, run, stopping
+from aerojax import env, losses, metrics, networks, plant, returns, rollout, run, stopping
 from aerojax import reference as ref_mod
 from aerojax.run import ALGOS, HYPER, HYPER_PATHS, PRESETS, STATIC, Hyper, Run, TrainConfig, preset  # noqa: F401
 
@@ -143,10 +143,15 @@ def episode_keys(key: jax.Array, n: jax.Array, ref_every: int) -> tuple[jax.Arra
 def collect(cfg: TrainConfig, actor_params, key: jax.Array, n: jax.Array,
             h: Hyper | None = None) -> rollout.Trajectory:
     """Roll out episode n of a run with the stochastic policy of Eq. (13); the trajectory keeps the
-    actor's hidden activations of every step (traj.aux) for the update."""
+    actor's hidden activations of every step (traj.aux) for the update. With a param_spread S
+    (traced by a grid, or a non-zero constant) the episode's true plant is drawn within +-S of the
+    preset from the episode's own key (plant.perturbed_plant); at the constant 0 the program is
+    the plain one (the preset's plant as a constant)."""
     h = run.resolve(cfg, h)
     k_ref, k_x0, k_noise = episode_keys(key, n, cfg.ref_every)
     params = env.build(cfg, h)
+    if not (isinstance(h.param_spread, float) and h.param_spread == 0.0):  # robust training: this episode's plant
+        params = params.replace(plant=plant.perturbed_plant(jax.random.fold_in(k_x0, 2), h.param_spread, params.plant))
     ref = ref_mod.sample_reference(k_ref, h.ref_spread)
     state0 = env.init_state(params, env.initial_state(k_x0), ref, sensor_key=jax.random.fold_in(k_x0, 1))
     xi = jax.random.normal(k_noise, (cfg.spec.steps,))

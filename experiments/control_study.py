@@ -1,0 +1,240 @@
+"""The control engineer's questions, measured: part of `make reproduce` (alone: `python
+experiments/control_study.py [--reuse]`), results in experiments/results/control.json, rendered
+into REPORT.md by experiments/report_control.py.
+
+Trainings (`python -m aerojax.sweep` into experiments/runs/control/NAME; TRAININGS):
+- robust: REINFORCE-with-baseline, lr 1e-4, 5 seeds, 20,000 episodes, one program over
+  `--grid param_spread=0,0.2`: each training episode's true plant drawn within +-20 % of Table 1
+  (robust training) beside the nominal training, the same seeds;
+- scale_deg, scale_steps, scale_both: the paper's protocol read literally (`--preset paper`:
+  window 400, patience 400, absolute delta 500), both algorithms x lr {1e-3, 1e-4, 1e-5}, 2 seeds,
+  with eta in deg/s in the reward (15), t counted in control steps (`--reward-time-unit 0.1`), or
+  both; the rad/s and seconds reading is reproduce's `paper` training;
+- dt005, dt02: REINFORCE-with-baseline, lr 1e-4, 3 seeds, 20,000 episodes at control periods of
+  0.05 s and 0.2 s (the plant still integrated at 100 Hz); 0.1 s is reproduce's `full`;
+- collapse_vs, collapse_vst: REINFORCE-with-baseline at lr 1e-3, 20 seeds, 20,000 episodes, with
+  the paper's V(s) and with V(s, t) (`--critic-time`), evaluated every 100 episodes (the collapse,
+  re-measured; analysed by experiments/analysis.py).
+
+Measurements (each with what it varies over):
+1. `classical`: under every condition of section 5 (controllers.CONDITIONS) the paired
+   comparison of FL + RL (reproduce's `full`, lr 1e-4, 5 seeds) with FL + integral action (a PI on
+   eta, aerojax/baselines.py): per seed the mean over the 100 initial conditions of RL's steady
+   RMSE minus PI's (the same conditions), the paired bootstrap interval of that difference over
+   seeds, and the verdict by the stated criterion (CRITERION).
+2. `transients`, `stability`: on the paper's set-up and with the injected disturbance, every
+   controller's transient metrics (aerojax/transients.py) and the evidence for (16)-(18)
+   (aerojax/stability.py): medians with [min, max] over the 100 initial conditions (FL + RL: over
+   its 5 seeds x 100 conditions).
+3. `robust`: the robust-trained and the nominal-trained compensator at S = 0, 0.1, 0.2, 0.3: per
+   plant (100 plants per S, the same for both) the difference of steady RMSE averaged over seeds,
+   with its bootstrap interval over plants, and per seed the count of plants on which each is
+   worse than FL.
+4. `readings`: the stop episodes each reading of the reward's scale gives at delta = 500, against
+   the paper's (READING_CRITERION).
+5. `sampling`: FL, FL + PI and FL + RL trained at that period, at control periods 0.05, 0.1, 0.2 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+from aerojax import cli, compensators, env, evaluate, metrics, rundir, transients, stability
+
+HERE = pathlib.Path(__file__).resolve().parent
+RUNS = HERE / "runs"
+RESULTS = HERE / "results"
+BASE = ["--algos", "baseline", "--lrs", "1e-4", "--patience", "20000", "--eval-every", "1000"]
+TRAININGS = {
+    "robust": [*BASE, "--seeds", "5", "--grid", "param_spread=0,0.2"],
+    "scale_deg": ["--preset", "paper", "--seeds", "2", "--reward-eta-unit", "deg"],
+    "scale_steps": ["--preset", "paper", "--seeds", "2", "--reward-time-unit", "0.1"],
+    "scale_both": ["--preset", "paper", "--seeds", "2", "--reward-eta-unit", "deg", "--reward-time-unit", "0.1"],
+    "dt005": [*BASE, "--seeds", "3", "--control-dt", "0.05", "--substeps", "5"],
+    "dt02": [*BASE, "--seeds", "3", "--control-dt", "0.2", "--substeps", "20"],
+    "collapse_vs": ["--algos", "baseline", "--lrs", "1e-3", "--seeds", "20", "--patience", "20000", "--eval-every", "100"],
+    "collapse_vst": ["--algos", "baseline", "--lrs", "1e-3", "--seeds", "20", "--patience", "20000", "--eval-every",
+                     "100", "--critic-time"],
+}
+CLASSICAL = ("fl", "fl_int", "fl_oracle", "fl_lam", "fl_smc", "fl_eso")
+CRITERION = ("FL + RL beats FL + PI under a condition when the paired 95 % bootstrap interval over seeds of "
+             "(RL's steady RMSE - PI's), each seed's mean over the same 100 initial conditions, lies below 0; "
+             "PI beats RL when it lies above 0; otherwise neither is shown better")
+READING_CRITERION = ("a reading reproduces the paper's stop episodes when every REINFORCE-with-baseline run at lr "
+                     "1e-4 stops within [1,500, 4,000] episodes (the paper: about 2,500) and every REINFORCE run "
+                     "at lr 1e-5 trains past 15,000 episodes (the paper: not converged after 15,000)")
+READINGS = {"eta in rad/s, t in s": "paper", "eta in deg/s": "control/scale_deg",
+            "t in control steps": "control/scale_steps", "eta in deg/s, t in steps": "control/scale_both"}
+SPREADS = (0.0, 0.1, 0.2, 0.3)
+PERIODS = {0.05: ("control/dt005", 5), 0.1: ("full", 10), 0.2: ("control/dt02", 20)}
+
+
+def _seeds(d: pathlib.Path, algo="baseline", lr=1e-4, **setting) -> list[int]:
+    _, specs, _, _ = rundir.read_config(d)
+    return [i for i, r in enumerate(specs)
+            if r["algo"] == algo and r["lr"] == lr and all(r.get(k, 0.0) == v for k, v in setting.items())]
+
+
+def _policies(d: pathlib.Path, **kw) -> list:
+    return [evaluate.load_policy(d, i)[:2] for i in _seeds(d, **kw)]
+
+
+def _med(x) -> list[float]:
+    """[median, min, max] (over what the caller says)."""
+    x = np.asarray(x, np.float64)
+    x = x[np.isfinite(x)]
+    return [float(np.median(x)), float(x.min()), float(x.max())] if x.size else [float("nan")] * 3
+
+
+def classical(runs_dir: pathlib.Path, conditions: dict, runs: int = 100) -> list[dict]:
+    """Measurement 1, with every classical controller's steady RMSE (median [min, max] over the
+    initial conditions) beside it."""
+    rl_pols = _policies(runs_dir / "full")
+    rows = []
+    for name, cond in conditions.items():
+        cfg = evaluate.EvalConfig(runs=runs, **cond)
+        params = evaluate.env_params(cfg)
+        ctrl, designs = compensators.build(CLASSICAL, params)
+        res = evaluate.evaluate(cfg, ctrl, params)
+        rl = [evaluate.evaluate(cfg, {"fl_rl": p}, params)["fl_rl"] for p in rl_pols]
+        pi = res["fl_int"]["rmse_steady"]
+        diffs = np.array([r["rmse_steady"].mean() - pi.mean() for r in rl])
+        d, lo, hi = metrics.paired_diff_ci(np.array([r["rmse_steady"].mean() for r in rl]), np.full(len(rl), pi.mean()))
+        verdict = "FL + RL better" if hi < 0 else "FL + PI better" if lo > 0 else "no clear difference"
+        rows.append({"condition": name, "designs": {k: v for k, v in designs.items() if k != "fl_lam"} |
+                     {"fl_lam": {"lam": designs["fl_lam"]["lam"]}},
+                     "rmse_steady": {c: _med(res[c]["rmse_steady"]) for c in CLASSICAL} |
+                     {"fl_rl": _med(np.concatenate([r["rmse_steady"] for r in rl]))},
+                     "rms_voltage": {c: _med(res[c]["rms_voltage"]) for c in CLASSICAL} |
+                     {"fl_rl": _med(np.concatenate([r["rms_voltage"] for r in rl]))},
+                     "rl_minus_pi": [float(d), float(lo), float(hi)], "rl_minus_pi_per_seed": diffs.tolist(),
+                     "rl_over_pi": float(np.mean([r["rmse_steady"].mean() for r in rl]) / pi.mean()),
+                     "verdict": verdict, "seeds": len(rl)})
+    return rows
+
+
+def transient_and_stability(runs_dir: pathlib.Path, runs: int = 100) -> dict:
+    """Measurement 2."""
+    rl_pols = _policies(runs_dir / "full")
+    out = {}
+    for label, cond in (("paper (Table 1)", {}), ("disturbance", {"disturbance": True})):
+        cfg = evaluate.EvalConfig(runs=runs, **cond)
+        params = evaluate.env_params(cfg)
+        ctrl, _ = compensators.build(CLASSICAL, params)
+        res = evaluate.evaluate(cfg, ctrl, params)
+        rl = [evaluate.evaluate(cfg, {"fl_rl": p}, params)["fl_rl"] for p in rl_pols]
+        res["fl_rl"] = {k: np.concatenate([r[k] for r in rl]) for k in (*transients.NAMES, *stability.NAMES)}
+        out[label] = {c: {k: _med(res[c][k]) for k in (*transients.NAMES, *stability.NAMES)} for c in res}
+    return out
+
+
+def robust(runs_dir: pathlib.Path, runs: int = 100) -> list[dict]:
+    """Measurement 3."""
+    d = runs_dir / "control" / "robust"
+    nominal, robust_ = _policies(d, param_spread=0.0), _policies(d, param_spread=0.2)
+    rows = []
+    for s in SPREADS:
+        cfg = evaluate.EvalConfig(runs=runs, param_spread=s)
+        params = evaluate.env_params(cfg)
+        fl = evaluate.evaluate(cfg, {"fl": (compensators.zero_compensator, None)}, params)["fl"]["rmse_steady"]
+        per = {}
+        for label, pols in (("nominal", nominal), ("robust", robust_)):
+            per[label] = np.stack([evaluate.evaluate(cfg, {"x": p}, params)["x"]["rmse_steady"] for p in pols])
+        diff = per["robust"].mean(0) - per["nominal"].mean(0)  # per plant, averaged over seeds
+        m, lo, hi = metrics.bootstrap_ci(diff)
+        rows.append({"param_spread": s, "fl": _med(fl),
+                     **{label: _med(v.mean(0)) for label, v in per.items()},
+                     "robust_minus_nominal": [m, lo, hi],
+                     "worse_than_fl": {label: [int((v[k] > fl).sum()) for k in range(len(v))] for label, v in per.items()},
+                     "plants": runs, "seeds": {label: len(v) for label, v in per.items()}})
+    return rows
+
+
+def readings(runs_dir: pathlib.Path) -> list[dict]:
+    """Measurement 4: stop episodes per (algorithm, lr) of each reading."""
+    rows = []
+    for label, sub in READINGS.items():
+        d = runs_dir / sub
+        if not rundir.is_finished(d):
+            rows.append({"reading": label, "missing": str(d)})
+            continue
+        summ = rundir.read_summaries(d)
+        seeds = 2 if sub.startswith("control/") else None
+        stops = {}
+        for s in summ:
+            if seeds is not None and s["seed"] >= seeds:
+                continue
+            stops.setdefault(f"{s['algo']} {s['lr']:g}", []).append(s["stop_episode"] or 20000)
+        base = stops.get("baseline 0.0001", [])
+        rein = stops.get("reinforce 1e-05", [])
+        ok = bool(base and rein and all(1500 <= e <= 4000 for e in base) and all(e > 15000 for e in rein))
+        rows.append({"reading": label, "stops": stops, "reproduces": ok})
+    return rows
+
+
+def sampling(runs_dir: pathlib.Path, runs: int = 100) -> list[dict]:
+    """Measurement 5."""
+    rows = []
+    for dt, (sub, substeps) in PERIODS.items():
+        spec = env.EpisodeSpec(control_dt=dt, substeps=substeps)
+        cfg = evaluate.EvalConfig(runs=runs, spec=spec)
+        params = evaluate.env_params(cfg)
+        ctrl, designs = compensators.build(("fl", "fl_int"), params)
+        res = evaluate.evaluate(cfg, ctrl, params)
+        rl = [evaluate.evaluate(cfg, {"x": p}, params)["x"]["rmse_steady"] for p in _policies(runs_dir / sub)]
+        rows.append({"control_dt": dt, "fl": _med(res["fl"]["rmse_steady"]), "fl_int": _med(res["fl_int"]["rmse_steady"]),
+                     "fl_int_gains": designs["fl_int"], "fl_rl": _med(np.concatenate(rl)) if rl else None,
+                     "fl_rl_per_seed": [float(r.mean()) for r in rl], "trained_in": sub})
+    return rows
+
+
+def analyse(runs_dir: pathlib.Path, conditions: dict) -> dict:
+    """Every measurement, each with its wall time (s)."""
+    doc, timing = {}, {}
+    for key, fn in (("classical", lambda: classical(runs_dir, conditions)),
+                    ("transients_stability", lambda: transient_and_stability(runs_dir)),
+                    ("robust", lambda: robust(runs_dir)), ("readings", lambda: readings(runs_dir)),
+                    ("sampling", lambda: sampling(runs_dir))):
+        t0 = time.perf_counter()
+        doc[key] = fn()
+        timing[key] = time.perf_counter() - t0
+    doc["timing_s"] = timing
+    doc["criteria"] = {"classical": CRITERION, "readings": READING_CRITERION}
+    return doc
+
+
+def main(argv=None) -> int:
+    """Train what is missing (reproduce.train_args), measure, write results/control.json, merge it
+    into results/results.json as "control" and render REPORT.md again."""
+    sys.path.insert(0, str(HERE))
+    import controllers  # noqa: PLC0415 (beside this script; it imports this module's neighbours)
+    import report  # noqa: PLC0415
+    import reproduce  # noqa: PLC0415
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--reuse", action="store_true", help="reuse complete training outputs in experiments/runs")
+    args = p.parse_args(argv)
+    train_s = {name: reproduce.train_args(f"control/{name}", TRAININGS[name], args.reuse) for name in TRAININGS}
+    cli.setup_jax(devices=1)
+    doc = analyse(RUNS, controllers.CONDITIONS)
+    doc["timing_s"]["train"] = train_s
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "control.json").write_text(json.dumps(doc, indent=1))
+    main_doc = RESULTS / "results.json"
+    if main_doc.is_file():
+        full = json.loads(main_doc.read_text())
+        full["control"] = doc
+        main_doc.write_text(json.dumps(full, indent=1))
+        report.write(report.with_sensitivity(full))
+    print(f"[control] wrote {RESULTS}/control.json", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

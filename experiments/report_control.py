@@ -1,0 +1,138 @@
+"""REPORT.md's sections of the control study (experiments/control_study.py): rendered from
+results.json's "control" (doc["control"]) by experiments/report.py. Every table says what its
+numbers vary over; every verdict follows a criterion printed before it."""
+
+from __future__ import annotations
+
+import math
+
+NAMES = {"fl": "FL", "fl_int": "FL + PI on eta", "fl_oracle": "FL, true model", "fl_lam": "FL, lambda retuned",
+         "fl_smc": "FL + SMC", "fl_eso": "FL + ESO", "fl_rl": "FL + RL"}
+
+
+def _m(c, fmt="{:.4f}") -> str:
+    """median [min, max]."""
+    if c is None or any(not math.isfinite(x) for x in c):
+        return "-"
+    return f"{fmt.format(c[0])} [{fmt.format(c[1])}, {fmt.format(c[2])}]"
+
+
+def _classical(c) -> list[str]:
+    rows = c["classical"]
+    order = ["fl", "fl_oracle", "fl_lam", "fl_int", "fl_smc", "fl_eso", "fl_rl"]
+    lines = ["## 8. The classical answers: integral action, the true model, a retuned lambda", "",
+             "Steady RMS tracking error (rad, t >= 10 s): median [min, max] over the 100 initial conditions "
+             "(FL + RL: over its 5 seeds x 100 conditions; REINFORCE-with-baseline, lr 1e-4, 20,000 episodes, "
+             "trained on Table 1's plant). Every classical design follows a rule written in aerojax/baselines.py "
+             "before any evaluation: FL + PI on eta has both poles of the eta loop at 5 rad/s (k_p = 7 1/s, "
+             "k_i = 25 1/s^2 for lambda = 3 at 10 Hz, conditional integration at a voltage limit); the oracle is "
+             "(4) with the true plant as its model (the floor: the zero-order hold's error); the retuned lambda is "
+             "the best of 1 to 16 1/s on 16 design runs whose RMS voltage stays within +10 % of FL's.", "",
+             "| condition | " + " | ".join(NAMES[k] for k in order) + " |", "|---" * (len(order) + 1) + "|"]
+    for r in rows:
+        lam = r["designs"].get("fl_lam", {}).get("lam")
+        cells = [_m(r["rmse_steady"].get(k)) + (f" (lambda {lam:g})" if k == "fl_lam" and lam else "") for k in order]
+        lines.append(f"| {r['condition']} | " + " | ".join(cells) + " |")
+    lines += ["", "**FL + RL against FL + PI.** Criterion: " + c["criteria"]["classical"] + ".", "",
+              "| condition | RL - PI, steady RMSE (rad) [paired 95 % bootstrap over seeds] | RL / PI | verdict |",
+              "|---|---|---|---|"]
+    for r in rows:
+        d = r["rl_minus_pi"]
+        lines.append(f"| {r['condition']} | {d[0]:+.4f} [{d[1]:+.4f}, {d[2]:+.4f}] | {r['rl_over_pi']:.2f} | "
+                     f"{r['verdict']} |")
+    n_rl = sum(r["verdict"] == "FL + RL better" for r in rows)
+    n_pi = sum(r["verdict"] == "FL + PI better" for r in rows)
+    lines += ["", f"In short: FL + RL is better than one line of classical control (integral action on eta) under "
+                  f"{n_rl} of {len(rows)} conditions, worse under {n_pi}, and not distinguishable under the rest.", ""]
+    return lines
+
+
+def _transients(c) -> list[str]:
+    ts = c["transients_stability"]
+    keys = [("overshoot", "overshoot (of |e0|)", "{:.3f}"), ("rise_time", "rise time (s)", "{:.2f}"),
+            ("settling_time_5", "5 % settling (s)", "{:.2f}"), ("settled_5", "settled in 5 %", "{:.2f}"),
+            ("settling_time_2", "2 % settling (s)", "{:.2f}"), ("settled_2", "settled in 2 %", "{:.2f}"),
+            ("steady_band_entry", "steady band entry (s)", "{:.2f}"), ("peak_voltage", "peak |V| (V)", "{:.1f}")]
+    lines = ["## 9. Transients and the evidence for (16)-(18)", "",
+             "From alpha(0) ~ U(pi/6, pi/3): median [min, max] over the 100 initial conditions (FL + RL over 5 seeds "
+             "x 100). Definitions in aerojax/transients.py (a settling time is the episode's length when the band "
+             "is never kept; `settled` is the fraction that settled).", ""]
+    for cond, res in ts.items():
+        have = [k for k in keys if all(k[0] in res[ctl] for ctl in res)]
+        lines += [f"**{cond}**", "", "| controller | " + " | ".join(h for _, h, _ in have) + " |",
+                  "|---" * (len(have) + 1) + "|"]
+        lines += [f"| {NAMES.get(ctl, ctl)} | " + " | ".join(_m(res[ctl][k], f) for k, _, f in have) + " |"
+                  for ctl in res]
+        lines.append("")
+    lines += ["The stability argument (16)-(18) bounds |eta| by epsilon / lambda where epsilon bounds "
+              "d_tilde = d - d_hat. Along every evaluated run (t >= 10 s): epsilon = sup |d_tilde| (rad/s^2), the "
+              "ratio sup |eta| lambda / epsilon (<= 1: |eta| stayed inside the bound), and the correlation of d_hat "
+              "with the lumped disturbance d the controller faces (aerojax/stability.py; undefined for d_hat = 0).", ""]
+    for cond, res in ts.items():
+        lines += [f"**{cond}**", "", "| controller | epsilon (rad/s^2) | sup|eta| lambda / epsilon | fraction inside "
+                  "epsilon/lambda | corr(d_hat, d) | RMS d_tilde (rad/s^2) |", "|---|---|---|---|---|---|"]
+        for ctl, r in res.items():
+            lines.append(f"| {NAMES.get(ctl, ctl)} | {_m(r.get('epsilon'), '{:.3f}')} | {_m(r.get('eta_bound_ratio'), '{:.2f}')} | "
+                         f"{_m(r.get('inside_bound'), '{:.2f}')} | {_m(r.get('corr_d_hat_d'), '{:.2f}')} | "
+                         f"{_m(r.get('d_tilde_rms_steady'), '{:.3f}')} |")
+        lines.append("")
+    return lines
+
+
+def _robust(c) -> list[str]:
+    lines = ["## 10. Robust training", "",
+             "REINFORCE-with-baseline at lr 1e-4, 5 seeds, 20,000 episodes, trained on Table 1's plant (nominal) or "
+             "with each training episode's plant drawn within +-20 % of it (robust, `--param-spread 0.2`), in one "
+             "program. Evaluated on 100 plants per spread S (the same plants for both): steady RMSE median "
+             "[min, max] over plants of the seed-mean; robust - nominal per plant with its 95 % bootstrap interval "
+             "over plants; the number of plants (of 100) on which each seed's compensator is worse than FL.", "",
+             "| S | FL | nominal-trained | robust-trained | robust - nominal [95 % over plants] | worse than FL: nominal "
+             "per seed | robust per seed |", "|---|---|---|---|---|---|---|"]
+    for r in c["robust"]:
+        d = r["robust_minus_nominal"]
+        lines.append(f"| {r['param_spread']:.1f} | {_m(r['fl'])} | {_m(r['nominal'])} | {_m(r['robust'])} | "
+                     f"{d[0]:+.4f} [{d[1]:+.4f}, {d[2]:+.4f}] | {r['worse_than_fl']['nominal']} | "
+                     f"{r['worse_than_fl']['robust']} |")
+    return lines + [""]
+
+
+def _readings(c) -> list[str]:
+    lines = ["## 11. The reward's scale and the literal stopping rule", "",
+             "The paper's rule (window 400, patience 400, delta = 500 on each episode's G_0) under four readings of "
+             "the reward (15); stop episodes per run (2 seeds; 5 for the rad/s reading, reproduce's `paper`). "
+             "Criterion: " + c["criteria"]["readings"] + ".", "",
+             "| reading | " + " | ".join(["baseline 1e-3", "baseline 1e-4", "baseline 1e-5", "reinforce 1e-3",
+                                          "reinforce 1e-4", "reinforce 1e-5"]) + " | reproduces |", "|---" * 8 + "|"]
+    for r in c["readings"]:
+        if "missing" in r:
+            lines.append(f"| {r['reading']} | not trained ({r['missing']}) |||||| - |")
+            continue
+        cells = [", ".join(f"{e:,}" for e in r["stops"].get(k, [])) or "-" for k in
+                 ("baseline 0.001", "baseline 0.0001", "baseline 1e-05", "reinforce 0.001", "reinforce 0.0001",
+                  "reinforce 1e-05")]
+        lines.append(f"| {r['reading']} | " + " | ".join(cells) + f" | {'yes' if r['reproduces'] else 'no'} |")
+    return lines + [""]
+
+
+def _sampling(c) -> list[str]:
+    lines = ["## 12. The sampling period", "",
+             "Steady RMSE (rad) at control periods 0.05, 0.1 and 0.2 s (the plant integrated at 100 Hz): median "
+             "[min, max] over 100 initial conditions; FL + RL trained at that period (3 seeds at 0.05 and 0.2 s, "
+             "5 at 0.1 s), over seeds x conditions. FL + PI's gains follow its rule at each period.", "",
+             "| control period (s) | FL | FL + PI (k_p, k_i) | FL + RL |", "|---|---|---|---|"]
+    for r in c["sampling"]:
+        g = r["fl_int_gains"]
+        lines.append(f"| {r['control_dt']:g} | {_m(r['fl'])} | {_m(r['fl_int'])} ({g['k_p']:g}, {g['k_i']:g}) | "
+                     f"{_m(r['fl_rl'])} |")
+    return lines + [""]
+
+
+def sections(doc: dict) -> list[str]:
+    """The control study's sections, or a line saying it has not run."""
+    c = doc.get("control")
+    if not c:
+        return ["## 8. The control study", "", "Not run yet (`python experiments/control_study.py`).", ""]
+    t = c.get("timing_s", {})
+    out = _classical(c) + _transients(c) + _robust(c) + _readings(c) + _sampling(c)
+    spent = ", ".join(f"{k} {v:.0f} s" for k, v in t.items() if isinstance(v, (int, float)))
+    return out + [f"Measured in: {spent} (evaluations; the trainings' times are in the timing table).", ""]

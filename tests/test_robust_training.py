@@ -1,0 +1,47 @@
+"""Robust training: each training episode's true plant drawn within +-param_spread of the preset,
+traced so a grid sweeps it in one program."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from aerojax import plant, sweep, train
+
+CFG = train.TrainConfig(episodes=20, chunk=10, eval_every=0, stop_return="discounted",
+                        spec=train.env.EpisodeSpec(duration=6.0))
+QUIET = sweep.HostConfig(progress=False)
+
+
+def _plant_of_episode(cfg, h, n):
+    """The true plant episode n trains on, recovered from collect's own draw."""
+    k_ref, k_x0, _ = train.episode_keys(jax.random.PRNGKey(0), jnp.int32(n), cfg.ref_every)
+    return plant.perturbed_plant(jax.random.fold_in(k_x0, 2), h, plant.true_plant())
+
+
+def test_each_episode_draws_its_plant_and_the_zero_spread_is_the_plain_program():
+    init = sweep.init_states(CFG, [{"algo": "baseline", "lr": 1e-3, "seed": 0}], 1)[0]
+    actor = jax.tree.map(lambda x: jnp.asarray(x)[0], init.params["actor"])
+    key = jax.random.PRNGKey(0)
+    plain = train.collect(CFG, actor, key, jnp.int32(3))
+    robust_cfg = train.TrainConfig(**{**CFG.__dict__, "param_spread": 0.3})
+    robust = [train.collect(robust_cfg, actor, key, jnp.int32(n)) for n in (3, 4)]
+    assert not np.array_equal(plain.obs, robust[0].obs)  # another plant, same initial state and noise
+    np.testing.assert_array_equal(plain.obs[0], robust[0].obs[0])
+    assert not np.array_equal(robust[0].obs[1:], robust[1].obs[1:])
+    p3, p4 = _plant_of_episode(robust_cfg, 0.3, 3), _plant_of_episode(robust_cfg, 0.3, 4)
+    ratio = np.array([float(p3.I_p) / 2.15e-2, float(p3.K_v) / 5e-3])
+    assert np.all(np.abs(ratio - 1) <= 0.3) and float(p3.I_p) != float(p4.I_p)
+    # traced (a grid value) at 0: the preset's plant in every episode, the same numbers to float32 rounding
+    traced = train.Hyper(kappa=1e-3, w_baseline=1.0, param_spread=jnp.float32(0.0))
+    zero = train.collect(CFG, actor, key, jnp.int32(3), traced)
+    np.testing.assert_allclose(zero.obs, plain.obs, rtol=1e-5, atol=1e-6)
+
+
+def test_a_grid_over_the_spread_trains_in_one_program():
+    runs = sweep.grid(["baseline"], [1e-3], 1, settings=[{"param_spread": 0.0}, {"param_spread": 0.2}])
+    _, prog, summ = sweep.run(CFG, runs, devices=2, host=QUIET)
+    assert [s["param_spread"] for s in summ] == [0.0, 0.2]
+    h = prog.history[:, :, train.OUTPUTS.index("return")]
+    assert np.all(np.isfinite(h)) and not np.array_equal(h[0], h[1])
+    _, alone, _ = sweep.run(CFG, sweep.grid(["baseline"], [1e-3], 1), devices=2, host=QUIET)
+    np.testing.assert_allclose(h[0], alone.history[0, :, 0], rtol=1e-4)  # spread 0 in the grid = the plain run
