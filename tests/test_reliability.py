@@ -187,15 +187,15 @@ def test_same_configuration_same_results_in_another_process(reference_run, tmp_p
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT, signal.SIGTERM])
 def test_interrupted_and_resumed_equals_uninterrupted(sig, reference_run, tmp_path):
     proc = _train_proc(tmp_path)
     _wait_for_checkpoint(proc, tmp_path)
     proc.send_signal(sig)
     code = proc.wait(timeout=120)
     _, err = proc.communicate()
-    if sig == signal.SIGINT:
-        assert code == 130 and "Traceback" not in err and "--resume" in err, err
+    if sig in (signal.SIGINT, signal.SIGTERM):  # saved, conventional status 128 + signal (130, 143)
+        assert code == 128 + sig and "Traceback" not in err and "--resume" in err, err
     else:
         assert code == -signal.SIGKILL
     with np.load(tmp_path / "state.npz") as z:
@@ -213,3 +213,20 @@ def test_interrupted_and_resumed_equals_uninterrupted(sig, reference_run, tmp_pa
     for k in ref[4]:
         np.testing.assert_array_equal(ref[4][k], got[4][k])
     assert ref[5] == got[5]  # eval.csv: the one an uninterrupted training writes
+
+
+def test_the_guard_saves_on_sigterm_and_sighup_and_restores_the_handlers():
+    from aerojax import sweep
+
+    before = {sig: signal.getsignal(sig) for sig in sweep.SIGNALS}
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        with sweep.InterruptGuard("t") as guard:
+            os.kill(os.getpid(), sig)
+            time.sleep(0.01)
+            assert guard.requested and guard.signum == sig
+            with pytest.raises(KeyboardInterrupt):  # a second signal aborts
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.01)
+        assert sweep.exit_status(sweep.Interrupted(sig)) == 128 + sig
+    assert {sig: signal.getsignal(sig) for sig in sweep.SIGNALS} == before
+    assert sweep.exit_status(KeyboardInterrupt()) == 130

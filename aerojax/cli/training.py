@@ -199,8 +199,8 @@ def run_training(args: argparse.Namespace, runs: list[dict], label: str, static:
     check_training(host, () if resume else (args.out,), () if resume else (cfg,))
     try:
         _train(cfg, runs, pathlib.Path(args.resume if resume else args.out), resume, host, label)
-    except KeyboardInterrupt:
-        return 130
+    except KeyboardInterrupt as exc:
+        return sweep.exit_status(exc)
     return 0
 
 
@@ -225,10 +225,10 @@ def run_process(args: argparse.Namespace, cfg, runs: list[dict], label: str, hos
         die(str(err))
     except ValueError as err:
         die(flag_error(err))
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print(f"[{label}] process {me} interrupted: state saved; continue every process with --resume {out}",
               file=sys.stderr)
-        return 130
+        return sweep.exit_status(exc)
     return 0 if merged is None else _merged(out, merged)
 
 
@@ -281,9 +281,9 @@ def run_programs(args: argparse.Namespace, runs: list[dict] | None, combos: list
                                      train_one=train_one, host=host)
     except ValueError as err:
         die(flag_error(err))
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print(f"[sweep] interrupted: continue the whole grid with --resume {top}", file=sys.stderr)
-        return 130
+        return sweep.exit_status(exc)
     _print_settings(rows, tuple(k for k in rows[0] if k in train.STATIC))
     return 0
 

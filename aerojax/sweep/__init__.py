@@ -9,8 +9,8 @@ comparison.
 
 The host loop (`run`) is three pieces, brax style: `loop` calls the jitted chunk (aerojax.schedule)
 until every run has stopped, with the periodic evaluation (whose stopping decision is made in the
-jitted program, train.eval_decide) when one is due; `InterruptGuard` turns the first Ctrl-C into
-"finish this chunk, save, stop" (a second one aborts); recorders get every chunk's outputs: the
+jitted program, train.eval_decide) when one is due; `InterruptGuard` turns the first Ctrl-C, SIGTERM
+or SIGHUP into "finish this chunk, save, stop" (a second one aborts); recorders get every chunk's outputs: the
 `Reporter` (progress line, TensorBoard) and, with an output directory, `rundir.Writer` (config.json,
 metrics.csv, checkpoints, the final outputs). The loop knows nothing of files. `python -m aerojax.sweep` is the paper's protocol
 (aerojax/sweep/__main__.py).
@@ -110,25 +110,45 @@ def _last_finite(x: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate([np.full(n - v.size, np.nan, x.dtype), v])
 
 
+SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+"""The signals a training saves on: Ctrl-C, and what Slurm, systemd, Kubernetes and `timeout` send first."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A training stopped by signal `signum` after saving its state (exit status 128 + signum)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def exit_status(exc: BaseException) -> int:
+    """The conventional exit status of an interrupted training: 128 + the signal (130 for Ctrl-C)."""
+    return 128 + getattr(exc, "signum", signal.SIGINT)
+
+
 class InterruptGuard:
-    """Context manager: the first SIGINT sets `requested` (the loop finishes its chunk, saves and
-    stops); a second raises KeyboardInterrupt at once. The previous handler is restored on exit."""
+    """Context manager: the first SIGINT, SIGTERM or SIGHUP sets `requested` and `signum` (the loop
+    finishes its chunk, saves and stops); a second one raises KeyboardInterrupt at once. The
+    previous handlers are restored on exit."""
 
     def __init__(self, label: str):
-        self.label, self.requested, self._old = label, False, None
+        self.label, self.requested, self.signum, self._old = label, False, None, {}
 
     def _handler(self, signum, frame):
         if self.requested:
             raise KeyboardInterrupt
-        self.requested = True
-        print(f"\n[{self.label}] Ctrl-C: saving after this chunk (again to abort without saving)", file=sys.stderr)
+        self.requested, self.signum = True, signum
+        what = "Ctrl-C" if signum == signal.SIGINT else signal.Signals(signum).name
+        print(f"\n[{self.label}] {what}: saving after this chunk (again to abort without saving)", file=sys.stderr)
 
     def __enter__(self) -> "InterruptGuard":
-        self._old = signal.signal(signal.SIGINT, self._handler)
+        self._old = {sig: signal.signal(sig, self._handler) for sig in SIGNALS}
         return self
 
     def __exit__(self, *exc) -> None:
-        signal.signal(signal.SIGINT, self._old)
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
 
 
 class Reporter:
@@ -294,8 +314,8 @@ def run(cfg: train.TrainConfig, runs: list, devices: int, out_dir=None, *, resum
     a multi-process sweep (aerojax.distributed) `runs` are this process's part, `devices` its own
     devices, `processes` how many take part (the programs span all their devices), pad_to this
     part's run axis and `layout` what config.json records of the layout. `recorders` replace the
-    default Reporter (progress line, TensorBoard). Raises KeyboardInterrupt after saving when
-    interrupted by Ctrl-C.
+    default Reporter (progress line, TensorBoard). Raises Interrupted (a KeyboardInterrupt) after
+    saving when interrupted by Ctrl-C, SIGTERM or SIGHUP.
     """
     run_mod.validate(cfg)
     runs = run_mod.as_runs(runs)
@@ -328,5 +348,5 @@ def run(cfg: train.TrainConfig, runs: list, devices: int, out_dir=None, *, resum
     summaries = writer.summaries if writer is not None else rundir.summaries(runs, state, prog.history, prog.evals,
                                                                                     prog.fl)
     if guard.requested:
-        raise KeyboardInterrupt
+        raise Interrupted(guard.signum)
     return state, prog, summaries
