@@ -116,6 +116,17 @@ def train_args(name: str, args: list[str], reuse: bool) -> float:
     return elapsed
 
 
+def machine() -> str:
+    """The CPU this ran on, as every figure must say: model, AMX or not, cores."""
+    try:
+        text = pathlib.Path("/proc/cpuinfo").read_text()
+        model = next(line.split(":", 1)[1].strip() for line in text.splitlines() if line.startswith("model name"))
+        amx = " with AMX" if "amx_tile" in text else ""
+    except (OSError, StopIteration):
+        model, amx = "unknown CPU", ""
+    return f"{model}{amx}, {os.cpu_count()} cores"
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--reuse", action="store_true", help="reuse complete training outputs in experiments/runs")
@@ -134,7 +145,7 @@ def main(argv=None) -> int:
     (RESULTS / "control.json").write_text(json.dumps(doc["control"], indent=1))
     analysis_s = time.perf_counter() - t0
     doc["timing"] = {"train_s": timing, "analysis_s": analysis_s, "total_s": sum(timing.values()) + analysis_s}
-    doc["machine"] = f"{os.cpu_count()} cores"
+    doc["machine"] = machine()
     doc["date"] = time.strftime("%Y-%m-%d")
     (RESULTS / "results.json").write_text(json.dumps(doc, indent=1))
     report.write(report.with_sensitivity(doc))  # section 7 stays: `make sensitivity` is not rerun here

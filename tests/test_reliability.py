@@ -230,3 +230,25 @@ def test_the_guard_saves_on_sigterm_and_sighup_and_restores_the_handlers():
         assert sweep.exit_status(sweep.Interrupted(sig)) == 128 + sig
     assert {sig: signal.getsignal(sig) for sig in sweep.SIGNALS} == before
     assert sweep.exit_status(KeyboardInterrupt()) == 130
+
+
+def test_one_writer_per_run_directory(tmp_path, capsys):
+    """A second training into a directory another process is writing refuses in one line naming
+    that process; the lock dies with its holder (kill -9 leaves nothing to clean)."""
+    from aerojax import cli, rundir
+
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from aerojax import rundir\n"
+                               f"with rundir.lock.held({str(tmp_path)!r}):\n print('locked', flush=True); time.sleep(600)"],
+                              stdout=subprocess.PIPE, text=True, env=ENV)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        with pytest.raises(SystemExit) as exc:
+            cli.train_main(["--episodes", "10", "--chunk", "10", "--out", str(tmp_path), "--no-progress"])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert exc.value.code == 2 and len(err) == 1 and f"process {holder.pid} holds it" in err[0], err
+        assert not (tmp_path / "config.json").exists()
+    finally:
+        holder.kill()
+        holder.wait()
+    with rundir.lock.held(tmp_path):  # free again
+        pass

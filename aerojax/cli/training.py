@@ -127,19 +127,23 @@ def training_config(args: argparse.Namespace) -> train.TrainConfig:
     return dataclasses.replace(cfg, chunk=min(cfg.chunk, cfg.episodes))
 
 
-def check_training(host: sweep.HostConfig, outs=(), cfgs=()) -> None:
+def check_training(host: sweep.HostConfig, outs=(), cfgs=(), lock: bool = True) -> None:
     """The checks argparse cannot do, each ending the program with its one-line error: the
-    devices of this machine, writable output directories, the checks across fields (run.validate,
-    printed with the flags' names)."""
+    devices of this machine, writable output directories that no other training is writing, the
+    checks across fields (run.validate, printed with the flags' names). `lock`: probe the
+    directories' locks (not for a process of a multi-process sweep: its processes check the top
+    directory at once, and each part is locked by the process that trains it)."""
     cores = os.cpu_count() or 1
     try:
         if host.devices is not None and host.devices > cores:
             raise UsageError("--devices", host.devices, f"at most {cores} (the CPU cores of this machine)")
         for out in outs:
             writable_dir(out)
+            if lock:
+                rundir.lock.probe(out)
         if host.tensorboard is not None:
             writable_dir(host.tensorboard, "--tensorboard")
-    except UsageError as err:
+    except (UsageError, rundir.lock.LockedError) as err:
         die(err)
     for cfg in cfgs:
         try:
@@ -148,13 +152,15 @@ def check_training(host: sweep.HostConfig, outs=(), cfgs=()) -> None:
             die(flag_error(err, names_in_text=True))
 
 
-def _resume_checks(path: str) -> tuple[train.TrainConfig, list[dict], int, int]:
+def _resume_checks(path: str, lock: bool = True) -> tuple[train.TrainConfig, list[dict], int, int]:
     """The description saved in --resume DIR, checked against this machine and writable."""
     try:
         cfg, runs, devices, every = session.resume_description(path)
         if devices > (os.cpu_count() or 1):
             raise UsageError("--resume", str(path), f"a run saved with at most {os.cpu_count()} devices")
         writable_dir(path, "--resume")
+        if lock:
+            rundir.lock.probe(path, "--resume")
     except (UsageError, ValueError) as err:
         die(flag_error(err))
     return cfg, runs, devices, every
@@ -211,9 +217,9 @@ def run_process(args: argparse.Namespace, cfg, runs: list[dict], label: str, hos
     resume, me = args.resume is not None, pc.process_id
     out = pathlib.Path(args.resume if resume else args.out)
     if resume:
-        _resume_checks(args.resume)
+        _resume_checks(args.resume, lock=False)
     else:
-        check_training(host, (args.out,), (cfg,))
+        check_training(host, (args.out,), (cfg,), lock=False)
     try:
         plan = processes.plan(cfg, runs, args.resume if resume else args.out, pc, resume=resume, host=host)
         setup_jax(devices=plan.local)

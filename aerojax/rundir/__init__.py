@@ -34,6 +34,7 @@ import jax
 import numpy as np
 
 from aerojax import checkpoint, configio, networks, plots, train
+from aerojax.rundir import lock  # noqa: F401 (rundir.lock.held: one writer per run directory)
 from aerojax.rundir.tables import (CSV_COLUMNS, EVAL_COLUMNS, SUMMARY_COLUMNS, append_metrics_csv,  # noqa: F401
                                    rank_rows, read_eval_csv, read_metrics_csv, rewrite_metrics_csv, settings_table,
                                    value_text, write_eval_csv, write_summary_csv)

@@ -313,13 +313,25 @@ def run(cfg: train.TrainConfig, runs: list, devices: int, out_dir=None, *, resum
     how often the complete state is saved. max_chunks stops the loop early (tests, benchmarks). In
     a multi-process sweep (aerojax.distributed) `runs` are this process's part, `devices` its own
     devices, `processes` how many take part (the programs span all their devices), pad_to this
-    part's run axis and `layout` what config.json records of the layout. `recorders` replace the
+    part's run axis and `layout` what config.json records of the layout. The run directory is
+    locked while it trains (rundir.lock: a second writer gets LockedError, a ValueError naming the
+    holder's process id). `recorders` replace the
     default Reporter (progress line, TensorBoard). Raises Interrupted (a KeyboardInterrupt) after
     saving when interrupted by Ctrl-C, SIGTERM or SIGHUP.
     """
     run_mod.validate(cfg)
+    if out_dir is not None:  # one writer per run directory (rundir.lock)
+        with rundir.lock.held(out_dir):
+            return _run(cfg, runs, devices, pathlib.Path(out_dir), resume=resume, host=host, label=label,
+                        max_chunks=max_chunks, pad_to=pad_to, processes=processes, layout=layout, start=start,
+                        recorders=recorders)
+    return _run(cfg, runs, devices, None, resume=resume, host=host, label=label, max_chunks=max_chunks,
+                pad_to=pad_to, processes=processes, layout=layout, start=start, recorders=recorders)
+
+
+def _run(cfg, runs, devices, out, *, resume, host, label, max_chunks, pad_to, processes, layout, start, recorders):
+    """The body of `run`; `out` the (locked) run directory or None."""
     runs = run_mod.as_runs(runs)
-    out = pathlib.Path(out_dir) if out_dir is not None else None
     step, evaluator, put = programs(cfg, devices, host, runs, processes)
     writer = rundir.Writer(out, cfg, runs, devices, host.checkpoint_every, pad_to, layout) if out is not None else None
     if resume:
