@@ -14,6 +14,7 @@
 | programs.json | write_programs | a grid over static values: each program's values and sub-directory |
 | process-I/ | part_dir | process I's own run directory in a multi-process sweep (the same files) |
 | process-I/done.json | mark_done / pending | the part has finished |
+| .lock | lock.held (sweep.run) | the OS lock of the one writer (its process id) |
 
 The training loop (aerojax.sweep.loop) knows no file: it reports to recorders, and `Writer` is the
 recorder of a run directory. Everything else (the command lines, evaluation, export, the
