@@ -213,8 +213,18 @@ def test_collapse_seeds_counts_both_variants(tmp_path, analysis):
 
 # ------------------------------------------------------------------ the report on a results.json with the new keys
 
+OLD = pathlib.Path(__file__).parent / "data" / "results_before_bootstrap.json"
+"""A results.json written by the analysis before the bootstrap intervals and the plateau criterion
+(the one committed with them): render must keep working on it, and the fake new keys below are
+built on its numbers."""
+
+
+def _old_doc() -> dict:
+    return report.with_sensitivity(json.loads(OLD.read_text()))
+
+
 def _new_doc():
-    doc = copy.deepcopy(report.load())
+    doc = copy.deepcopy(_old_doc())
     doc["intervals"] = {"method": "percentile bootstrap"}
     doc["plateau"] = {"band_fraction_of_fl": 0.05, "final_evaluations": 10, "min_lr_fraction": 0.25,
                       "last_evals_cut_std": {"median": 0.004, "max": 0.012, "runs": 27}}
@@ -262,8 +272,8 @@ def test_render_with_the_new_keys():
     assert "last 10 evaluations: median 0.004, largest 0.012" in text
 
 
-def test_render_says_what_the_committed_json_lacks():
-    text = report.render(report.load())
+def test_render_says_what_an_older_json_lacks():
+    text = report.render(_old_doc())
     assert "Missing: this results.json has no 20-seed collapse study" in text
     assert "evaluation convergence by the plateau criterion: not in this results.json" in text
     assert "no window matched in episode in this results.json" in text
