@@ -189,19 +189,33 @@ def hold_step(
     dt: float,
     substeps: int,
     record: bool = False,
+    scan: bool = False,
 ) -> tuple[tuple[jax.Array, jax.Array], jax.Array | None]:
     """Integrate one control interval with the voltage held constant (zero-order hold).
 
     Runs `substeps` RK4 steps of size `dt` (s) from time t (s) on x = (alpha, alpha_dot);
     `d_ext_fn(t)` is the injected disturbance acceleration (rad/s^2). Returns the state at the end
     of the interval and, with `record`, the states after each substep, shape (substeps, 2). The
-    substeps are a Python loop, unrolled into the caller's scan body.
+    substeps are a Python loop, unrolled into the caller's scan body (the training's program), or
+    with `scan` a `lax.scan` over them (the evaluation's recorded episodes: unrolled and recorded,
+    XLA's CPU program grows exponentially slower beyond about 17 substeps, 15 s for two 60 s
+    episodes at 20; the same operations at the same times, equal to the unrolled loop to float32
+    rounding).
     """
 
     def fun(tau, y):
         return vector_field(params, y, voltage, d_ext_fn(tau))
 
     x = (x[0], x[1])
+    if scan:
+        offsets = jnp.asarray([i * dt for i in range(substeps)], jnp.float32)  # = the loop's f32(i dt)
+
+        def body(y, offset):
+            y = rk4_step(fun, t + offset, y, dt)
+            return y, (jnp.stack(y) if record else None)
+
+        x, states = jax.lax.scan(body, x, offsets)
+        return x, states
     states = []
     for i in range(substeps):
         x = rk4_step(fun, t + i * dt, x, dt)

@@ -85,6 +85,10 @@ def _policies(d: pathlib.Path, **kw) -> list:
     return [evaluate.load_policy(d, i)[:2] for i in _seeds(d, **kw)]
 
 
+def _log(msg: str) -> None:
+    print(f"[control] {msg}", flush=True)
+
+
 def _med(x) -> list[float]:
     """[median, min, max] (over what the caller says)."""
     x = np.asarray(x, np.float64)
@@ -98,6 +102,7 @@ def classical(runs_dir: pathlib.Path, conditions: dict, runs: int = 100) -> list
     rl_pols = _policies(runs_dir / "full")
     rows = []
     for name, cond in conditions.items():
+        t0 = time.perf_counter()
         cfg = evaluate.EvalConfig(runs=runs, **cond)
         params = evaluate.env_params(cfg)
         ctrl, designs = compensators.build(CLASSICAL, params)
@@ -116,6 +121,7 @@ def classical(runs_dir: pathlib.Path, conditions: dict, runs: int = 100) -> list
                      "rl_minus_pi": [float(d), float(lo), float(hi)], "rl_minus_pi_per_seed": diffs.tolist(),
                      "rl_over_pi": float(np.mean([r["rmse_steady"].mean() for r in rl]) / pi.mean()),
                      "verdict": verdict, "seeds": len(rl)})
+        _log(f"classical: {name} ({time.perf_counter() - t0:.1f} s)")
     return rows
 
 
@@ -131,6 +137,7 @@ def transient_and_stability(runs_dir: pathlib.Path, runs: int = 100) -> dict:
         rl = [evaluate.evaluate(cfg, {"fl_rl": p}, params)["fl_rl"] for p in rl_pols]
         res["fl_rl"] = {k: np.concatenate([r[k] for r in rl]) for k in (*transients.NAMES, *stability.NAMES)}
         out[label] = {c: {k: _med(res[c][k]) for k in (*transients.NAMES, *stability.NAMES)} for c in res}
+        _log(f"transients and stability: {label}")
     return out
 
 
@@ -153,6 +160,7 @@ def robust(runs_dir: pathlib.Path, runs: int = 100) -> list[dict]:
                      "robust_minus_nominal": [m, lo, hi],
                      "worse_than_fl": {label: [int((v[k] > fl).sum()) for k in range(len(v))] for label, v in per.items()},
                      "plants": runs, "seeds": {label: len(v) for label, v in per.items()}})
+        _log(f"robust: spread {s:g}")
     return rows
 
 
@@ -191,6 +199,7 @@ def sampling(runs_dir: pathlib.Path, runs: int = 100) -> list[dict]:
         rows.append({"control_dt": dt, "fl": _med(res["fl"]["rmse_steady"]), "fl_int": _med(res["fl_int"]["rmse_steady"]),
                      "fl_int_gains": designs["fl_int"], "fl_rl": _med(np.concatenate(rl)) if rl else None,
                      "fl_rl_per_seed": [float(r.mean()) for r in rl], "trained_in": sub})
+        _log(f"sampling: control period {dt:g} s")
     return rows
 
 
@@ -204,6 +213,7 @@ def analyse(runs_dir: pathlib.Path, conditions: dict) -> dict:
         t0 = time.perf_counter()
         doc[key] = fn()
         timing[key] = time.perf_counter() - t0
+        _log(f"{key} measured in {timing[key]:.0f} s")
     doc["timing_s"] = timing
     doc["criteria"] = {"classical": CRITERION, "readings": READING_CRITERION}
     return doc

@@ -87,3 +87,31 @@ def test_small_angle_motion_matches_the_linear_pendulum(x64):
     analytic = a0 * np.cos(w0 * t)
     # the amplitude-dependent frequency shift (a0^2/16) accrues about 1e-5 rad of phase error here
     assert np.max(np.abs(xs[:, 0] - analytic)) < 1e-3 * a0
+
+
+@pytest.mark.parametrize("substeps", [10, 20])
+def test_scanned_hold_step_is_the_unrolled_one(substeps):
+    """The evaluation's recorded interval (a scan over the substeps) integrates the same RK4 steps at
+    the same times as the training's unrolled loop: with a fast time-varying d_ext (where a wrong
+    substep time would show), the recorded states and the end state agree to float32 rounding
+    (each is within about 5e-6 of a float64 integration here; a substep shifted by dt is 1e-4 off)."""
+    p = plant.true_plant()
+    dt = 0.01
+
+    def d_ext(tau):
+        return 30.0 * jnp.sin(40.0 * tau)
+
+    x = (jnp.float32(0.4), jnp.float32(-0.3))
+    t = jnp.float32(3.7)
+    ends, recs = [], []
+    for scan in (False, True):
+        end, rec = jax.jit(lambda x, t, s=scan: plant.hold_step(p, x, t, 2.0, d_ext, dt, substeps, record=True,
+                                                                scan=s))(x, t)
+        ends.append(np.asarray(jnp.stack(end)))
+        recs.append(np.asarray(rec))
+    assert recs[1].shape == (substeps, 2)
+    np.testing.assert_allclose(recs[1], recs[0], rtol=0, atol=2e-5)
+    np.testing.assert_array_equal(ends[1], recs[1][-1])
+    np.testing.assert_allclose(ends[1], ends[0], rtol=0, atol=2e-5)
+    shifted, _ = plant.hold_step(p, x, t + dt, 2.0, d_ext, dt, substeps, record=True, scan=True)
+    assert np.max(np.abs(np.asarray(jnp.stack(shifted)) - ends[0])) > 1e-4  # the times matter here
