@@ -42,8 +42,11 @@ def _classical(c) -> list[str]:
                      f"{r['verdict']} |")
     n_rl = sum(r["verdict"] == "FL + RL better" for r in rows)
     n_pi = sum(r["verdict"] == "FL + PI better" for r in rows)
+    n_none = len(rows) - n_rl - n_pi
+    rest = f", and not distinguishable under {n_none}" if n_none else " (no condition undecided)"
+    better = [r["condition"] for r in rows if r["verdict"] == "FL + RL better"]
     lines += ["", f"In short: FL + RL is better than one line of classical control (integral action on eta) under "
-                  f"{n_rl} of {len(rows)} conditions, worse under {n_pi}, and not distinguishable under the rest.", ""]
+                  f"{n_rl} of {len(rows)} conditions ({'; '.join(better) or 'none'}), worse under {n_pi}{rest}.", ""]
     return lines
 
 
