@@ -17,7 +17,7 @@ PRESET ?=
 # PROCESSES=N: make sweep as N processes on this machine (aerojax.launch; the cores split between them)
 PROCESSES ?=
 
-.PHONY: install test evaluate sweep bench reproduce sensitivity clean
+.PHONY: install test test-fast evaluate sweep bench reproduce sensitivity clean
 
 install: $(STAMP)
 
@@ -29,6 +29,10 @@ $(STAMP): pyproject.toml constraints.txt
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# the edit-test loop: every test not marked slow (training, end-to-end, command-line subprocesses)
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow"
 
 evaluate: $(STAMP)
 	$(PY) -m aerojax.evaluate $(if $(RUNS),--runs $(RUNS)) --out $(OUT)/evaluate

@@ -180,11 +180,15 @@ class Packed:
 
     def evaluate(self, state: train.TrainState, active: np.ndarray, decide: bool) -> tuple[train.TrainState, np.ndarray]:
         """The periodic evaluation of the `active` runs: (state, evaluations (padded runs, len(EVAL_OUTPUTS)),
-        NaN for the others)."""
+        NaN for the others). Every call has the batch size of the first evaluation (all runs, at most
+        `group` per device), so a training compiles one evaluation program, not one per bucket: an
+        evaluation is one episode per run, padding costs little, and a run's evaluation is the same
+        bit for bit in any batch (tested)."""
         ev = np.full((state.reason.shape[0], len(train.EVAL_OUTPUTS)), np.nan, np.float32)
         program = eval_program(self.cfg, self.devices * self.processes)
-        work = [(program, part, size) for part, size in calls([int(i) for i in np.nonzero(active)[0]],
-                                                              self.devices, self.group)]
+        size = bucket(min(len(self.runs), self.devices * self.group), self.devices, self.group)
+        work = [(program, part, size) for part, _ in calls([int(i) for i in np.nonzero(active)[0]],
+                                                           self.devices, self.group)]
 
         def read(part, result):
             new, e = result

@@ -10,7 +10,9 @@ Runs, one after the other on an otherwise idle machine, each in a fresh process:
 5. memory.py: peak RSS of a real 1,002-run sweep with the 20,000-episode history;
 6. the paper's full protocol: `python -m aerojax.sweep --seeds 5 --preset paper --patience 20000
    --eval-every 0` (30 runs x 20,000 episodes, no early stop), wall time including compilation;
-7. precision.py (bfloat16 products) and breakdown.py (where an episode's time goes).
+7. precision.py (bfloat16 products) and breakdown.py (where an episode's time goes);
+8. sweep_time.py: the default `python -m aerojax.sweep` with a cold and a warm compilation cache,
+   where its time goes and its efficiency against the 30-run steady throughput (issue 24).
 Writes benchmarks/results/bench.json (everything), results/scaling.png, and the generated part of
 benchmarks/README.md (between the `bench:start` / `bench:end` markers). About 30 minutes.
 `--quick` runs a reduced set (for checking this script, not for figures).
@@ -174,6 +176,15 @@ def markdown(doc: dict) -> str:
     pr = doc["protocol"]
     row("5. full protocol <= 7 min", f"{pr['seconds'] / 60:.1f} min ({pr['episodes_per_s']:,.0f} episodes/s overall)",
         pr["seconds"] <= pr["target_s"])
+    st = doc.get("sweep_time")
+    if st:
+        for kind in ("cold", "warm"):
+            r = st[kind]
+            row(f"issue 24. `python -m aerojax.sweep`, {kind} compilation cache: efficiency >= 0.8",
+                f"{r['efficiency']:.2f} ({r['wall_s']:.0f} s, {r['episodes_trained']:,} episodes; compilation "
+                f"{r['compile_s']:.0f} s, chunks {r['chunks_s']:.0f} s, host {r['host_s']:.0f} s)", r["efficiency"] >= 0.8)
+        row("issue 24. warm compilation cache: compilation < 5 s", f"{st['warm']['compile_s']:.1f} s",
+            st["warm"]["compile_s"] < 5)
     pc = doc["precision"]
     lines.append(f"| 6. bfloat16 products with float32 accumulation | update products {pc['update_mlp_speedup']:.2f}x "
                  f"the speed of float32 at the trainer's shapes (2048^3: "
@@ -231,6 +242,9 @@ def main(argv=None) -> int:
     print("precision, breakdown", flush=True)
     doc["precision"] = _run([str(HERE / "precision.py")])
     doc["breakdown"] = _run([str(HERE / "breakdown.py")])
+    if not args.quick:
+        print("sweep time", flush=True)
+        doc["sweep_time"] = _run([str(HERE / "sweep_time.py")])
     doc["minutes"] = (time.perf_counter() - t0) / 60
     (out / "bench.json").write_text(json.dumps(doc, indent=1))
     plot(doc["grid"], out / "scaling.png")

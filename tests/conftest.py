@@ -1,13 +1,37 @@
-"""Test configuration: two CPU devices (as on the target machine) and an opt-in float64 fixture.
+"""Test configuration: two CPU devices (as on the target machine), caches private to this test
+run, and an opt-in float64 fixture.
+
+Caches: the persistent compilation cache and the group-size cache (aerojax/calibrate.py) live in
+one temporary directory per test run, never the user's ~/.cache/aerojax (a test must not write
+what real sweeps later read, and a user's cache must not make the tests pass). The directory is
+exported as $AEROJAX_CACHE and $AEROJAX_GROUP_CACHE, so command-line subprocesses share it, and
+the compilation cache is switched on here, before any test, so the suite's timing does not
+depend on which test first calls an entry point (cli.setup_jax). It is removed at the end.
 
 float64 is switched on only inside tests that ask for the `x64` fixture (numerical-order tests);
 the library itself never changes jax.config.
 """
 
+import os
+import shutil
+import tempfile
+
 import jax
 import pytest
 
 jax.config.update("jax_num_cpu_devices", 2)
+
+CACHE_ROOT = tempfile.mkdtemp(prefix="aerojax-tests-")
+os.environ["AEROJAX_CACHE"] = os.path.join(CACHE_ROOT, "jax")
+os.environ["AEROJAX_GROUP_CACHE"] = os.path.join(CACHE_ROOT, "group.json")
+jax.config.update("jax_compilation_cache_dir", os.environ["AEROJAX_CACHE"])
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """Remove this run's caches."""
+    shutil.rmtree(CACHE_ROOT, ignore_errors=True)
 
 
 @pytest.fixture

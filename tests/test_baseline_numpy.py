@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
+import pytest
 
 from aerojax import env, networks, reference, rollout, train
 
@@ -36,6 +37,7 @@ def _close(a, b, rtol=1e-9):
         np.testing.assert_allclose(x, y, rtol=rtol, atol=rtol * max(1.0, np.max(np.abs(y))))
 
 
+@pytest.mark.slow
 def test_numpy_baseline_matches_the_jax_trainer(x64):
     rng = np.random.default_rng(1)
     actor = bn.init_mlp(rng, 1.0) + [np.asarray(0.3)]  # output gain 1: mu leaves the linear part of its tanh

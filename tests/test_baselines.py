@@ -35,6 +35,7 @@ def _eta_final(compensator, params_c, d):
     return float(traj.eta_next[-1]), np.asarray(traj.eta_next)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("d", [0.4, -0.9])
 def test_constant_disturbance_with_the_exact_model(d):
     """FL leaves eta = d / lam; inside the boundary layer the sliding term leaves d / (lam + k / phi)."""
@@ -49,6 +50,7 @@ def test_constant_disturbance_with_the_exact_model(d):
     assert big == pytest.approx((2.0 * float(p.k) - float(p.k)) / 3.0, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_evaluate_cli_compares_the_controllers(tmp_path, capsys):
     out = tmp_path / "ev"
     assert cli.evaluate_main(["--out", str(out), "--runs", "4", "--controller", "fl", "fl_smc"]) == 0
@@ -73,6 +75,7 @@ def _eso_run(d, x0=(0.3, 0.0), exact=True):
     return traj
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("d", [0.4, -0.9])
 def test_eso_converges_on_a_constant_disturbance_with_the_exact_model(d):
     traj = _eso_run(d)
@@ -97,6 +100,7 @@ def test_observer_path_leaves_the_stateless_rollout_unchanged():
         np.testing.assert_array_equal(a, b)
 
 
+@pytest.mark.slow
 def test_evaluate_cli_runs_the_observer(tmp_path):
     out = tmp_path / "ev"
     assert cli.evaluate_main(["--out", str(out), "--runs", "3", "--controller", "fl", "fl_eso", "--disturbance"]) == 0

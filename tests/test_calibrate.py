@@ -45,6 +45,7 @@ def test_asked_for_only_when_some_algorithm_has_more_runs_per_device_than_the_sm
     assert calibrate.needed(sweep.grid(["reinforce"], [1e-4], 9), 1)
 
 
+@pytest.mark.slow
 def test_the_measurement_times_real_programs(capsys):
     """Small candidates so that it stays short: every candidate gets a positive time."""
     lines = []
@@ -52,6 +53,7 @@ def test_the_measurement_times_real_programs(capsys):
     assert set(table) == {1, 2} and all(0 < v < 1 for v in table.values()) and len(lines) == 2
 
 
+@pytest.mark.slow
 def test_the_flag_overrides_and_a_large_sweep_uses_the_cache(tmp_path, monkeypatch):
     cache = tmp_path / "group.json"
     monkeypatch.setenv("AEROJAX_GROUP_CACHE", str(cache))

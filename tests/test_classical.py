@@ -29,6 +29,7 @@ def _set_point_run(compensator, d, exact=True, v_max=None, x0=(0.3, 0.0)):
     return traj, p
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("d", [0.5, -0.9])
 def test_integral_action_removes_a_constant_disturbance_at_a_set_point(d):
     """FL alone leaves eta = d / lam, so e = d / lam^2; the PI on eta drives e and eta to zero and
@@ -52,6 +53,7 @@ def test_the_eta_loop_with_the_hold_is_stable(lam, dt):
     assert max(abs(np.linalg.eigvals(m))) < 0.95
 
 
+@pytest.mark.slow
 def test_anti_windup_holds_the_integrator_at_the_limit():
     p = baselines.integral_design(v_max=24.0)
     obs = jnp.array([0.1, 0.0, 0.0, 0.0])  # eta = lam e = 0.3 > 0
@@ -78,6 +80,7 @@ def _evaluate(names, **kw):
     return evaluate.evaluate(cfg, controllers, params), designs
 
 
+@pytest.mark.slow
 def test_oracle_fl_is_fl_with_the_true_model_and_leaves_the_hold_error():
     """fl_oracle equals FL simulated in an environment whose model is the true plant, run by run
     (also on perturbed plants: the model follows each run's plant), and its steady error is the
@@ -94,6 +97,7 @@ def test_oracle_fl_is_fl_with_the_true_model_and_leaves_the_hold_error():
     assert np.all(res["fl_oracle"]["rmse_steady"] < 0.01) and np.all(res["fl_oracle"]["rmse_steady"] < res["fl"]["rmse_steady"])
 
 
+@pytest.mark.slow
 def test_lambda_retuning_takes_the_best_lambda_within_the_voltage_budget():
     params = evaluate.env_params(evaluate.EvalConfig())
     lam, table = baselines.retuned_lam(params)

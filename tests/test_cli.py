@@ -2,6 +2,7 @@ import json
 import struct
 
 import numpy as np
+import pytest
 from tensorboardX.proto import event_pb2
 
 from aerojax import cli, evaluate, rundir, sweep, train
@@ -38,6 +39,7 @@ def _hparams(logdir) -> dict:
     return {}
 
 
+@pytest.mark.slow
 def test_train_then_evaluate_the_checkpoint(tmp_path):
     out = tmp_path / "tr"
     tb = tmp_path / "tb"
@@ -96,6 +98,7 @@ def test_sweep_grid_is_the_paper_protocol():
     assert {(r["algo"], r["lr"]) for r in runs} == {(a, lr) for a in ("baseline", "reinforce") for lr in (1e-3, 1e-4, 1e-5)}
 
 
+@pytest.mark.slow
 def test_a_budget_shorter_than_the_stopping_window_just_runs(tmp_path, capsys):
     out = tmp_path / "short"
     assert cli.train_main(["--episodes", "30", "--chunk", "10", "--out", str(out), "--no-progress"]) == 0

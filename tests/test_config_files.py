@@ -21,6 +21,7 @@ def _error(capsys, argv) -> str:
     return err
 
 
+@pytest.mark.slow
 def test_a_run_started_from_another_runs_config_with_one_override_is_that_run_by_flags(tmp_path, capsys):
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
     assert cli.train_main([*SHORT, "--gamma", "0.9", "--ref-spread", "0.1", "--out", str(a)]) == 0

@@ -31,6 +31,7 @@ def _fl_episode(params, spec, x0=(0.8, 0.0), d_hat_fn=lambda obs, xi: 0.0):
     return rollout.episode(p, env.init_state(p, jnp.asarray(x0)), d_hat_fn, jnp.zeros(spec.steps))
 
 
+@pytest.mark.slow
 def test_fl_with_exact_model_follows_eq5_up_to_the_hold_error():
     """eta(t) -> eta(0) exp(-lam t); the deviation is the zero-order-hold error, first order in
     the control period."""
@@ -52,6 +53,7 @@ def _steady_rms(e, spec):
     return float(np.sqrt(np.mean(np.asarray(e)[start:] ** 2)))
 
 
+@pytest.mark.slow
 def test_fl_with_exact_model_tracks_up_to_the_hold_error():
     """The steady tracking error that remains with an exact model is the zero-order-hold error:
     a few mrad at 10 Hz, halving with the control period."""
@@ -72,6 +74,7 @@ def test_fl_with_paper_mismatch_leaves_a_steady_error():
     assert rmse_steady > 0.03, rmse_steady
 
 
+@pytest.mark.slow
 def test_the_ideal_compensator_closes_the_mismatch_gap():
     """d_hat solving f + b V(d_hat) = f_hat + b_hat V(d_hat) + d_hat exactly (computed from the
     true model) removes FL's steady error: the gap the learning has to close is a d_hat."""

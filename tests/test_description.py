@@ -20,6 +20,7 @@ def _steady_rmse(time, error, after=10.0):
     return float(np.sqrt(np.mean(error[m] ** 2)))
 
 
+@pytest.mark.slow
 def test_a_lambda_run_is_evaluated_as_its_exported_controller_is_deployed(tmp_path, capsys):
     out, ev, policy = tmp_path / "R", tmp_path / "E", tmp_path / "p.npz"
     assert cli.train_main(["--lam", "1.5", "--duration", "20", "--out", str(out), *SHORT]) == 0
@@ -45,6 +46,7 @@ def test_a_lambda_run_is_evaluated_as_its_exported_controller_is_deployed(tmp_pa
     assert json.loads((ev / "metrics.json").read_text())["fl"]["rmse_steady"] < 0.5 * doc["fl"]["rmse_steady"]
 
 
+@pytest.mark.slow
 def test_an_aero2_run_is_evaluated_on_aero2_and_the_eso_follows_the_control_period(tmp_path, capsys):
     out, ev = tmp_path / "A", tmp_path / "E"
     assert cli.train_main(["--plant", "aero2", "--duration", "12", "--out", str(out), *SHORT]) == 0
@@ -76,6 +78,7 @@ def test_every_consumer_builds_the_environment_from_the_description():
     assert base.plant == "aero2" and source["plant"]["from"] == "flag" and source["lam"]["from"] == "default"
 
 
+@pytest.mark.slow
 def test_the_readme_python_example_runs(tmp_path, monkeypatch):
     text = (ROOT / "README.md").read_text()
     block = re.search(r"<!-- python-api -->\s*```python\n(.*?)```", text, re.S)

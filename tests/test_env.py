@@ -17,6 +17,7 @@ def _policy():
     return lambda obs, xi: 3.0 * jnp.tanh(obs[0] - obs[2]) + networks.d_hat_train(cfg.net, params, obs, xi)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("with_disturbance", [False, True])
 def test_stepping_600_times_reproduces_the_rollout_bit_for_bit(with_disturbance):
     params = env.paper_params(ref_spread=0.2,
@@ -49,6 +50,7 @@ def test_stepping_600_times_reproduces_the_rollout_bit_for_bit(with_disturbance)
     assert int(state.k) == 600 and float(state.t) == pytest.approx(60.0)
 
 
+@pytest.mark.slow
 def test_reset_draws_within_rho0_and_the_reference_spread():
     params = env.paper_params(ref_spread=0.2, disturbance=dist_mod.DisturbanceRange())
     obs, st = jax.vmap(lambda k: env.reset(k, params))(jax.random.split(jax.random.PRNGKey(0), 400))
@@ -94,6 +96,7 @@ def test_divergence_is_done_and_flagged():
     assert bool(done) and bool(info["diverged"]) and not bool(info["truncated"])
 
 
+@pytest.mark.slow
 def test_a_batch_of_different_plants_is_a_batched_params_pytree():
     params = env.paper_params()
     heavy = jax.tree.map(lambda a, b: jnp.stack([jnp.asarray(a), jnp.asarray(b)]), params,

@@ -52,6 +52,7 @@ def test_disturbance_changes_the_response_but_not_the_initial_conditions():
     assert np.all(np.abs(dist["d_ext"]).max(axis=1) > 0.1)
 
 
+@pytest.mark.slow
 def test_batched_evaluation_keeps_every_metric_and_bounds_the_traces():
     """--runs beyond one batch: metrics for every run (equal to one big batch up to the float32
     rounding of a different batch size), bands over all runs, traces only for the first runs,
@@ -71,6 +72,7 @@ def test_batched_evaluation_keeps_every_metric_and_bounds_the_traces():
         np.testing.assert_allclose(parts[f"std/{k}"], whole[k].std(axis=0), rtol=1e-4, atol=1e-5)
 
 
+@pytest.mark.slow
 def test_a_huge_number_of_runs_is_not_held_in_memory(tmp_path):
     """The CLI accepts any --runs: what it keeps is bounded by --batch and --keep-traces
     (a run of 2,000 simulations keeps 10 traces)."""

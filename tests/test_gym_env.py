@@ -12,6 +12,7 @@ from aerojax import env, gym_env, rollout
 from aerojax import disturbance as dist_mod
 
 
+@pytest.mark.slow
 def test_passes_the_gymnasium_env_checker():
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # any checker warning (an API deviation) fails the test
@@ -20,6 +21,7 @@ def test_passes_the_gymnasium_env_checker():
                   skip_render_check=True)
 
 
+@pytest.mark.slow
 def test_an_episode_is_the_rollout_bit_for_bit_and_ends_truncated():
     params = env.paper_params(ref_spread=0.2, disturbance=dist_mod.DisturbanceRange())
     e = gym_env.AeroPitchEnv(params)
@@ -43,6 +45,7 @@ def test_an_episode_is_the_rollout_bit_for_bit_and_ends_truncated():
     assert float(info["d_hat"]) == d_hat[-1]
 
 
+@pytest.mark.slow
 def test_the_rewards_voltages_and_eta_are_the_rollouts():
     params = env.paper_params()
     e = gym_env.AeroPitchEnv(params)
@@ -82,6 +85,7 @@ def test_register_makes_gymnasium_make_work():
     made.close()
 
 
+@pytest.mark.slow
 def test_render_rgb_array_through_make_and_the_time_limit():
     env_id = gym_env.register("aerojax/AeroPitchRender-v0")
     made = gym.make(env_id, render_mode="rgb_array")

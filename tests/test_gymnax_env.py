@@ -20,6 +20,7 @@ def _same(a, b):
                zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True))
 
 
+@pytest.mark.slow
 def test_gymnax_steps_are_env_steps_bit_for_bit_and_reset_at_the_time_limit():
     g = AeroPitchGymnax()
     p = g.params
@@ -52,6 +53,7 @@ def test_gymnax_steps_are_env_steps_bit_for_bit_and_reset_at_the_time_limit():
     assert np.all(np.isfinite(rewards)) and max(rewards) <= 0.0  # r = -|eta| ln(1 + t) <= 0
 
 
+@pytest.mark.slow
 def test_a_purejaxrl_style_scan_over_a_batch_of_environments():
     """PureJaxRL's recipe unchanged: LogWrapper, vmapped reset/step over a batch of params, random
     actions from action_space, lax.scan; the logged episode returns are the sums of the rewards."""

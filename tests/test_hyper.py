@@ -31,6 +31,7 @@ def _static(setting: dict) -> train.TrainConfig:
     return dataclasses.replace(CFG, stop=stop, net=net, **rest)
 
 
+@pytest.mark.slow
 def test_a_run_in_a_mixed_grid_learns_what_it_learns_with_static_values():
     runs = sweep.grid(["baseline"], [1e-3], 1, settings=SETTINGS)  # 4 runs: one per setting, seed 0
     _, mixed, _ = sweep.run(CFG, runs, 1, host=PLAIN)
@@ -107,6 +108,7 @@ def test_bad_grids_are_one_line_errors(args, field, capsys, tmp_path):
     assert exc.value.code == 2 and len(err) == 1 and err[0].startswith(f"error: {field}: got")
 
 
+@pytest.mark.slow
 def test_the_cli_grid_writes_its_hyperparameters_and_ranks_the_settings(tmp_path, capsys):
     out = tmp_path / "g"
     assert cli.sweep_main(["--algos", "baseline", "--lrs", "1e-3", "--seeds", "2", "--grid", "gamma=0.99,0.999",
@@ -135,6 +137,7 @@ def test_the_cli_grid_writes_its_hyperparameters_and_ranks_the_settings(tmp_path
     assert abs(float(mean_fn(big, s + 0.3))) == pytest.approx(5.0, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_a_grid_resumes_bit_for_bit(tmp_path):
     runs = sweep.grid(["baseline", "reinforce"], [1e-3], 1, settings=SETTINGS[:2])
     _, whole, _ = sweep.run(CFG, runs, 1, tmp_path / "a", host=PLAIN)
@@ -150,6 +153,7 @@ SHAPE_FLAGS = ["--algos", "baseline", "--lrs", "1e-3", "--seeds", "1", "--episod
                "--eval-every", "20", "--window", "20", "--patience", "20", "--no-progress", "--devices", "1"]
 
 
+@pytest.mark.slow
 def test_a_grid_over_widths_compiles_one_program_per_shape_and_ranks_them_together(tmp_path, capsys):
     out = tmp_path / "s"
     assert cli.sweep_main([*SHAPE_FLAGS, "--grid", "hidden=8,16x16", "gamma=0.99,0.999", "--out", str(out)]) == 0
@@ -169,6 +173,7 @@ def test_a_grid_over_widths_compiles_one_program_per_shape_and_ranks_them_togeth
     assert "hidden" in cap.out.splitlines()[-5]
 
 
+@pytest.mark.slow
 def test_a_grid_over_shapes_resumes_where_it_was_interrupted(tmp_path, monkeypatch):
     flags = [*SHAPE_FLAGS, "--grid", "hidden=8,16", "--checkpoint-every", "20"]
     assert cli.sweep_main([*flags, "--out", str(tmp_path / "a")]) == 0
@@ -218,6 +223,7 @@ def test_one_value_of_a_shape_is_the_same_as_its_flag(tmp_path):
     np.testing.assert_array_equal(np.load(tmp_path / "g" / "returns.npy"), np.load(tmp_path / "f" / "returns.npy"))
 
 
+@pytest.mark.slow
 def test_a_grid_over_a_flag_and_a_preset_runs_one_program_each(tmp_path, capsys):
     out = tmp_path / "c"
     assert cli.sweep_main([*SHAPE_FLAGS, "--grid", "critic_time=false,true", "v_max=none", "--out", str(out)]) == 0

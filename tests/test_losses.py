@@ -13,6 +13,7 @@ def test_gaussian_log_prob_closed_form():
     np.testing.assert_allclose(got, norm.logpdf(a, loc=mu, scale=np.exp(log_std)), rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_actor_mean_never_leaves_its_bound():
     cfg = networks.NetConfig()
     params = networks.init_params(jax.random.PRNGKey(0), cfg)["actor"]
@@ -70,6 +71,7 @@ def test_mean_slope_scales_the_bounded_mean_at_zero_only():
     assert np.all(np.abs(np.asarray(sat)) <= 10.0) and np.max(np.abs(np.asarray(sat))) > 9.9
 
 
+@pytest.mark.slow
 def test_a_critic_that_sees_time_can_fit_a_value_that_depends_on_time():
     """critic_time adds tau = t / duration as an input. On a target that depends on t alone (the
     state is the same at every step, as when the pitch sits on the reference), V(s) can at best

@@ -24,6 +24,7 @@ def _flax(p):
     return {(f"Dense_{k[6:]}" if k.startswith("layer_") else k): v for k, v in p.items()}
 
 
+@pytest.mark.slow
 def test_the_one_forward_pass_is_the_flax_module_bit_for_bit():
     """actor_forward over the plain layers = flax's Actor module (which defines the architecture
     and draws the initial weights), batched and one state at a time as the rollout calls it; the
@@ -67,6 +68,7 @@ def test_parameters_are_plain_layers_and_take_traced_initial_scalars():
 
 @pytest.mark.parametrize("cfg", [networks.NetConfig(),
                                  networks.NetConfig(hidden=(32, 16), obs_scale=(1.0, 2.0, 0.5, 3.0), mean_slope=3.0)])
+@pytest.mark.slow
 def test_replay_gradient_is_the_recomputed_gradient(x64, cfg):
     """In float64: the gradient through the recorded activations equals jax.grad of the Flax actor
     (to 1e-13), for every layer and log sigma, including another depth, obs scaling and slope."""
@@ -91,6 +93,7 @@ def test_replay_gradient_is_the_recomputed_gradient(x64, cfg):
     assert not np.allclose(g_stale["layer_0"]["kernel"], g_ref["layer_0"]["kernel"], rtol=1e-3)
 
 
+@pytest.mark.slow
 def test_training_loss_with_the_record_equals_the_recomputed_loss():
     """train.loss_fn on a collected trajectory (with its record) and on the same trajectory without
     it (actor recomputed): the same loss and gradients to float32 rounding."""

@@ -65,6 +65,7 @@ def _free_pendulum(x0, dt, t_end, p):
     return np.concatenate([np.asarray(x0)[None], np.asarray(subs).reshape(-1, 2)])
 
 
+@pytest.mark.slow
 def test_unforced_energy_is_conserved_to_rk4_accuracy(x64):
     p = plant.true_plant()
     x0 = jnp.array([1.0, 0.3])
@@ -89,6 +90,7 @@ def test_small_angle_motion_matches_the_linear_pendulum(x64):
     assert np.max(np.abs(xs[:, 0] - analytic)) < 1e-3 * a0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("substeps", [10, 20])
 def test_scanned_hold_step_is_the_unrolled_one(substeps):
     """The evaluation's recorded interval (a scan over the substeps) integrates the same RK4 steps at

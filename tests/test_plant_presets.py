@@ -59,6 +59,7 @@ def test_fl_stays_inside_the_device_limit_on_aero2_but_not_on_table_1():
     assert res["paper"]["saturation_fraction"].mean() > 0.3
 
 
+@pytest.mark.slow
 def test_evaluate_cli_with_the_preset_and_a_bad_name(tmp_path, capsys):
     out = tmp_path / "ev"
     assert cli.evaluate_main(["--out", str(out), "--runs", "2", "--plant", "aero2", "--controller", "fl", "fl_smc"]) == 0
@@ -70,6 +71,7 @@ def test_evaluate_cli_with_the_preset_and_a_bad_name(tmp_path, capsys):
     assert exc.value.code == 2 and "--plant" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_export_records_the_training_plant_and_deploy_simulates_it(tmp_path):
     cfg = train.TrainConfig(plant="aero2")
     actor = networks.init_params(jax.random.PRNGKey(2), cfg.net)["actor"]

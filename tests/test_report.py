@@ -4,6 +4,8 @@ import json
 import pathlib
 import sys
 
+import pytest
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "experiments"))
 import report  # noqa: E402
@@ -21,6 +23,7 @@ def test_committed_figures_exist():
         assert (ROOT / "experiments" / "results" / f"{name}.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_the_sensitivity_study_runs_end_to_end_on_a_short_budget(tmp_path):
     """experiments/sensitivity.py: the 135-run grid in one program (20 episodes here), the analysis,
     the figure and its REPORT section; the committed REPORT.md is not touched (--results elsewhere)."""

@@ -4,6 +4,7 @@ traced so a grid sweeps it in one program."""
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from aerojax import plant, sweep, train
 
@@ -18,6 +19,7 @@ def _plant_of_episode(cfg, h, n):
     return plant.perturbed_plant(jax.random.fold_in(k_x0, 2), h, plant.true_plant())
 
 
+@pytest.mark.slow
 def test_each_episode_draws_its_plant_and_the_zero_spread_is_the_plain_program():
     init = sweep.init_states(CFG, [{"algo": "baseline", "lr": 1e-3, "seed": 0}], 1)[0]
     actor = jax.tree.map(lambda x: jnp.asarray(x)[0], init.params["actor"])
@@ -37,6 +39,7 @@ def test_each_episode_draws_its_plant_and_the_zero_spread_is_the_plain_program()
     np.testing.assert_allclose(zero.obs, plain.obs, rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_a_grid_over_the_spread_trains_in_one_program():
     runs = sweep.grid(["baseline"], [1e-3], 1, settings=[{"param_spread": 0.0}, {"param_spread": 0.2}])
     _, prog, summ = sweep.run(CFG, runs, devices=2, host=QUIET)

@@ -8,6 +8,7 @@ from aerojax import env, evaluate, rollout
 from aerojax import reference as ref_mod
 
 
+@pytest.mark.slow
 def test_reference_derivatives_are_analytic():
     ref = ref_mod.Reference(amplitude=0.7, omega=0.9)
     t = jnp.linspace(0.0, 20.0, 7)
@@ -52,6 +53,7 @@ def test_episode_has_600_steps_and_records_substeps():
     np.testing.assert_allclose(tr.obs[1:, :2], tr.substates[:-1, -1], rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_vmapped_episodes_equal_episodes_one_by_one():
     spec = env.EpisodeSpec(duration=20.0)
     scn = env.paper_params(timing=spec)
@@ -70,6 +72,7 @@ def test_vmapped_episodes_equal_episodes_one_by_one():
         np.testing.assert_allclose(batched.voltage[i], one.voltage, rtol=1e-6, atol=1e-5)
 
 
+@pytest.mark.slow
 def test_simulate_compiles_once_for_new_inputs():
     cfg = evaluate.EvalConfig(runs=7)  # a batch size no other test uses
     scn = env.paper_params()

@@ -16,6 +16,7 @@ def _fl_episode(params, x0=(0.9, 0.0)):
     return jax.jit(lambda s: rollout.episode(params, s, lambda obs, xi: 0.0 * xi, jnp.zeros(params.timing.steps)))(state0)
 
 
+@pytest.mark.slow
 def test_the_limit_bounds_the_voltage_and_only_binds_where_the_law_asks_for_more():
     free = _fl_episode(env.paper_params())
     assert float(jnp.max(jnp.abs(free.voltage))) > 24.0  # FL with the paper's model asks for ~41 V at first
@@ -56,6 +57,7 @@ def test_training_config_carries_the_limit():
     assert train.env_params(cfg).v_max == 18.0 and train.env_params(train.TrainConfig()).v_max is None
 
 
+@pytest.mark.slow
 def test_evaluate_cli_reports_the_time_in_saturation(tmp_path):
     out = tmp_path / "ev"
     assert cli.evaluate_main(["--out", str(out), "--runs", "3", "--v-max", "18"]) == 0

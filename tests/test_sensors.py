@@ -83,6 +83,7 @@ def test_the_controller_acts_on_the_reading_not_the_true_state():
     assert float(obs[0]) == float(new.measured.alpha) and float(obs[1]) == float(new.measured.rate)
 
 
+@pytest.mark.slow
 def test_noise_is_a_function_of_the_episode_key_and_step_only():
     model = sensors.SensorModel(enabled=True, rate_noise=0.1)
     a, _ = _episode(model, key=jax.random.PRNGKey(1))
@@ -106,6 +107,7 @@ def test_off_by_default_and_the_configs_carry_it():
     assert evaluate.sensor_keys(evaluate.EvalConfig()) is None
 
 
+@pytest.mark.slow
 def test_evaluate_and_train_clis_with_the_sensor(tmp_path, capsys):
     out = tmp_path / "ev"
     assert cli.evaluate_main(["--out", str(out), "--runs", "3", "--sensor", "--sensor-rate", "difference",

@@ -23,6 +23,7 @@ def _simulate(params, dists=None, mean_fn=evaluate.zero_compensator, policy=None
     return {k: np.asarray(v) for k, v in out.items()}
 
 
+@pytest.mark.slow
 def test_an_exact_model_without_disturbance_leaves_no_lumped_disturbance():
     """d = (f - f_hat) + (b - b_hat) V + d_ext = 0 exactly, so for FL alone d_tilde = 0 and
     epsilon = 0; the bound epsilon / lam = 0 is then violated (ratio NaN, unbounded; inside_bound
@@ -41,6 +42,7 @@ def test_an_exact_model_without_disturbance_leaves_no_lumped_disturbance():
     assert np.all(tuned["fl_oracle"]["d_lumped"] == 0.0) and np.all(tuned["fl_oracle"]["epsilon"] == 0.0)
 
 
+@pytest.mark.slow
 def test_a_constant_injected_disturbance_is_the_whole_lumped_disturbance():
     """Exact model plus d_ext = 0.5 (A_d = 0.5, w_d = 0): d = 0.5 everywhere (float32 sin/cos),
     d_tilde = d for FL alone, epsilon = 0.5. A constant d_tilde is the case where (18) is tight:
@@ -95,6 +97,7 @@ def test_fl_alone_stays_inside_the_lyapunov_bound_on_the_default_plant():
                                rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_an_estimating_compensator_correlates_with_the_disturbance():
     """The ESO's d_hat tracks d: a correlation near 1 and a smaller d_tilde than FL alone."""
     params = evaluate.env_params(evaluate.EvalConfig())

@@ -65,6 +65,7 @@ def test_a_drop_is_not_an_improvement():
     assert _jax_rule(falling, rule)[0] == 40
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(6))
 def test_agrees_with_the_plain_reference(seed):
     rng = np.random.default_rng(seed)
@@ -90,6 +91,7 @@ def test_relative_and_spread_thresholds_are_scale_free():
     assert stopping.stop_episode(r, absolute) != stopping.stop_episode(10.0 * r, absolute)
 
 
+@pytest.mark.slow
 def test_relative_threshold_by_hand():
     """Relative: an improvement needs W1 >= delta |mean(best)|. The window moves from -100 to -96
     one return at a time, so W1 = 0.4 m after m new returns: with delta 0.03 (W1 >= 3) the first
@@ -113,6 +115,7 @@ def test_the_batched_rule_equals_the_rule_run_by_run():
     assert len(set(got)) > 1  # the rows stop at different episodes
 
 
+@pytest.mark.slow
 def test_the_window_is_kept_sorted_without_sorting():
     """The incrementally maintained window equals sort(ring) after every episode once the ring is
     full, with ties (repeated values) and a signed range."""

@@ -208,6 +208,7 @@ def test_domains_describe_and_check():
     assert dataclasses.is_dataclass(train.TrainConfig)
 
 
+@pytest.mark.slow
 def test_console_scripts_are_the_command_lines():
     """pyproject.toml's scripts name the functions `python -m aerojax.NAME` runs, and every
     pinned version of constraints.txt lies within pyproject.toml's range."""

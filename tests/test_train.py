@@ -23,6 +23,7 @@ def _assert_trees_close(a, b, **kw):
         np.testing.assert_allclose(x, y, **kw)
 
 
+@pytest.mark.slow
 def test_a_sweep_equals_its_runs_trained_one_by_one():
     st, prog, summ = sweep.run(CFG, RUNS, devices=2, host=QUIET)
     for i, r in enumerate(RUNS):
@@ -33,6 +34,7 @@ def test_a_sweep_equals_its_runs_trained_one_by_one():
         assert summ[i]["stop_episode"] == summ1[0]["stop_episode"]
 
 
+@pytest.mark.slow
 def test_chunk_size_does_not_change_results():
     _, a, _ = sweep.run(CFG, RUNS[:2], devices=2, host=QUIET)
     _, b, _ = sweep.run(train.TrainConfig(**{**CFG.__dict__, "chunk": 20}), RUNS[:2], devices=2, host=QUIET)
@@ -53,6 +55,7 @@ def test_runs_that_differ_only_in_learning_rate_differ():
     assert moved[0] > 10 * moved[1] > 0, moved
 
 
+@pytest.mark.slow
 def test_a_stopped_run_is_frozen_while_the_others_go_on():
     program, _ = sweep.chunk_program(CFG, 2)
     state, _ = sweep.init_states(CFG, RUNS, 2)
@@ -68,6 +71,7 @@ def test_a_stopped_run_is_frozen_while_the_others_go_on():
     assert int(after.episode[0]) == 20 and int(after.episode[1]) == 10
 
 
+@pytest.mark.slow
 def test_early_stopping_ends_runs_and_the_program():
     cfg = train.TrainConfig(**{**CFG.__dict__, "episodes": 200, "stop": stopping.StopRule(10, 10, 1e9, "absolute")})
     st, prog, summ = sweep.run(cfg, RUNS, devices=2, host=QUIET)
@@ -104,6 +108,7 @@ def test_baseline_learns_to_cut_the_fl_steady_error():
     assert prog.evals[0, 1, k] < 0.8 * prog.evals[0, 0, k], prog.evals[0, :, k]
 
 
+@pytest.mark.slow
 def test_the_periodic_evaluation_is_the_mean_policy_on_fixed_conditions():
     """Evaluation 0 (before training) equals an independent computation: the deterministic
     policy of the initial parameters on the eval_runs fixed initial states, G_0 discounted in
@@ -138,6 +143,7 @@ def test_the_periodic_evaluation_is_the_mean_policy_on_fixed_conditions():
     assert summ[0]["fl_eval_steady_rmse"] == pytest.approx(float(a.fl[0, 2]))
 
 
+@pytest.mark.slow
 def test_the_stopping_rule_sees_the_return_it_is_told_to():
     """stop_return = "undiscounted": the rule runs on the logged plain sum of rewards (applying it
     afterwards to that column gives the same stop episodes), which is not the discounted G_0."""
@@ -153,6 +159,7 @@ def test_the_stopping_rule_sees_the_return_it_is_told_to():
         assert np.all(full[ok] < g0[ok])  # the plain sum of negative rewards is below G_0 (gamma < 1)
 
 
+@pytest.mark.slow
 def test_the_eval_reading_stops_on_the_periodic_evaluations():
     """stop_return = "eval": the rule sees G_0 of the periodic deterministic evaluations (window
     and patience in evaluations). Each run stops at the evaluation where the rule, applied
@@ -179,6 +186,7 @@ def test_the_eval_reading_stops_on_the_periodic_evaluations():
     assert min(stops) < 100  # the rule fired in this configuration (else the test shows nothing)
 
 
+@pytest.mark.slow
 def test_the_diagnostics_are_the_gradients_before_clipping():
     """Episode 1's logged gradient norms equal those of jax.grad of the loss computed on its own;
     a vanilla REINFORCE run's critic gradient is exactly 0 (its loss weight is 0); |mu| stays
@@ -204,6 +212,7 @@ def test_the_diagnostics_are_the_gradients_before_clipping():
 PLAIN = sweep.HostConfig(progress=False, repack=False)
 
 
+@pytest.mark.slow
 def test_per_algorithm_programs_change_no_result():
     """Repacking with one program per algorithm (REINFORCE without the critic) gives every run the
     same returns, outputs and parameters, bit for bit, as one plain program of the same per-device
@@ -226,6 +235,7 @@ def test_per_algorithm_programs_change_no_result():
                 assert np.all(np.isnan(prog.history[i][:, crit])) and np.all(np.isfinite(ref.history[j][:, crit]))
 
 
+@pytest.mark.slow
 def test_repacking_trains_only_running_runs_and_agrees_with_the_plain_program():
     """Runs that stop early leave the batch: later chunks train only the runs still running in
     smaller bucketed programs. Every run agrees with the plain program (all runs, all chunks) to
@@ -246,3 +256,27 @@ def test_buckets_are_few_and_hold_the_runs():
             assert len(part) <= size <= 2 * 16 and size % 2 == 0 and 2 * size <= 3 * len(part) + 2 * 2
     sizes = {sweep.bucket(n, 2, 16) for n in range(1, 33)}
     assert sizes == {2, 4, 6, 8, 12, 16, 24, 32}
+
+
+@pytest.mark.slow
+def test_one_evaluation_program_serves_every_set_of_running_runs():
+    """The repacking scheduler evaluates in batches of one size whatever runs still train (one
+    compiled evaluation program per training), and a run's evaluation is the same bit for bit
+    whichever runs share its batch."""
+    from aerojax import schedule
+
+    cfg = train.TrainConfig(**{**CFG.__dict__, "eval_every": 10, "eval_runs": 2})
+    runs = sweep.grid(["baseline", "reinforce"], [1e-3, 1e-4, 1e-5], 2)  # 12 runs: 6 per device
+    packed = schedule.Packed(cfg, runs, 2, 16)
+    state = schedule.init_host_state(cfg, runs, 2)
+    state, _ = packed.chunk(state)
+    program = schedule.eval_program(cfg, 2)
+    before = program._cache_size()
+    results = []
+    for active in ([True] * 12, [True, False, False, True] + [False] * 8, [False, False, False, True] + [False] * 8):
+        _, ev = packed.evaluate(state, np.array(active), False)
+        results.append(ev)
+        assert np.isnan(ev[~np.array(active)]).all() and np.isfinite(ev[np.array(active)]).all()
+    assert program._cache_size() - before <= 1  # the first call compiles it (unless cached), the others reuse it
+    np.testing.assert_array_equal(results[1][[0, 3]], results[0][[0, 3]])
+    np.testing.assert_array_equal(results[2][3], results[0][3])

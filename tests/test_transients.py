@@ -15,6 +15,7 @@ def _metrics(e, v=V, steady_after=10.0):
                                                                  steady_after).items()}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tau", [0.5, 1.0, 2.0])
 def test_a_decaying_exponential(tau):
     e0 = 0.8
