@@ -30,7 +30,7 @@ from typing import Callable
 import jax
 import numpy as np
 
-from aerojax import stopping, sweep, train
+from aerojax import atomic, stopping, sweep, train
 
 CANDIDATES = (8, 12, 16, 24, 32)
 """Per-device batch sizes tried (the bucket ladder's, sweep.LADDER); smaller calls were never
@@ -119,9 +119,7 @@ def group_size(cfg: train.TrainConfig, devices: int, path: pathlib.Path | None =
                 "date": time.strftime("%Y-%m-%d")}
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(doc, indent=1))
-        tmp.replace(path)
+        atomic.write_text(path, json.dumps(doc, indent=1))
     except OSError as exc:
         log(f"group cache {path} not written ({exc}); using group {g} for this run")
     return g

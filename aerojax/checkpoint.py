@@ -1,8 +1,9 @@
 """Atomic save/load of pytrees as .npz files, checked against a template on load.
 
-Leaves are stored under their `jax.tree_util.keystr` path. `save_tree` writes to a temporary file
-in the same directory and renames it over the target (os.replace is atomic on POSIX), so a kill
-at any moment leaves either the previous complete file or the new complete file.
+Leaves are stored under their `jax.tree_util.keystr` path. `save_tree` writes through aerojax.atomic
+(a temporary file in the same directory, fsynced, renamed over the target, the directory fsynced),
+so a kill at any moment leaves either the previous complete file or the new complete file, and a
+failing write (a full disk) leaves the previous one and raises atomic.WriteError.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ import zipfile
 
 import jax
 import numpy as np
+
+from aerojax import atomic
 
 
 class CheckpointError(Exception):
@@ -26,13 +29,8 @@ def _flat(tree) -> dict[str, np.ndarray]:
 
 def save_tree(path: str | os.PathLike, tree) -> None:
     """Write `tree`'s leaves to `path` (.npz) atomically."""
-    path = pathlib.Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
+    with atomic.replacing(path) as fh:
         np.savez(fh, **_flat(tree))
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 def load_tree(path: str | os.PathLike, template):

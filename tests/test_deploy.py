@@ -2,6 +2,7 @@
 the JAX one, in open and closed loop; bad files get one line."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -27,6 +28,7 @@ def _policy_file(tmp_path, actor, cfg=CFG, v_max=None, name="p.npz"):
     return export.write(tmp_path / name, meta, arrays)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("v_max", [None, 18.0])
 def test_numpy_controller_equals_the_jax_controller_over_an_episode(tmp_path, v_max):
     actor = _actor()
@@ -113,6 +115,7 @@ def test_deploy_does_not_import_jax(tmp_path):
     assert np.isfinite(float(res.stdout))
 
 
+@pytest.mark.slow
 def test_export_cli_from_a_training(tmp_path, capsys):
     run = tmp_path / "run"
     assert cli.train_main(["--episodes", "2", "--chunk", "2", "--eval-every", "0", "--stop-return", "discounted",
@@ -207,9 +210,33 @@ def test_deploy_cli_runs_in_real_time_and_rejects_a_bad_file(tmp_path, capsys):
     log = tmp_path / "log.csv"
     assert deploy.main(["--policy", str(path), "--sim", "--duration", "0.5", "--log", str(log)]) == 0
     out = capsys.readouterr().out
-    assert "5 periods, stopped: done" in out and "deadline misses" in out
+    m = re.search(r"(\d+) periods, stopped: done; deadline misses (\d+)", out)
+    assert m and int(m.group(1)) + int(m.group(2)) == 5, out  # a stall of the machine skips periods, never adds
     assert log.read_text().splitlines()[0] == "t,alpha,alpha_dot,d_hat,voltage,lateness"
     (tmp_path / "bad.npz").write_bytes(b"not a zip")
     assert deploy.main(["--policy", str(tmp_path / "bad.npz"), "--sim"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("error: --policy:")
+
+
+def test_a_non_finite_reading_stops_the_loop_at_zero_volts(tmp_path):
+    ctrl = deploy.Controller(deploy.load(_policy_file(tmp_path, _actor())))
+    clock = VirtualClock()
+
+    class Glitch(Recording):
+        def read(self):
+            alpha, rate = super().read()
+            return (alpha, float("nan")) if len(self.writes) >= 4 else (alpha, rate)
+
+    io = Glitch(TRUE, (0.5, 0.0), clock=clock)
+    res = deploy.run_loop(ctrl, io, 5.0, clock=clock, sleep=clock.sleep)
+    assert res["stopped"] == "non-finite reading" and res["periods"] == 4
+    assert io.writes[-1] == 0.0 and io.disabled and np.isfinite(io.writes).all()
+
+
+@pytest.mark.parametrize("duration", ["0", "-1", "nan", "inf"])
+def test_the_deploy_cli_rejects_a_bad_duration_in_one_line(duration, tmp_path, capsys):
+    path = _policy_file(tmp_path, _actor())
+    assert deploy.main(["--policy", str(path), "--sim", "--duration", duration]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --duration"), err

@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from aerojax import distributed, launch
+from aerojax import distributed, launch, sweep
 
 PY = [sys.executable, "-m", "aerojax.sweep"]
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -22,11 +22,11 @@ GRID = ["--algos", "baseline", "reinforce", "--lrs", "1e-4", "1e-3", "--seeds", 
         "--checkpoint-every", "50"]
 
 
-def _start(out, i, port, extra=(), n=2):
+def _start(out, i, port, extra=(), n=2, env=None):
     return subprocess.Popen([*PY, *GRID, *extra, "--out", str(out), "--devices", "1", "--coordinator",
                              f"127.0.0.1:{port}", "--num-processes", str(n), "--process-id", str(i),
                              "--coordinator-timeout", "60"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV if env is None else env)
 
 
 def _both(out, extra=(), resume=False):
@@ -61,6 +61,7 @@ def single(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_two_processes_merge_to_the_single_process_result_bit_for_bit(single, tmp_path):
     out = tmp_path / "mp"
     _both(out, ["--episodes", "400"])
@@ -70,6 +71,7 @@ def test_two_processes_merge_to_the_single_process_result_bit_for_bit(single, tm
     assert all((out / f"process-{p}" / distributed.DONE).is_file() for p in range(2))
 
 
+@pytest.mark.slow
 def test_repacked_two_process_sweep_merges_in_grid_order(single, tmp_path):
     """With repacking each algorithm's runs are shared out evenly (process 0: runs 0, 1, 4, 5);
     the merged outputs are in grid order and agree with one process to float32 rounding."""
@@ -91,25 +93,25 @@ def test_repacked_two_process_sweep_merges_in_grid_order(single, tmp_path):
     assert state[[k for k in state.files if k.endswith("reason")][0]].shape == (8,)
 
 
+@pytest.mark.slow
 def test_a_killed_sweep_resumes_to_the_same_result(single, tmp_path):
     out = tmp_path / "killed"
     port = launch.free_port()
-    procs = [_start(out, i, port, ["--episodes", "400"]) for i in range(2)]
-    ckpt = out / "process-1" / "state.npz"
-    deadline = time.monotonic() + 300
-    while not ckpt.exists() and time.monotonic() < deadline and procs[1].poll() is None:
-        time.sleep(0.05)
-    assert ckpt.exists(), procs[1].communicate()[1][-2000:]
-    procs[1].send_signal(signal.SIGKILL)  # process 1 dies mid-run ...
-    procs[0].send_signal(signal.SIGKILL)  # ... and takes process 0 with it (the runtime's heartbeat)
-    for p in procs:
-        p.wait(timeout=60)
+    # process 1 kills itself right after its checkpoint of chunk 3 of 8 ($AEROJAX_TEST_SIGNAL: no polling) ...
+    kill = {**ENV, sweep.TEST_SIGNAL_ENV: "3:SIGKILL"}
+    procs = [_start(out, i, port, ["--episodes", "400"], env=kill if i == 1 else None) for i in range(2)]
+    assert procs[1].wait(timeout=900) == -signal.SIGKILL, procs[1].communicate()[1][-2000:]
+    procs[0].send_signal(signal.SIGKILL)  # ... and takes process 0 with it (it cannot go on without process 1)
+    procs[0].wait(timeout=60)
+    with np.load(out / "process-1" / "state.npz") as z:
+        assert int(z["['next_chunk']"]) == 3
     assert not (out / "process-1" / distributed.DONE).exists()  # it really was killed before the end
     assert not (out / "runs.json").exists()
     _both(out, resume=True)
     _same(out, single)
 
 
+@pytest.mark.slow
 def test_bad_set_ups_are_one_line_errors_before_any_work(tmp_path):
     def run(args, timeout=120):
         res = subprocess.run([*PY, *args, "--out", str(tmp_path / "x")], capture_output=True, text=True, env=ENV,

@@ -42,7 +42,8 @@ def trained(tmp_path_factory):
     (["--episodes", "0"], "--episodes"), (["--seeds", "-2"], "--seeds"), (["--algo", "ppo"], "--algo"),
     (["--gamma", "1.5"], "--gamma"), (["--gae-beta", "-0.1"], "--gae-beta"),
     (["--window", "0"], "--window"), (["--delta", "-1"], "--delta"), (["--hidden", "64", "x"], "--hidden"),
-    (["--devices", "64"], "--devices"), (["--chunk", "0"], "--chunk"), (["--chunk", "30"], "--eval-every"),
+    (["--devices", str((os.cpu_count() or 1) + 1)], "--devices"),  # one more than this machine has
+    (["--chunk", "0"], "--chunk"), (["--chunk", "30"], "--eval-every"),
     (["--stop-return", "eval", "--eval-every", "0"], "--eval-every"),
     (["--stop-return", "eval", "--window", "450"], "--window"), (["--stop-return", "best"], "--stop-return"),
 ])
@@ -64,6 +65,7 @@ def test_unwritable_output_directory(capsys, tmp_path):
     assert code == 2 and len(err) == 1 and "--out" in err[0] and "writable" in err[0]
 
 
+@pytest.mark.slow
 def test_resume_errors(capsys, tmp_path, trained):
     code, err = _cli("train", ["--resume", str(tmp_path / "missing")], capsys)
     assert code == 2 and len(err) == 1 and "--resume" in err[0]
@@ -81,6 +83,41 @@ def test_resume_errors(capsys, tmp_path, trained):
     assert code == 2 and len(err) == 1 and "another configuration" in err[0], err
 
 
+def test_resume_of_an_incomplete_or_altered_directory_is_one_line(capsys, tmp_path, trained):
+    nostate = tmp_path / "nostate"  # a valid config.json without its state.npz
+    shutil.copytree(trained, nostate)
+    (nostate / "state.npz").unlink()
+    code, err = _cli("train", ["--resume", str(nostate)], capsys)
+    assert code == 2 and len(err) == 1 and "state.npz: no such checkpoint file" in err[0], err
+    for name, change, says in (("unknown", lambda d: d["train"].update(gama=0.9), "unknown fields ['gama']"),
+                               ("missing", lambda d: d.pop("runs"), "config.json")):
+        d = tmp_path / name
+        shutil.copytree(trained, d)
+        doc = json.loads((d / "config.json").read_text())
+        change(doc)
+        (d / "config.json").write_text(json.dumps(doc))
+        code, err = _cli("train", ["--resume", str(d)], capsys)
+        assert code == 2 and len(err) == 1 and "--resume" in err[0] and says in err[0], err
+
+
+def test_resuming_a_finished_run_trains_nothing_and_changes_no_result(capsys, tmp_path, trained):
+    d = tmp_path / "again"
+    shutil.copytree(trained, d)
+    before = (np.load(d / "returns.npy"), json.loads((d / "runs.json").read_text()), (d / "metrics.csv").read_text())
+    assert cli.train_main(["--resume", str(d), "--no-progress"]) == 0
+    np.testing.assert_array_equal(np.load(d / "returns.npy"), before[0])
+    assert json.loads((d / "runs.json").read_text()) == before[1] and (d / "metrics.csv").read_text() == before[2]
+
+
+def test_launch_rejects_a_bad_process_count_in_one_line(capsys):
+    from aerojax import launch
+
+    for n in ("0", "-3"):
+        assert launch.main(["--processes", n, "--", "--seeds", "1"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--processes" in err[0], err
+
+
 def test_evaluate_errors(capsys, tmp_path, trained):
     code, err = _cli("evaluate", ["--runs", "0", "--out", str(tmp_path)], capsys)
     assert code == 2 and len(err) == 1 and "--runs" in err[0]
@@ -90,6 +127,7 @@ def test_evaluate_errors(capsys, tmp_path, trained):
     assert code == 2 and len(err) == 1 and "out of range" in err[0]
 
 
+@pytest.mark.slow
 def test_errors_come_before_any_compilation_and_without_traceback(tmp_path):
     t0 = time.perf_counter()
     res = subprocess.run([*PY, "aerojax.train", "--lr", "fast", "--out", str(tmp_path)], capture_output=True,
@@ -104,6 +142,7 @@ CFG = train.TrainConfig(episodes=30, chunk=10, spec=SPEC, stop_return="discounte
                         stop=stopping.StopRule(10, 10, 5.0, "absolute"))
 
 
+@pytest.mark.slow
 def test_a_diverging_run_is_frozen_and_leaves_the_others_bit_identical():
     bad = [{"algo": "baseline", "lr": 1e-3, "seed": 0}, {"algo": "baseline", "lr": 1e4, "seed": 1},
            {"algo": "reinforce", "lr": 1e-4, "seed": 2}]
@@ -128,6 +167,7 @@ def test_a_diverging_run_is_frozen_and_leaves_the_others_bit_identical():
             np.testing.assert_array_equal(np.asarray(x)[i], np.asarray(y)[i])
 
 
+@pytest.mark.slow
 def test_a_pitch_beyond_its_bound_counts_as_divergence():
     cfg = train.TrainConfig(**{**CFG.__dict__, "alpha_limit": 0.3})  # alpha(0) >= pi/6 > 0.3
     _, prog, summ = sweep.run(cfg, sweep.grid(["baseline"], [1e-4], 2), devices=2, host=QUIET)
@@ -139,9 +179,9 @@ TRAIN = ["--lr", "1e-4", "3e-4", "--episodes", "400", "--window", "100", "--pati
 # the default eval reading: the 3e-4 run stops at episode 300 on its evaluations, the other trains 400
 
 
-def _train_proc(out, extra=()):
+def _train_proc(out, extra=(), env=None):
     return subprocess.Popen([*PY, "aerojax.train", *TRAIN, "--out", str(out), *extra], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=ENV)
+                            stderr=subprocess.PIPE, text=True, env=ENV if env is None else env)
 
 
 def _outputs(d):
@@ -151,21 +191,6 @@ def _outputs(d):
         evals = {k: h[k] for k in h.files if k.startswith(("eval_", "fl_eval_"))}
     return (np.load(d / "returns.npy"), params, json.loads((d / "runs.json").read_text()),
             (d / "metrics.csv").read_text(), evals, (d / "eval.csv").read_text())
-
-
-def _wait_for_checkpoint(proc, d, chunks=3, timeout=240):
-    t0 = time.time()
-    while time.time() - t0 < timeout:
-        if (d / "state.npz").exists():
-            try:
-                with np.load(d / "state.npz") as z:
-                    if int(z["['next_chunk']"]) >= chunks:
-                        return
-            except Exception:
-                pass
-        assert proc.poll() is None, proc.communicate()
-        time.sleep(0.05)
-    raise AssertionError("no checkpoint appeared")
 
 
 @pytest.fixture(scope="module")
@@ -189,19 +214,20 @@ def test_same_configuration_same_results_in_another_process(reference_run, tmp_p
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT, signal.SIGTERM])
 def test_interrupted_and_resumed_equals_uninterrupted(sig, reference_run, tmp_path):
-    proc = _train_proc(tmp_path)
-    _wait_for_checkpoint(proc, tmp_path)
-    proc.send_signal(sig)
-    code = proc.wait(timeout=120)
+    """Killed (SIGKILL) or interrupted (SIGINT, SIGTERM) right after chunk 15 of 40 by the training
+    itself ($AEROJAX_TEST_SIGNAL: no polling, so no race with a fast or a loaded machine), then
+    resumed: every output equals the uninterrupted run's."""
+    proc = _train_proc(tmp_path, env={**ENV, sweep.TEST_SIGNAL_ENV: f"15:{signal.Signals(sig).name}"})
+    code = proc.wait(timeout=900)
     _, err = proc.communicate()
     if sig in (signal.SIGINT, signal.SIGTERM):  # saved, conventional status 128 + signal (130, 143)
         assert code == 128 + sig and "Traceback" not in err and "--resume" in err, err
     else:
         assert code == -signal.SIGKILL
     with np.load(tmp_path / "state.npz") as z:
-        assert 0 < int(z["['next_chunk']"]) < 40  # it really stopped in the middle
+        assert int(z["['next_chunk']"]) == 15  # stopped where it was told, in the middle of the 40 chunks
     res = subprocess.run([*PY, "aerojax.train", "--resume", str(tmp_path), "--no-progress"], capture_output=True,
-                         text=True, env=ENV)
+                         text=True, env=ENV, timeout=900)
     assert res.returncode == 0, res.stderr
     ref, got = _outputs(reference_run), _outputs(tmp_path)
     np.testing.assert_array_equal(ref[0], got[0])
@@ -232,6 +258,16 @@ def test_the_guard_saves_on_sigterm_and_sighup_and_restores_the_handlers():
     assert sweep.exit_status(KeyboardInterrupt()) == 130
 
 
+def test_the_test_signal_hook_is_parsed_and_checked():
+    assert sweep.SelfSignal.from_env(None) is None and sweep.SelfSignal.from_env("") is None
+    hook = sweep.SelfSignal.from_env("15:SIGTERM")
+    assert (hook.at, hook.signum) == (15, signal.SIGTERM)
+    for bad in ("0:SIGTERM", "x:SIGTERM", "3:SIGNOPE", "3", ":SIGKILL"):
+        with pytest.raises(ValueError, match="AEROJAX_TEST_SIGNAL"):
+            sweep.SelfSignal.from_env(bad)
+
+
+@pytest.mark.slow
 def test_one_writer_per_run_directory(tmp_path, capsys):
     """A second training into a directory another process is writing refuses in one line naming
     that process; the lock dies with its holder (kill -9 leaves nothing to clean)."""

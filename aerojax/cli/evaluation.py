@@ -6,7 +6,7 @@ from __future__ import annotations
 import pathlib
 import sys
 
-from aerojax import checkpoint, compensators, configio, evaluate, export, fields, rundir
+from aerojax import atomic, checkpoint, compensators, configio, evaluate, export, fields, rundir
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests, setup_jax,
                                value_type, with_default, writable_dir)
 
@@ -52,7 +52,11 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     print("environment: " + ", ".join(_source_text(k, v) for k, v in ev.environment.items()
                                        if not k.startswith("sensor.") or ev.params.sensor is not None), file=sys.stderr)
     params = ev.params
-    doc = evaluate.write_outputs(args.out, ev.results, cfg, extra)
+    try:
+        doc = evaluate.write_outputs(args.out, ev.results, cfg, extra)
+    except atomic.WriteError as err:  # a full disk: the files written before stay complete
+        print(f"error: {err}", file=sys.stderr)
+        raise SystemExit(1)
     for name in ev.results:
         m = doc[name]
         print(f"{name:6s} rmse {m['rmse']:.4f} rad  rmse_steady {m['rmse_steady']:.4f} rad  "

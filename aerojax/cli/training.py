@@ -12,7 +12,7 @@ import os
 import pathlib
 import sys
 
-from aerojax import configio, distributed, fields, grid, processes, programs, rundir, run, session, sweep, train
+from aerojax import atomic, configio, distributed, fields, grid, processes, programs, rundir, run, session, sweep, train
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests, flag_error,
                                grouped, setup_jax, value_type, with_default, writable_dir)
 
@@ -178,6 +178,9 @@ def _train(cfg, runs, out: pathlib.Path, resume: bool, host: sweep.HostConfig, l
                                   label=label)
     except ValueError as err:
         die(flag_error(err))
+    except atomic.WriteError as err:  # a full disk: the last checkpoint is intact
+        print(f"error: {err}", file=sys.stderr)
+        raise SystemExit(1)
     except KeyboardInterrupt:
         print(f"[{label}] interrupted: state saved; continue with --resume {out}", file=sys.stderr)
         raise

@@ -43,7 +43,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aerojax import baselines, compensators
+from aerojax import atomic, baselines, compensators
 from aerojax import disturbance as dist_mod
 from aerojax import env, fields, metrics, networks, plots, rundir, rollout, run, sensors, stability, transients
 from aerojax import reference as ref_mod
@@ -286,13 +286,13 @@ def write_outputs(out_dir, results, cfg: EvalConfig, extra: dict | None = None) 
     doc = metrics_json(results, cfg)
     if extra:
         doc["config"].update(extra)
-    (out / "metrics.json").write_text(json.dumps(doc, indent=2))
+    atomic.write_text(out / "metrics.json", json.dumps(doc, indent=2))
     first = next(iter(results.values()))
     arrays = {"time": first["time"], "time_control": first["time_control"]}
     for name, r in results.items():
         for k in TRACES:
             arrays[f"{name}/{k}"] = r[k]
-    np.savez_compressed(out / "trajectories.npz", **arrays)
+    atomic.save_npz(out / "trajectories.npz", compressed=True, **arrays)
     title = "with injected disturbance" if cfg.disturbance else "random initial conditions"
     plots.response(results, out / "response.png", title=f"{cfg.runs} runs, {title}")
     return doc

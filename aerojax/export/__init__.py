@@ -12,12 +12,11 @@ atomically (temporary file, then rename).
 from __future__ import annotations
 
 import json
-import os
 import pathlib
 
 import numpy as np
 
-from aerojax import __version__, deploy, env, evaluate, networks, reference, rundir, run
+from aerojax import __version__, atomic, deploy, env, evaluate, networks, reference, rundir, run
 
 UNITS = {"alpha": "rad", "alpha_dot": "rad/s", "t": "s", "voltage": "V", "d_hat": "rad/s^2",
          "I_p": "kg m^2", "M_b": "kg", "D_m": "m", "K_v": "N/V", "D_t": "m", "g": "m/s^2", "lam": "1/s",
@@ -52,9 +51,7 @@ def write(path, meta: dict, arrays: dict) -> pathlib.Path:
     """Write the policy file atomically; returns its path."""
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.npz")
-    np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays)
-    os.replace(tmp, path)
+    atomic.save_npz(path, meta=np.array(json.dumps(meta)), **arrays)
     return path
 
 

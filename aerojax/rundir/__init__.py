@@ -34,7 +34,7 @@ import time
 import jax
 import numpy as np
 
-from aerojax import checkpoint, configio, networks, plots, train
+from aerojax import atomic, checkpoint, configio, networks, plots, train
 from aerojax.rundir import lock  # noqa: F401 (rundir.lock.held: one writer per run directory)
 from aerojax.rundir.tables import (CSV_COLUMNS, EVAL_COLUMNS, SUMMARY_COLUMNS, append_metrics_csv,  # noqa: F401
                                    rank_rows, read_eval_csv, read_metrics_csv, rewrite_metrics_csv, settings_table,
@@ -51,7 +51,7 @@ def write_config(out: pathlib.Path, cfg: train.TrainConfig, runs: list[dict], de
         doc["padded"] = padded
     if processes is not None:
         doc["processes"] = processes
-    (out / "config.json").write_text(json.dumps(doc, indent=2))
+    atomic.write_text(out / "config.json", json.dumps(doc, indent=2))
 
 
 def read_config(out: pathlib.Path) -> tuple[train.TrainConfig, list[dict], int, int]:
@@ -103,9 +103,7 @@ def part_dir(out: pathlib.Path, process: int) -> pathlib.Path:
 
 def mark_done(part: pathlib.Path) -> None:
     """The part has finished training (written after its final outputs)."""
-    tmp = part / (DONE + ".tmp")
-    tmp.write_text(json.dumps({"finished": time.strftime("%Y-%m-%dT%H:%M:%S")}))
-    tmp.replace(part / DONE)
+    atomic.write_text(part / DONE, json.dumps({"finished": time.strftime("%Y-%m-%dT%H:%M:%S")}))
 
 
 def pending(out: pathlib.Path, processes: int) -> list[int]:
@@ -123,7 +121,7 @@ def write_programs(top, programs: list[dict], runs: list) -> None:
     top = pathlib.Path(top)
     top.mkdir(parents=True, exist_ok=True)
     doc = {"programs": programs, "runs": [r.to_dict() for r in train.run.as_runs(runs)]}
-    (top / STATIC_FILE).write_text(json.dumps(doc, indent=1))
+    atomic.write_text(top / STATIC_FILE, json.dumps(doc, indent=1))
 
 
 def read_programs(top) -> tuple[list[dict], list[dict]]:
@@ -274,16 +272,16 @@ def write_outputs(out: pathlib.Path, runs: list[dict], state: train.TrainState, 
     """returns.npy, history.npz (the per-episode outputs, and `eval_episode` with the periodic
     evaluations and FL alone's, `fl` (runs, len(EVAL_OUTPUTS))), runs.json, eval.csv (with
     evaluations), params.npz and (optionally) returns.png and eval.png; returns the run summaries."""
-    np.save(out / "returns.npy", history[:, :, 0])
+    atomic.save_npy(out / "returns.npy", history[:, :, 0])
     ev = {k: evals[:, :, i] for i, k in enumerate(train.EVAL_OUTPUTS)}
     ev["eval_episode"] = np.asarray(eval_episodes, np.int64)
     if fl is not None:
         ev.update({k: fl[:, i] for i, k in enumerate(fl_keys())})
-    np.savez(out / "history.npz", **{k: history[:, :, i] for i, k in enumerate(train.OUTPUTS)}, **ev)
+    atomic.save_npz(out / "history.npz", **{k: history[:, :, i] for i, k in enumerate(train.OUTPUTS)}, **ev)
     summ = summaries(runs, state, history, evals, fl)
     if eval_episodes:
         write_eval_csv(out, runs, evals, eval_episodes, fl)
-    (out / "runs.json").write_text(json.dumps(summ, indent=2))
+    atomic.write_text(out / "runs.json", json.dumps(summ, indent=2))
     params = jax.tree.map(lambda x: np.asarray(x)[: len(runs)], state.params)
     checkpoint.save_tree(out / "params.npz", params)
     if figure:

@@ -9,7 +9,7 @@ import pathlib
 
 import numpy as np
 
-from aerojax import metrics, train
+from aerojax import atomic, metrics, train
 
 CSV_COLUMNS = ("run", "algo", "lr", "seed", "episode") + train.OUTPUTS
 
@@ -93,13 +93,11 @@ def rewrite_metrics_csv(out: pathlib.Path, runs: list[dict], history: np.ndarray
     appended it (on --resume, so rows written after the last checkpoint by an interrupted process
     are not duplicated and the file is the one an uninterrupted training writes)."""
     path = out / "metrics.csv"
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as fh:
+    with atomic.replacing(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(CSV_COLUMNS)
         for e0 in range(0, episodes, chunk):
             w.writerows(_csv_rows(runs, e0, history[:, e0:min(e0 + chunk, episodes)]))
-    tmp.replace(path)
 
 
 def read_metrics_csv(out: pathlib.Path) -> dict[str, np.ndarray]:
@@ -119,9 +117,8 @@ def write_eval_csv(out: pathlib.Path, runs: list, evals: np.ndarray, eval_episod
     Rewritten after every evaluation, so an interrupted and resumed training leaves the file an
     uninterrupted one writes; rows by evaluation, then run."""
     path = pathlib.Path(out) / "eval.csv"
-    tmp = path.with_name(path.name + ".tmp")
     k = train.EVAL_OUTPUTS.index("eval_steady_rmse")
-    with open(tmp, "w", newline="") as fh:
+    with atomic.replacing(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(EVAL_COLUMNS)
         for j, episode in enumerate(eval_episodes):
@@ -129,7 +126,6 @@ def write_eval_csv(out: pathlib.Path, runs: list, evals: np.ndarray, eval_episod
                 if np.isfinite(evals[i, j]).any():
                     ref = repr(float(fl[i, k])) if fl is not None else "nan"
                     w.writerow([i, r.algo, repr(r.lr), r.seed, episode, *(repr(float(v)) for v in evals[i, j]), ref])
-    tmp.replace(path)
 
 
 def read_eval_csv(out: pathlib.Path) -> dict[str, np.ndarray]:

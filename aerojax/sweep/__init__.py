@@ -9,7 +9,7 @@ comparison.
 
 The host loop (`run`) is three pieces, brax style: `loop` calls the jitted chunk (aerojax.schedule)
 until every run has stopped, with the periodic evaluation (whose stopping decision is made in the
-jitted program, train.eval_decide) when one is due; `InterruptGuard` turns the first Ctrl-C, SIGTERM
+jitted program, train.eval_decide) when one is due; `InterruptGuard` (aerojax/sweep/interrupt.py) turns the first Ctrl-C, SIGTERM
 or SIGHUP into "finish this chunk, save, stop" (a second one aborts); recorders get every chunk's outputs: the
 `Reporter` (progress line, TensorBoard) and, with an output directory, `rundir.Writer` (config.json,
 metrics.csv, checkpoints, the final outputs). The loop knows nothing of files. `python -m aerojax.sweep` is the paper's protocol
@@ -20,9 +20,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import pathlib
-import signal
-import sys
 from typing import Callable
 
 import jax
@@ -34,6 +33,8 @@ from aerojax.schedule import (LADDER, Packed, bucket, calls, chunk_program, eval
                               local, make_mesh, place, shard)
 from aerojax.fields import NONNEG_INT, POSITIVE_INT, param, validated
 from aerojax.progress import Progress
+from aerojax.sweep.interrupt import (SIGNALS, TEST_SIGNAL_ENV, InterruptGuard, Interrupted,  # noqa: F401
+                                     SelfSignal, exit_status)
 
 PAPER_LRS = (1e-3, 1e-4, 1e-5)
 DEFAULT_GROUP = 16
@@ -108,47 +109,6 @@ def _last_finite(x: np.ndarray, n: int) -> np.ndarray:
     """The last n finite values of x, NaN-padded in front to length n."""
     v = x[np.isfinite(x)][-n:]
     return np.concatenate([np.full(n - v.size, np.nan, x.dtype), v])
-
-
-SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
-"""The signals a training saves on: Ctrl-C, and what Slurm, systemd, Kubernetes and `timeout` send first."""
-
-
-class Interrupted(KeyboardInterrupt):
-    """A training stopped by signal `signum` after saving its state (exit status 128 + signum)."""
-
-    def __init__(self, signum: int):
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-def exit_status(exc: BaseException) -> int:
-    """The conventional exit status of an interrupted training: 128 + the signal (130 for Ctrl-C)."""
-    return 128 + getattr(exc, "signum", signal.SIGINT)
-
-
-class InterruptGuard:
-    """Context manager: the first SIGINT, SIGTERM or SIGHUP sets `requested` and `signum` (the loop
-    finishes its chunk, saves and stops); a second one raises KeyboardInterrupt at once. The
-    previous handlers are restored on exit."""
-
-    def __init__(self, label: str):
-        self.label, self.requested, self.signum, self._old = label, False, None, {}
-
-    def _handler(self, signum, frame):
-        if self.requested:
-            raise KeyboardInterrupt
-        self.requested, self.signum = True, signum
-        what = "Ctrl-C" if signum == signal.SIGINT else signal.Signals(signum).name
-        print(f"\n[{self.label}] {what}: saving after this chunk (again to abort without saving)", file=sys.stderr)
-
-    def __enter__(self) -> "InterruptGuard":
-        self._old = {sig: signal.signal(sig, self._handler) for sig in SIGNALS}
-        return self
-
-    def __exit__(self, *exc) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
 
 
 class Reporter:
@@ -348,6 +308,8 @@ def _run(cfg, runs, devices, out, *, resume, host, label, max_chunks, pad_to, pr
     index = layout["parts"][layout["process_id"]] if layout and "process_id" in layout else None
     recorders = [Reporter(cfg, runs, host, label, index=index)] if recorders is None else list(recorders)
     recorders += [writer] if writer is not None else []
+    self_signal = SelfSignal.from_env(os.environ.get(TEST_SIGNAL_ENV))
+    recorders += [self_signal] if self_signal is not None else []  # last: after the checkpoint of its chunk
     for rec in recorders:
         rec.start(state, prog, resume)
     with InterruptGuard(label) as guard:

@@ -1,0 +1,88 @@
+"""Interruption of a training: the signals it saves on (Ctrl-C, SIGTERM, SIGHUP: `InterruptGuard`),
+the exit status it ends with (`exit_status`), and the test hook that interrupts it at a chosen
+chunk ($AEROJAX_TEST_SIGNAL: `SelfSignal`)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+
+
+SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+"""The signals a training saves on: Ctrl-C, and what Slurm, systemd, Kubernetes and `timeout` send first."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A training stopped by signal `signum` after saving its state (exit status 128 + signum)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def exit_status(exc: BaseException) -> int:
+    """The conventional exit status of an interrupted training: 128 + the signal (130 for Ctrl-C)."""
+    return 128 + getattr(exc, "signum", signal.SIGINT)
+
+
+class InterruptGuard:
+    """Context manager: the first SIGINT, SIGTERM or SIGHUP sets `requested` and `signum` (the loop
+    finishes its chunk, saves and stops); a second one raises KeyboardInterrupt at once. The
+    previous handlers are restored on exit."""
+
+    def __init__(self, label: str):
+        self.label, self.requested, self.signum, self._old = label, False, None, {}
+
+    def _handler(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested, self.signum = True, signum
+        what = "Ctrl-C" if signum == signal.SIGINT else signal.Signals(signum).name
+        print(f"\n[{self.label}] {what}: saving after this chunk (again to abort without saving)", file=sys.stderr)
+
+    def __enter__(self) -> "InterruptGuard":
+        self._old = {sig: signal.signal(sig, self._handler) for sig in SIGNALS}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+TEST_SIGNAL_ENV = "AEROJAX_TEST_SIGNAL"
+"""For tests of interruption: "K:NAME" (e.g. "15:SIGKILL") makes a training send itself signal NAME
+right after chunk K's recorders ran (its checkpoint, when one is due, written), so a test kills or
+interrupts it at a chunk of its choosing instead of polling for one."""
+
+
+class SelfSignal:
+    """The recorder of $AEROJAX_TEST_SIGNAL (TEST_SIGNAL_ENV): after chunk `at` (1-based, counted
+    over the whole training) it sends this process `signum`."""
+
+    def __init__(self, at: int, signum: int):
+        self.at, self.signum = at, signum
+
+    @staticmethod
+    def from_env(value: str | None) -> "SelfSignal | None":
+        """The recorder that $AEROJAX_TEST_SIGNAL asks for; None when unset; ValueError when malformed."""
+        if not value:
+            return None
+        chunk, _, name = value.partition(":")
+        if not chunk.isdigit() or int(chunk) < 1 or not hasattr(signal, name):
+            raise ValueError(f"${TEST_SIGNAL_ENV}: got {value!r}; expected CHUNK:SIGNAL, e.g. 15:SIGKILL")
+        return SelfSignal(int(chunk), int(getattr(signal, name)))
+
+    def start(self, state, prog, resume: bool = False) -> None:  # noqa: D102
+        pass
+
+    def chunk(self, e0, outs, state, prog) -> None:
+        """Send the signal after chunk `at`."""
+        if prog.next_chunk == self.at:
+            os.kill(os.getpid(), self.signum)
+
+    def interrupted(self, state, prog) -> None:  # noqa: D102
+        pass
+
+    def finish(self, state, prog) -> None:  # noqa: D102
+        pass
