@@ -62,7 +62,7 @@ def value_text(v):
 def write_summary_csv(out: pathlib.Path, rows: list[dict], extra: tuple[str, ...] = ()) -> None:
     """summary.csv: the settings table (settings_table), best final mean return first; `extra`
     columns first (a grid's static values, value_text)."""
-    with open(pathlib.Path(out) / "summary.csv", "w", newline="") as fh:
+    with atomic.replacing(pathlib.Path(out) / "summary.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow((*extra, *SUMMARY_COLUMNS))
         w.writerows([[value_text(row[c]) for c in (*extra, *SUMMARY_COLUMNS)] for row in rows])
