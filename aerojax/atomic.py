@@ -42,6 +42,12 @@ def _fsync_dir(directory: pathlib.Path) -> None:
         os.close(fd)
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def replacing(path, mode: str = "wb", newline: str | None = None):
     """A file object whose content replaces `path` when the block ends without an error (module
@@ -49,6 +55,7 @@ def replacing(path, mode: str = "wb", newline: str | None = None):
     path = pathlib.Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would make run files private to their writer
         text = "b" not in mode
         with os.fdopen(fd, mode, **({"encoding": "utf-8", "newline": newline} if text else {})) as fh:
             yield fh

@@ -3,6 +3,7 @@ is a one-line error that leaves the previous file intact."""
 
 import errno
 import json
+import os
 
 import numpy as np
 import pytest
@@ -33,6 +34,9 @@ def test_a_write_replaces_the_file_and_leaves_no_temporary(tmp_path):
     atomic.save_npy(tmp_path / "b.npy", np.ones(2))
     assert np.load(tmp_path / "a.npz")["a"].tolist() == [0, 1, 2] and np.load(tmp_path / "b.npy").tolist() == [1, 1]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.npz", "b.npy", "x.json"]
+    mask = os.umask(0)
+    os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~mask  # the permissions of a plain open(), not mkstemp's 0600
 
 
 def test_an_error_inside_the_block_keeps_the_old_file(tmp_path):

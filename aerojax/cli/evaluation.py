@@ -55,8 +55,7 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     try:
         doc = evaluate.write_outputs(args.out, ev.results, cfg, extra)
     except atomic.WriteError as err:  # a full disk: the files written before stay complete
-        print(f"error: {err}", file=sys.stderr)
-        raise SystemExit(1)
+        die(err, status=1)
     for name in ev.results:
         m = doc[name]
         print(f"{name:6s} rmse {m['rmse']:.4f} rad  rmse_steady {m['rmse_steady']:.4f} rad  "

@@ -31,10 +31,11 @@ class UsageError(Exception):
         self.field, self.value, self.allowed = field, value, allowed
 
 
-def die(err: UsageError | str) -> None:
-    """Print one line to stderr and exit with status 2."""
+def die(err: UsageError | str | OSError, status: int = 2) -> None:
+    """Print one line to stderr and exit with `status` (2: a usage error; 1: the machine failed, a
+    full disk)."""
     print(f"error: {err}", file=sys.stderr)
-    raise SystemExit(2)
+    raise SystemExit(status)
 
 
 class Parser(argparse.ArgumentParser):

@@ -179,8 +179,7 @@ def _train(cfg, runs, out: pathlib.Path, resume: bool, host: sweep.HostConfig, l
     except ValueError as err:
         die(flag_error(err))
     except atomic.WriteError as err:  # a full disk: the last checkpoint is intact
-        print(f"error: {err}", file=sys.stderr)
-        raise SystemExit(1)
+        die(err, status=1)
     except KeyboardInterrupt:
         print(f"[{label}] interrupted: state saved; continue with --resume {out}", file=sys.stderr)
         raise
