@@ -7,7 +7,11 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-OUT    ?= runs
+# OUT=DIR: make sweep writes DIR/sweep, make evaluate DIR/evaluate (refused when they hold a run:
+# OVERWRITE=1 replaces it); default: a new runs/sweep/DATE-TIME (runs/evaluate/...) each time, with
+# runs/sweep/latest (runs/evaluate/latest) pointing at the newest
+OUT    ?=
+OVERWRITE ?=
 # SEEDS / RUNS: override the CLI defaults (sweep: 3 seeds, evaluate: 100 runs), e.g. make sweep SEEDS=5
 # PRESET=paper: the paper's stopping rule read literally (every run stops at episode 800, README)
 # REUSE=1: make reproduce keeps finished trainings whose configuration matches (development)
@@ -35,10 +39,10 @@ test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "not slow"
 
 evaluate: $(STAMP)
-	$(PY) -m aerojax.evaluate $(if $(RUNS),--runs $(RUNS)) --out $(OUT)/evaluate
+	$(PY) -m aerojax.evaluate $(if $(RUNS),--runs $(RUNS)) $(if $(OUT),--out $(OUT)/evaluate) $(if $(OVERWRITE),--overwrite)
 
 sweep: $(STAMP)
-	$(PY) -m $(if $(PROCESSES),aerojax.launch --processes $(PROCESSES) --,aerojax.sweep) $(if $(PRESET),--preset $(PRESET)) $(if $(SEEDS),--seeds $(SEEDS)) --out $(OUT)/sweep
+	$(PY) -m $(if $(PROCESSES),aerojax.launch --processes $(PROCESSES) --,aerojax.sweep) $(if $(PRESET),--preset $(PRESET)) $(if $(SEEDS),--seeds $(SEEDS)) $(if $(OUT),--out $(OUT)/sweep) $(if $(OVERWRITE),--overwrite)
 
 reproduce: $(STAMP)
 	$(PY) experiments/reproduce.py $(if $(REUSE),--reuse)

@@ -40,19 +40,20 @@ def runs(algos=("baseline",), lrs=(1e-4,), seeds: int = 1, grid: dict | None = N
 
 
 def train(cfg: TrainConfig, runs_: list[Run], out=None, *, devices: int | None = None,
-          progress: bool = True, log=None) -> list[dict]:
+          progress: bool = True, log=None, overwrite: bool = False) -> list[dict]:
     """Train `runs_` under `cfg` as one sharded program until every run has stopped; with `out`
     the run directory is written there (session.train: validation, the group size, summary.csv),
     without it nothing is written. Returns the run summaries (runs.json records). devices: how
     many of JAX's devices to shard over (default: all, at most one per run); log: where the
-    progress messages go (default: nowhere; the progress line is `progress`)."""
+    progress messages go (default: nowhere; the progress line is `progress`); overwrite: replace
+    a run already in `out` (its files are removed first; without it such a directory is refused)."""
     cfg = cfg if cfg.chunk <= cfg.episodes else dataclasses.replace(cfg, chunk=cfg.episodes)
     n = devices or min(len(jax.devices()), len(runs_))
     host = sweep.HostConfig(progress=progress, devices=n)
     if out is None:
         run.validate(cfg)
         return sweep.run(cfg, runs_, n, None, host=host)[2]
-    return session.train(cfg, runs_, out, host=host, log=log or (lambda line: None))
+    return session.train(cfg, runs_, out, host=host, log=log or (lambda line: None), overwrite=overwrite)
 
 
 def history(out) -> dict[str, np.ndarray]:

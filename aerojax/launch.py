@@ -1,8 +1,9 @@
 """Run a multi-process sweep on this machine: `python -m aerojax.launch --processes N [--port P] -- ARGS`.
 
 Starts N processes of `python -m aerojax.sweep ARGS --coordinator 127.0.0.1:P --num-processes N
---process-id I --devices cores/N` (aerojax.distributed), forwards Ctrl-C to all of them (each saves
-its part; `--resume DIR` through the launcher continues), and exits with the worst status. `make
+--process-id I --devices cores/N` (aerojax.distributed), forwards Ctrl-C, SIGTERM and SIGHUP to
+all of them (each saves its part; `--resume DIR` through the launcher continues), and exits with
+the worst status. Without --out (or --resume) it chooses the new runs/sweep/DATE-TIME for all. `make
 sweep PROCESSES=2` uses it. On a cluster, start one process per node or task instead (README).
 """
 
@@ -14,6 +15,8 @@ import signal
 import socket
 import subprocess
 import sys
+
+from aerojax.rundir import fresh
 
 
 def free_port() -> int:
@@ -42,6 +45,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --processes: got {a.processes}; expected an int >= 1", file=sys.stderr)
         return 2
     args = a.args[1:] if a.args[:1] == ["--"] else a.args
+    if not {"--out", "--resume", "--merge", "--help", "-h", "--print-config"} & set(args):
+        out = fresh.unique("runs/sweep")  # every process writes the same new directory
+        print(f"[launch] output directory {out} (runs/sweep/latest points at the newest)", file=sys.stderr)
+        args = [*args, "--out", str(out)]
     procs = [subprocess.Popen(c) for c in commands(a.processes, a.port or free_port(), args)]
 
     def forward(signum, frame):
@@ -49,11 +56,13 @@ def main(argv: list[str] | None = None) -> int:
             if pr.poll() is None:
                 pr.send_signal(signum)
 
-    old = signal.signal(signal.SIGINT, forward)
+    signals = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)  # each process saves its part (issue 25)
+    old = {s: signal.signal(s, forward) for s in signals}
     try:
         codes = [pr.wait() for pr in procs]
     finally:
-        signal.signal(signal.SIGINT, old)
+        for s, h in old.items():
+            signal.signal(s, h)
     return max(codes, key=lambda c: (c != 0, abs(c)))
 
 

@@ -41,11 +41,13 @@ class Plan:
 
 
 def plan(cfg: run.TrainConfig | None, runs: list[dict] | None, out, pc: distributed.ProcessConfig, *,
-         resume: bool = False, host: sweep.HostConfig = sweep.HostConfig()) -> Plan:
+         resume: bool = False, overwrite: bool = False, host: sweep.HostConfig = sweep.HostConfig()) -> Plan:
     """The part of process pc.process_id of pc.num_processes (pc resolved, distributed.resolve).
     resume: the layout, configuration and runs saved in `out` (cfg and runs not used). New: the
     runs balanced over the processes (host.repack) or in blocks, host.devices (default: the cores)
-    devices per process."""
+    devices per process. A new sweep into a directory that holds a run raises ValueError unless
+    `overwrite`: process 0 then removes the old run's files before the processes meet (the others
+    write nothing before that)."""
     given, out, n_proc = str(out), pathlib.Path(out), pc.num_processes
     if resume:
         cfg, runs, _, every = session.resume_description(given)
@@ -57,6 +59,8 @@ def plan(cfg: run.TrainConfig | None, runs: list[dict] | None, out, pc: distribu
     else:
         run.validate(cfg)
         every, local = host.checkpoint_every, host.devices or (os.cpu_count() or 1)
+        if not overwrite or pc.process_id == 0:
+            rundir.fresh.check(out, overwrite)
     block, block_size = distributed.assignment(len(runs), local, n_proc)
     parts = layout["parts"] if resume else distributed.balanced(runs, n_proc) if host.repack else block
     return Plan(cfg, runs, out, local, parts, block_size if parts == block else None, every, resume, given)

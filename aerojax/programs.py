@@ -41,7 +41,7 @@ def _saved_base(top: pathlib.Path, programs: list[dict], cfg: run.TrainConfig | 
 
 
 def run_programs(cfg: run.TrainConfig | None, runs: list[dict] | None, programs: list[dict] | None, top, *,
-                 resume: bool = False, train_one: TrainOne | None = None,
+                 resume: bool = False, overwrite: bool = False, train_one: TrainOne | None = None,
                  host: sweep.HostConfig = sweep.HostConfig(), label: str = "sweep",
                  log: Callable[[str], None] = session.print_to_stderr) -> list[dict]:
     """Train `runs` once per combination of static values in `programs` (dicts name -> value,
@@ -49,7 +49,9 @@ def run_programs(cfg: run.TrainConfig | None, runs: list[dict] | None, programs:
     rows of every setting of every program ranked together (the static values first), also
     written to top/summary.csv. Every program's configuration is checked (run.validate) before
     the first compilation. resume: continue the grid saved in `top` (cfg, runs and programs are
-    read from it; pass None): each program with a config.json resumes, the others start.
+    read from it; pass None): each program with a config.json resumes, the others start. A new
+    grid into a directory that holds a run raises ValueError unless `overwrite`, which removes the
+    old run's files (every program's) first (rundir.fresh).
 
     train_one(cfg, runs, out_dir, resume) -> summaries trains one program (default session.train
     with host, label and log). Raises ValueError, and KeyboardInterrupt from train_one."""
@@ -64,6 +66,9 @@ def run_programs(cfg: run.TrainConfig | None, runs: list[dict] | None, programs:
     if not resume:
         for c in cfgs:  # every program's values are checked before the first compilation
             run.validate(c)
+        removed = rundir.fresh.check(top, overwrite)
+        if removed:
+            log(f"[{label}] overwrite: removed {removed} file(s) of the earlier run in {top}")
         write_programs(top, programs, runs)
     if train_one is None:
         def train_one(c, r, out, again):  # TensorBoard: one sub-directory per program, as the run directories

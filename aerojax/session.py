@@ -64,14 +64,17 @@ def write_settings(out, cfg: run.TrainConfig, summaries: list[dict]) -> list[dic
 
 
 def train(cfg: run.TrainConfig | None, runs: list[dict] | None, out, *, resume: bool = False,
-          host: sweep.HostConfig = sweep.HostConfig(), label: str = "train",
+          overwrite: bool = False, host: sweep.HostConfig = sweep.HostConfig(), label: str = "train",
           log: Callable[[str], None] = print_to_stderr) -> list[dict]:
     """Train `runs` with `cfg` into the run directory `out`; returns the run summaries (runs.json).
 
     resume: continue the training saved in `out` with its saved configuration, runs, devices and
     checkpoint interval (cfg and runs are not used; pass None). host.devices None: devices_for.
-    Raises ValueError (a bad configuration or checkpoint, before any compilation) and, after
-    saving, KeyboardInterrupt when interrupted by Ctrl-C.
+    A new training into a directory that holds a run raises ValueError `out: got 'DIR'; expected
+    a directory without a run (...)` unless `overwrite`, which removes the old run's files first
+    (rundir.fresh.clear: no stale figure or table survives). Raises ValueError (a bad
+    configuration or checkpoint, before any compilation; another process writing `out`) and,
+    after saving, KeyboardInterrupt when interrupted by Ctrl-C, SIGTERM or SIGHUP.
     """
     given, out = str(out), pathlib.Path(out)
     start = None
@@ -82,6 +85,10 @@ def train(cfg: run.TrainConfig | None, runs: list[dict] | None, out, *, resume: 
     else:
         run.validate(cfg)
         host = dataclasses.replace(host, devices=devices_for(host, runs))
+        rundir.lock.probe(out)  # a second writer: LockedError before anything is removed
+        removed = rundir.fresh.check(out, overwrite)
+        if removed:
+            log(f"[{label}] overwrite: removed {removed} file(s) of the earlier run in {out}")
     devices = host.devices
     if host.group is None and calibrate.needed(runs, devices):
         host = dataclasses.replace(host, group=calibrate.group_size(cfg, devices, log=lambda s: log(f"[{label}] {s}")))

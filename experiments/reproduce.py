@@ -108,7 +108,7 @@ def train_args(name: str, args: list[str], reuse: bool) -> float:
         print(f"[reproduce] reusing {out} (trained in {float(wall.read_text()):.0f} s)", flush=True)
         return float(wall.read_text())
     t0 = time.perf_counter()
-    cmd = [sys.executable, "-m", "aerojax.sweep", *args, "--out", str(out)]
+    cmd = [sys.executable, "-m", "aerojax.sweep", *args, "--out", str(out), "--overwrite"]  # a stale run is replaced
     print(f"[reproduce] {' '.join(cmd[1:])}", flush=True)
     subprocess.run(cmd, check=True, cwd=ROOT)
     elapsed = time.perf_counter() - t0

@@ -60,7 +60,7 @@ def train(out: pathlib.Path, reuse: bool, extra: list[str]) -> float:
             and json.loads(stamp.read_text()) == args:
         print(f"[sensitivity] reusing {out} (trained in {float(wall.read_text()):.0f} s)", flush=True)
         return float(wall.read_text())
-    cmd = [sys.executable, "-m", "aerojax.sweep", *args, "--out", str(out)]
+    cmd = [sys.executable, "-m", "aerojax.sweep", *args, "--out", str(out), "--overwrite"]  # a stale run is replaced
     print(f"[sensitivity] {' '.join(cmd[1:])}", flush=True)
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, cwd=ROOT)

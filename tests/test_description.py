@@ -41,7 +41,7 @@ def test_a_lambda_run_is_evaluated_as_its_exported_controller_is_deployed(tmp_pa
     # lambda = 1.5 is not the paper's 3: FL alone tracks about three times worse with it
     assert doc["fl"]["rmse_steady"] > 2.0 * 0.0600
     # an explicit flag overrides the checkpoint and says so
-    assert cli.evaluate_main(["--checkpoint", str(out), "--runs", "1", *x0, "--lam", "3", "--out", str(ev)]) == 0
+    assert cli.evaluate_main(["--checkpoint", str(out), "--runs", "1", *x0, "--lam", "3", "--out", str(ev), "--overwrite"]) == 0
     assert "lam 3.0 (--lam)" in capsys.readouterr().err
     assert json.loads((ev / "metrics.json").read_text())["fl"]["rmse_steady"] < 0.5 * doc["fl"]["rmse_steady"]
 
@@ -58,7 +58,7 @@ def test_an_aero2_run_is_evaluated_on_aero2_and_the_eso_follows_the_control_peri
     assert doc["config"]["environment"]["plant"]["value"] == "aero2"
     assert doc["config"]["fl_eso"] == {"omega_o": 10.0, "dt": 0.05}  # omega_o = 0.5 / dt of the episode
     assert doc["fl"]["max_abs_voltage"] <= 24.0 + 1e-4  # the AERO 2's amplifier limit, from the preset
-    assert cli.evaluate_main(["--checkpoint", str(out), "--runs", "2", "--out", str(ev), "--plant", "paper"]) == 0
+    assert cli.evaluate_main(["--checkpoint", str(out), "--runs", "2", "--out", str(ev), "--plant", "paper", "--overwrite"]) == 0
     assert "plant paper (--plant)" in capsys.readouterr().err
 
 

@@ -69,6 +69,23 @@ def test_two_processes_merge_to_the_single_process_result_bit_for_bit(single, tm
     layout = json.loads((out / "config.json").read_text())["processes"]
     assert layout == {"num_processes": 2, "local_devices": 1, "parts": [[0, 1, 2, 3], [4, 5, 6, 7]]}
     assert all((out / f"process-{p}" / distributed.DONE).is_file() for p in range(2))
+    # `sweep --merge DIR` on its own: the merged outputs again, from the parts alone
+    merged = ("state.npz", "metrics.csv", "eval.csv", "returns.npy", "history.npz", "runs.json", "params.npz",
+              "returns.png", "eval.png", "summary.csv")
+    for f in merged:
+        (out / f).unlink()
+    res = subprocess.run([*PY, "--merge", str(out)], capture_output=True, text=True, env=ENV, timeout=400)
+    assert res.returncode == 0, res.stderr[-3000:]
+    _same(out, single)
+    assert (out / "summary.csv").is_file()
+    # an unfinished part, and a directory that is no multi-process sweep: one line each, nothing written
+    (out / "process-1" / distributed.DONE).unlink()
+    (out / "runs.json").unlink()
+    for d, what in ((out, "process(es) 1 have not finished"), (single, "multi-process sweep")):
+        res = subprocess.run([*PY, "--merge", str(d)], capture_output=True, text=True, env=ENV, timeout=400)
+        err = [ln for ln in res.stderr.strip().splitlines() if not ln.startswith(("W0000", "I0000"))]
+        assert res.returncode == 2 and len(err) == 1 and "--merge" in err[0] and what in err[0], err
+    assert not (out / "runs.json").exists()
 
 
 @pytest.mark.slow

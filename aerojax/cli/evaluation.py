@@ -4,9 +4,11 @@ is aerojax.evaluate's, aerojax.compensators' and aerojax.export's."""
 from __future__ import annotations
 
 import pathlib
+import signal
 import sys
 
 from aerojax import atomic, checkpoint, compensators, configio, evaluate, export, fields, rundir
+from aerojax.sweep import interrupt
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests, setup_jax,
                                value_type, with_default, writable_dir)
 
@@ -14,7 +16,12 @@ from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from
 def evaluate_main(argv: list[str] | None = None) -> int:
     """`python -m aerojax.evaluate [--checkpoint DIR [--run I]] [--runs N] [--disturbance] ...`."""
     p = Parser(prog="python -m aerojax.evaluate", description=evaluate.__doc__.split("\n\n")[0])
-    p.add_argument("--out", default="runs/evaluate", help=with_default("output directory", "runs/evaluate"))
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output directory; one that holds an evaluation is refused unless --overwrite (default: a "
+                        "new runs/evaluate/DATE-TIME, runs/evaluate/latest pointing at the newest)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the evaluation already in --out (its metrics.json, trajectories.npz and "
+                        "response.png are removed first)")
     p.add_argument("--checkpoint", default=None, help="training output directory: add the learned controller, "
                                                      "in the environment the run was trained in (plant, lambda, "
                                                      "voltage limit, sensors, timing) unless a flag overrides it")
@@ -32,19 +39,31 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     given = explicit_dests(p, argv)
     names = args.controller or (["fl"] + (["fl_rl"] if args.checkpoint is not None else []))
+    cfg = config_from_args(evaluate.EvalConfig, args, "eval")  # its bad values end here, before any directory
     try:
-        writable_dir(args.out)
         if "fl_rl" in names and args.checkpoint is None:
             raise UsageError("--controller", "fl_rl", "fl_rl together with --checkpoint DIR")
-    except UsageError as err:
-        die(err)
-    cfg = config_from_args(evaluate.EvalConfig, args, "eval")
+        if args.out is None:
+            args.out = str(rundir.fresh.unique("runs/evaluate"))
+            print(f"[evaluate] output directory {args.out} (runs/evaluate/latest points at the newest)",
+                  file=sys.stderr)
+        writable_dir(args.out)
+        removed = rundir.fresh.check(args.out, args.overwrite, "--out", rundir.fresh.EVAL_FILES)
+        if removed:
+            print(f"[evaluate] overwrite: removed {removed} file(s) of the earlier evaluation in {args.out}",
+                  file=sys.stderr)
+    except (UsageError, ValueError, OSError) as err:
+        die(err if isinstance(err, ValueError) else UsageError("--out", args.out, f"a writable directory ({err})"))
     setup_jax(devices=1)
     explicit = {pth for pth in evaluate.ENV_PATHS if "eval__" + pth.replace(".", "__") in given}
     try:
-        ev = evaluate.run_evaluation(cfg, names, args.checkpoint, args.run, explicit)
+        with interrupt.RaiseOnSignal():  # Ctrl-C, SIGTERM, SIGHUP: stop at once, nothing written
+            ev = evaluate.run_evaluation(cfg, names, args.checkpoint, args.run, explicit)
     except (checkpoint.CheckpointError, ValueError, KeyError, TypeError) as err:
         die(UsageError("--checkpoint", args.checkpoint, f"a training output directory ({err})"))
+    except KeyboardInterrupt as exc:
+        print(f"[evaluate] {_signal_name(exc)}: stopped before writing anything to {args.out}", file=sys.stderr)
+        return interrupt.exit_status(exc)
     extra = {} if ev.policy is None else {"checkpoint": str(args.checkpoint), "checkpoint_run": ev.policy.info}
     extra.update(ev.designs)
     extra["environment"] = {k: {"value": configio.jsonable(v["value"]), "from": v["from"]}
@@ -53,9 +72,12 @@ def evaluate_main(argv: list[str] | None = None) -> int:
                                        if not k.startswith("sensor.") or ev.params.sensor is not None), file=sys.stderr)
     params = ev.params
     try:
-        doc = evaluate.write_outputs(args.out, ev.results, cfg, extra)
+        with interrupt.InterruptGuard("evaluate") as guard:  # a signal now waits for the files to be complete
+            doc = evaluate.write_outputs(args.out, ev.results, cfg, extra)
     except atomic.WriteError as err:  # a full disk: the files written before stay complete
         die(err, status=1)
+    if guard.requested:
+        return 128 + guard.signum
     for name in ev.results:
         m = doc[name]
         print(f"{name:6s} rmse {m['rmse']:.4f} rad  rmse_steady {m['rmse_steady']:.4f} rad  "
@@ -74,6 +96,11 @@ def evaluate_main(argv: list[str] | None = None) -> int:
               f"{s['corr_d_hat_d']:.3f}  rms d_tilde {s['d_tilde_rms_steady']:.3f} rad/s^2")
     print(f"wrote {args.out}/metrics.json, trajectories.npz, response.png")
     return 0
+
+
+def _signal_name(exc: BaseException) -> str:
+    signum = getattr(exc, "signum", signal.SIGINT)
+    return "Ctrl-C" if signum == signal.SIGINT else signal.Signals(signum).name
 
 
 def _settling_text(m: dict, pct: int) -> str:

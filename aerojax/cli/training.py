@@ -13,6 +13,7 @@ import pathlib
 import sys
 
 from aerojax import atomic, configio, distributed, fields, grid, processes, programs, rundir, run, session, sweep, train
+from aerojax.cli.printing import print_settings, print_summaries
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests, flag_error,
                                grouped, setup_jax, value_type, with_default, writable_dir)
 
@@ -21,11 +22,17 @@ STATIC_FILE = programs.STATIC_FILE
 
 
 def training_parser(prog: str, description: str, default_out: str) -> Parser:
+    # default_out: the parent of the unique default output directories (rundir.fresh.unique)
     """Flags shared by train and sweep: output, resume, first seed, every TrainConfig field and
     every HostConfig field."""
     p = grouped(Parser(prog=prog, description=description, usage="%(prog)s [FLAG ...]"))
     out, tr = p.sections["output"], p.sections["training"]
-    out.add_argument("--out", default=default_out, help=with_default("output directory", default_out))
+    out.add_argument("--out", default=None, metavar="DIR",
+                     help=f"output directory; one that holds a run is refused unless --resume or --overwrite "
+                          f"(default: a new {default_out}/DATE-TIME, {default_out}/latest pointing at the newest)")
+    out.add_argument("--overwrite", action="store_true",
+                     help="replace the run already in --out: its files are removed first (no stale table or "
+                          "figure survives; files of yours stay)")
     out.add_argument("--resume", default=None, metavar="DIR",
                    help="continue the training saved in DIR with its saved configuration (a training flag "
                         "that changes it is refused; --no-progress and --tensorboard apply; to change it, start a "
@@ -74,6 +81,9 @@ def parse_training(p: argparse.ArgumentParser, argv: list[str] | None, runs_of=N
         p.set_defaults(**{"train__" + path.replace(".", "__"): fields.get(base, path)
                           for path, _f in fields.documented(train.TrainConfig)})
     args = p.parse_args(argv)
+    if args.resume is not None and args.overwrite:
+        die(UsageError("--overwrite", "", f"either --resume (continue the run in {args.resume}) or --overwrite "
+                       "(replace the run in --out), not both"))
     if args.resume is not None:
         _refuse_changes(p, argv, args.resume, runs_of)
     if args.print_config:
@@ -127,12 +137,13 @@ def training_config(args: argparse.Namespace) -> train.TrainConfig:
     return dataclasses.replace(cfg, chunk=min(cfg.chunk, cfg.episodes))
 
 
-def check_training(host: sweep.HostConfig, outs=(), cfgs=(), lock: bool = True) -> None:
+def check_training(host: sweep.HostConfig, outs=(), cfgs=(), lock: bool = True, overwrite: bool = False) -> None:
     """The checks argparse cannot do, each ending the program with its one-line error: the
-    devices of this machine, writable output directories that no other training is writing, the
-    checks across fields (run.validate, printed with the flags' names). `lock`: probe the
-    directories' locks (not for a process of a multi-process sweep: its processes check the top
-    directory at once, and each part is locked by the process that trains it)."""
+    devices of this machine, writable output directories that no other training is writing and
+    that hold no run (unless `overwrite`: rundir.fresh), the checks across fields (run.validate,
+    printed with the flags' names). `lock`: probe the directories' locks (not for a process of a
+    multi-process sweep: its processes check the top directory at once, and each part is locked
+    by the process that trains it)."""
     cores = os.cpu_count() or 1
     try:
         if host.devices is not None and host.devices > cores:
@@ -141,9 +152,11 @@ def check_training(host: sweep.HostConfig, outs=(), cfgs=(), lock: bool = True) 
             writable_dir(out)
             if lock:
                 rundir.lock.probe(out)
+            if not overwrite:
+                rundir.fresh.check(out, False, "--out")
         if host.tensorboard is not None:
             writable_dir(host.tensorboard, "--tensorboard")
-    except (UsageError, rundir.lock.LockedError) as err:
+    except (UsageError, ValueError) as err:
         die(err)
     for cfg in cfgs:
         try:
@@ -166,7 +179,25 @@ def _resume_checks(path: str, lock: bool = True) -> tuple[train.TrainConfig, lis
     return cfg, runs, devices, every
 
 
-def _train(cfg, runs, out: pathlib.Path, resume: bool, host: sweep.HostConfig, label: str) -> list[dict]:
+def default_out(args: argparse.Namespace, kind: str, shared: bool = False) -> str:
+    """--out, or (not given) a new unique runs/KIND/DATE-TIME with runs/KIND/latest pointing at it
+    (rundir.fresh.unique), said on stderr; `shared`: several processes write one directory, which
+    they cannot name apart (one line: give --out)."""
+    if args.out is not None:
+        return args.out
+    if shared:
+        die(UsageError("--out", "", "an output directory every process of the multi-process sweep names alike "
+                       "(--out DIR; aerojax.launch chooses one)"))
+    try:
+        out = rundir.fresh.unique(pathlib.Path("runs") / kind)
+    except (OSError, ValueError) as err:
+        die(UsageError("--out", f"runs/{kind}", f"a writable directory for a new run ({err})"))
+    print(f"[{kind}] output directory {out} (runs/{kind}/latest points at the newest)", file=sys.stderr)
+    return str(out)
+
+
+def _train(cfg, runs, out: pathlib.Path, resume: bool, host: sweep.HostConfig, label: str,
+           overwrite: bool = False) -> list[dict]:
     """One training (session.train) with its printing; KeyboardInterrupt after saving."""
     if resume:
         cfg, runs, devices, _ = _resume_checks(str(out))
@@ -175,7 +206,7 @@ def _train(cfg, runs, out: pathlib.Path, resume: bool, host: sweep.HostConfig, l
     setup_jax(devices=max(devices, os.cpu_count() or 1))
     try:
         summaries = session.train(None if resume else cfg, None if resume else runs, out, resume=resume, host=host,
-                                  label=label)
+                                  label=label, overwrite=overwrite)
     except ValueError as err:
         die(flag_error(err))
     except atomic.WriteError as err:  # a full disk: the last checkpoint is intact
@@ -183,10 +214,10 @@ def _train(cfg, runs, out: pathlib.Path, resume: bool, host: sweep.HostConfig, l
     except KeyboardInterrupt:
         print(f"[{label}] interrupted: state saved; continue with --resume {out}", file=sys.stderr)
         raise
-    _print_summaries(summaries)
+    print_summaries(summaries)
     rows = rundir.settings_table(summaries, cfg)
     if len(rows) >= 2:
-        _print_settings(rows)
+        print_settings(rows)
     print(f"wrote {out}/config.json, metrics.csv{', eval.csv' if cfg.eval_every else ''}, returns.npy, history.npz, "
           f"runs.json, params.npz, state.npz, returns.png{', eval.png' if cfg.eval_every else ''}")
     return summaries
@@ -202,11 +233,14 @@ def run_training(args: argparse.Namespace, runs: list[dict], label: str, static:
         die(str(err))
     resume = args.resume is not None
     cfg = None if resume else grid.with_static(training_config(args), static or {})
+    if not resume:
+        check_training(host, (), (cfg,))
+        args.out = default_out(args, label, shared=pc.active)
     if pc.active:
         return run_process(args, cfg, runs, label, host, pc)
-    check_training(host, () if resume else (args.out,), () if resume else (cfg,))
+    check_training(host, () if resume else (args.out,), overwrite=args.overwrite)
     try:
-        _train(cfg, runs, pathlib.Path(args.resume if resume else args.out), resume, host, label)
+        _train(cfg, runs, pathlib.Path(args.resume if resume else args.out), resume, host, label, args.overwrite)
     except KeyboardInterrupt as exc:
         return sweep.exit_status(exc)
     return 0
@@ -221,13 +255,14 @@ def run_process(args: argparse.Namespace, cfg, runs: list[dict], label: str, hos
     if resume:
         _resume_checks(args.resume, lock=False)
     else:
-        check_training(host, (args.out,), (cfg,), lock=False)
+        check_training(host, (args.out,), (cfg,), lock=False, overwrite=args.overwrite)
     try:
-        plan = processes.plan(cfg, runs, args.resume if resume else args.out, pc, resume=resume, host=host)
+        plan = processes.plan(cfg, runs, args.resume if resume else args.out, pc, resume=resume,
+                              overwrite=args.overwrite, host=host)
         setup_jax(devices=plan.local)
         summaries = processes.train_part(plan, pc, host=host, label=label)
         if summaries is not None:
-            _print_summaries(summaries, plan.parts[me])
+            print_summaries(summaries, plan.parts[me])
         merged = processes.gather(plan, pc, label=label)
     except distributed.DistributedError as err:
         die(str(err))
@@ -243,7 +278,7 @@ def run_process(args: argparse.Namespace, cfg, runs: list[dict], label: str, hos
 def _merged(out: pathlib.Path, summaries: list[dict]) -> int:
     rows = rundir.settings_table(summaries, rundir.read_config(out)[0])
     if len(rows) >= 2:
-        _print_settings(rows)
+        print_settings(rows)
     print(f"wrote {out}/ the merged outputs: state.npz, metrics.csv, eval.csv, returns.npy, history.npz, runs.json, "
           f"params.npz, returns.png, eval.png")
     return 0
@@ -265,7 +300,7 @@ def run_programs(args: argparse.Namespace, runs: list[dict] | None, combos: list
     of the static values, one after the other, then every setting ranked together; --resume on
     the top directory continues each in turn."""
     resume = args.resume is not None
-    top = pathlib.Path(args.resume if resume else args.out)
+    top = pathlib.Path(args.resume) if resume else None
     host = config_from_args(sweep.HostConfig, args, "host")
     try:
         if distributed.resolve(config_from_args(distributed.ProcessConfig, args, "proc")).active:
@@ -276,8 +311,9 @@ def run_programs(args: argparse.Namespace, runs: list[dict] | None, combos: list
     cfg = None
     if not resume:  # every program's flags are checked before the first compilation
         cfg = grid.with_static(training_config(args), static or {})
-        check_training(host, [top / grid.program_dir(st) for st in combos] + [top],
-                       [grid.with_static(cfg, st) for st in combos])
+        check_training(host, (), [grid.with_static(cfg, st) for st in combos])
+        top = pathlib.Path(default_out(args, "sweep"))
+        check_training(host, [top / grid.program_dir(st) for st in combos] + [top], overwrite=args.overwrite)
 
     def train_one(c, r, out, again):
         if not again:
@@ -285,40 +321,15 @@ def run_programs(args: argparse.Namespace, runs: list[dict] | None, combos: list
         return _train(c, r, out, again, host, "sweep")
 
     try:
-        rows = programs.run_programs(cfg, runs, combos, args.resume if resume else top, resume=resume,
-                                     train_one=train_one, host=host)
+        rows = programs.run_programs(cfg, runs, combos, top, resume=resume,
+                                     overwrite=args.overwrite, train_one=train_one, host=host)
     except ValueError as err:
         die(flag_error(err))
     except KeyboardInterrupt as exc:
         print(f"[sweep] interrupted: continue the whole grid with --resume {top}", file=sys.stderr)
         return sweep.exit_status(exc)
-    _print_settings(rows, tuple(k for k in rows[0] if k in train.STATIC))
+    print_settings(rows, tuple(k for k in rows[0] if k in train.STATIC))
     return 0
-
-
-def _print_summaries(summaries: list[dict], index=None) -> None:
-    for s in summaries:
-        fr = "n/a" if s["final_mean_return"] is None else f"{s['final_mean_return']:.1f}"
-        i = s["index"] if index is None else index[s["index"]]
-        print(f"run {i:3d} {s['algo']:9s} lr {s['lr']:.0e} seed {s['seed']:3d}: "
-              f"{s['stop_reason']} at {s['episodes']} episodes, final mean return {fr}")
-
-
-def _print_settings(rows: list[dict], static: tuple[str, ...] = ()) -> None:
-    varied = [*static, *(k for k in train.HYPER if len({r[k] for r in rows}) > 1)]
-
-    def cell(v):
-        number = isinstance(v, (int, float)) and not isinstance(v, bool)
-        return f"{v:17.6g}" if number else f"{grid.value_text(v):>17s}"
-
-    print("rank  eval  algo       lr     " + "".join(f"{k:>17s}" for k in varied)
-          + "  seeds  final mean return [95 % CI]        eval steady RMSE (rad) [95 % CI]"
-          + "  (CI: bootstrap over seeds)")
-    for r in rows:
-        print(f"{r['rank']:4d}  {r['eval_rank']:4d}  {r['algo']:9s}  {r['lr']:.0e}"
-              + "".join(cell(r[k]) for k in varied)
-              + f"  {r['seeds']:5d}  {r['final_mean_return']:9.2f} [{r['return_ci95_lo']:9.2f}, {r['return_ci95_hi']:9.2f}]"
-              + f"   {r['final_eval_steady_rmse']:.4f} [{r['eval_ci95_lo']:.4f}, {r['eval_ci95_hi']:.4f}]")
 
 
 def _settings(args: argparse.Namespace) -> list[dict] | None:

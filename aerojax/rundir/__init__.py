@@ -16,6 +16,9 @@
 | process-I/done.json | mark_done / pending | the part has finished |
 | .lock | lock.held (sweep.run) | the OS lock of the one writer (its process id) |
 
+A new training into a directory that holds a run is refused unless asked to overwrite it, which
+removes the old run's files first (rundir.fresh: session.train, the command lines' --overwrite).
+
 The training loop (aerojax.sweep.loop) knows no file: it reports to recorders, and `Writer` is the
 recorder of a run directory. Everything else (the command lines, evaluation, export, the
 experiments) reads a directory through these functions: `read_description` for the run
@@ -36,6 +39,7 @@ import numpy as np
 
 from aerojax import atomic, checkpoint, configio, networks, plots, train
 from aerojax.rundir import lock  # noqa: F401 (rundir.lock.held: one writer per run directory)
+from aerojax.rundir import fresh  # noqa: F401 (rundir.fresh.check: no silent overwrite; unique default directories)
 from aerojax.rundir.tables import (CSV_COLUMNS, EVAL_COLUMNS, SUMMARY_COLUMNS, append_metrics_csv,  # noqa: F401
                                    rank_rows, read_eval_csv, read_metrics_csv, rewrite_metrics_csv, settings_table,
                                    value_text, write_eval_csv, write_summary_csv)

@@ -1,5 +1,5 @@
 """Interruption of a training: the signals it saves on (Ctrl-C, SIGTERM, SIGHUP: `InterruptGuard`),
-the exit status it ends with (`exit_status`), and the test hook that interrupts it at a chosen
+the exit status it ends with (`exit_status`), an evaluation's signals (`RaiseOnSignal`), and the test hook that interrupts it at a chosen
 chunk ($AEROJAX_TEST_SIGNAL: `SelfSignal`)."""
 
 from __future__ import annotations
@@ -42,6 +42,27 @@ class InterruptGuard:
         print(f"\n[{self.label}] {what}: saving after this chunk (again to abort without saving)", file=sys.stderr)
 
     def __enter__(self) -> "InterruptGuard":
+        self._old = {sig: signal.signal(sig, self._handler) for sig in SIGNALS}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+class RaiseOnSignal:
+    """Context manager for work with nothing to save part way (an evaluation): SIGINT, SIGTERM and
+    SIGHUP raise Interrupted(signum) at once, where Python's default would only do so for SIGINT
+    (SIGTERM would end the process without a word). The previous handlers are restored on exit."""
+
+    def __init__(self):
+        self._old = {}
+
+    @staticmethod
+    def _handler(signum, frame):
+        raise Interrupted(signum)
+
+    def __enter__(self) -> "RaiseOnSignal":
         self._old = {sig: signal.signal(sig, self._handler) for sig in SIGNALS}
         return self
 
