@@ -31,12 +31,16 @@ $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m pip install --quiet -c constraints.txt -e '.[dev,gym,gymnax,tensorboard]'
 	@touch $(STAMP)
 
+# TEST_WORKERS: pytest-xdist workers (the tests are compile-bound, one core each; 0 runs them in
+# this process, the order of the files)
+TEST_WORKERS ?= 2
+
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS)
 
 # the edit-test loop: every test not marked slow (training, end-to-end, command-line subprocesses)
 test-fast: $(STAMP)
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -n $(TEST_WORKERS) -m "not slow"
 
 evaluate: $(STAMP)
 	$(PY) -m aerojax.evaluate $(if $(RUNS),--runs $(RUNS)) $(if $(OUT),--out $(OUT)/evaluate) $(if $(OVERWRITE),--overwrite)

@@ -6,7 +6,8 @@ one temporary directory per test run, never the user's ~/.cache/aerojax (a test 
 what real sweeps later read, and a user's cache must not make the tests pass). The directory is
 exported as $AEROJAX_CACHE and $AEROJAX_GROUP_CACHE, so command-line subprocesses share it, and
 the compilation cache is switched on here, before any test, so the suite's timing does not
-depend on which test first calls an entry point (cli.setup_jax). It is removed at the end.
+depend on which test first calls an entry point (cli.setup_jax). It is removed at the end. With
+pytest-xdist (`make test` runs two workers) the workers share the controller's directory.
 
 float64 is switched on only inside tests that ask for the `x64` fixture (numerical-order tests);
 the library itself never changes jax.config.
@@ -21,7 +22,12 @@ import pytest
 
 jax.config.update("jax_num_cpu_devices", 2)
 
-CACHE_ROOT = tempfile.mkdtemp(prefix="aerojax-tests-")
+# one directory per test run: made by the first process (pytest, or pytest-xdist's controller) and
+# inherited by its workers through the environment, so they share the compiled programs
+WORKER = os.environ.get("PYTEST_XDIST_WORKER")
+CACHE_ROOT = os.environ.get("AEROJAX_TEST_CACHE_ROOT") if WORKER else None
+CACHE_ROOT = CACHE_ROOT or tempfile.mkdtemp(prefix="aerojax-tests-")
+os.environ["AEROJAX_TEST_CACHE_ROOT"] = CACHE_ROOT
 os.environ["AEROJAX_CACHE"] = os.path.join(CACHE_ROOT, "jax")
 os.environ["AEROJAX_GROUP_CACHE"] = os.path.join(CACHE_ROOT, "group.json")
 jax.config.update("jax_compilation_cache_dir", os.environ["AEROJAX_CACHE"])
@@ -30,8 +36,9 @@ jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
 def pytest_sessionfinish(session, exitstatus):
-    """Remove this run's caches."""
-    shutil.rmtree(CACHE_ROOT, ignore_errors=True)
+    """Remove this run's caches (the process that made them: not an xdist worker)."""
+    if not WORKER:
+        shutil.rmtree(CACHE_ROOT, ignore_errors=True)
 
 
 @pytest.fixture

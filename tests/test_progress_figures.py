@@ -68,3 +68,31 @@ def test_tensorboard_logs_are_named_by_the_run_and_its_place_in_the_grid(tmp_pat
     tblog.RunLogs(tmp_path, runs, index=[7, 12], factory=Fake)  # a part of a multi-process sweep
     assert made == [str(tmp_path / "run007_baseline_lr0.001_seed0_gamma0.99"), str(tmp_path / "run012_reinforce_lr0.0001_seed2")]
     assert tblog.hparams_of(runs[0]) == {"algo": "baseline", "lr": 1e-3, "seed": 0, "gamma": 0.99}
+
+
+def test_checkpoints_redraw_the_figures_at_most_every_figures_every_seconds(tmp_path, monkeypatch):
+    """Against a clock the test controls: the first checkpoint draws, the next ones only once
+    `figures_every` seconds have passed, the end of the training always; every checkpoint saves."""
+    import types
+
+    from aerojax import rundir, train
+
+    drawn, saved, now = [], [], [0.0]
+    monkeypatch.setattr(rundir, "write_figures", lambda out, runs, hist, *a: drawn.append(now[0]))
+    monkeypatch.setattr(rundir, "save_state", lambda out, state, hist, ev, k: saved.append(k))
+    monkeypatch.setattr(rundir, "append_metrics_csv", lambda *a: None)
+    cfg = train.TrainConfig(episodes=100, chunk=10, eval_every=0, stop_return="discounted")
+    runs = [run.Run("baseline", 1e-4, 0)]
+    w = rundir.Writer(tmp_path, cfg, runs, 1, checkpoint_every=10, figures_every=30.0, clock=lambda: now[0])
+    state = types.SimpleNamespace(reason=np.array([train.RUNNING]))
+    for k, t in enumerate([0.0, 10.0, 29.9, 30.0, 45.0, 61.0], start=1):
+        now[0] = t
+        prog = types.SimpleNamespace(next_chunk=k, history=None, evals=np.zeros((1, 0, 1)), fl=None)
+        w.chunk(10 * (k - 1), np.zeros((1, 10, len(train.OUTPUTS))), state, prog)
+    assert saved == [1, 2, 3, 4, 5, 6] and drawn == [0.0, 30.0, 61.0]
+    now[0] = 0.0
+    every = rundir.Writer(tmp_path, cfg, runs, 1, checkpoint_every=10, figures_every=0.0, clock=lambda: now[0])
+    for k in (1, 2):
+        every.chunk(10 * (k - 1), np.zeros((1, 10, len(train.OUTPUTS))), state,
+                    types.SimpleNamespace(next_chunk=k, history=None, evals=np.zeros((1, 0, 1)), fl=None))
+    assert drawn == [0.0, 30.0, 61.0, 0.0, 0.0]

@@ -25,14 +25,15 @@ def test_committed_figures_exist():
 
 @pytest.mark.slow
 def test_the_sensitivity_study_runs_end_to_end_on_a_short_budget(tmp_path):
-    """experiments/sensitivity.py: the 135-run grid in one program (20 episodes here), the analysis,
-    the figure and its REPORT section; the committed REPORT.md is not touched (--results elsewhere)."""
+    """experiments/sensitivity.py: the 135-run grid in one program (20 episodes of 20 s here, the
+    group size given: no calibration run), the analysis, the figure and its REPORT section; the
+    committed REPORT.md is not touched (--results elsewhere)."""
     import sensitivity
 
     before = (ROOT / "experiments" / "REPORT.md").read_text()
     assert sensitivity.main(["--out", str(tmp_path / "runs"), "--results", str(tmp_path / "res"), "--",
                              "--episodes", "20", "--chunk", "20", "--eval-every", "20", "--window", "20",
-                             "--patience", "20", "--no-progress"]) == 0
+                             "--patience", "20", "--no-progress", "--group", "16", "--duration", "20"]) == 0
     assert (ROOT / "experiments" / "REPORT.md").read_text() == before
     doc = json.loads((tmp_path / "res" / "sensitivity.json").read_text())
     assert len(doc["runs"]) == 135 and len(doc["settings"]) == 27

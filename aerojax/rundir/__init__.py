@@ -9,7 +9,7 @@
 | returns.npy, history.npz | Writer.finish (write_outputs) | per-episode outputs (runs, episodes), NaN after a run stopped; history.npz also `eval_episode`, the periodic evaluations `eval_*` (runs, evaluations) and FL alone's `fl_eval_*` (runs,) |
 | runs.json | Writer.finish | one summary per run (`summaries`) |
 | params.npz | Writer.finish | every run's final actor and critic parameters (load_params) |
-| returns.png, eval.png | Writer.finish and every checkpoint | the Fig. 3 analogue; the periodic evaluation's steady RMSE, FL alone as a reference line |
+| returns.png, eval.png | Writer.finish and checkpoints (at most every HostConfig.figures_every s) | the Fig. 3 analogue; the periodic evaluation's steady RMSE, FL alone as a reference line |
 | summary.csv | write_summary_csv | the settings table (settings_table), ranked |
 | programs.json | write_programs | a grid over static values: each program's values and sub-directory |
 | process-I/ | part_dir | process I's own run directory in a multi-process sweep (the same files) |
@@ -204,18 +204,22 @@ class Writer:
     """The recorder of a run directory (aerojax.sweep.run calls it; the loop knows no file):
     config.json at the start (metrics.csv emptied, or on resume rewritten to the checkpoint's
     episodes), metrics.csv after every chunk, eval.csv after every periodic evaluation (and at the
-    start: the untrained policy's), the complete state and the figures so far every
-    `checkpoint_every` episodes (rounded up to whole chunks; 0: only at the end), the state when
-    interrupted, and at the end
-    the state and every output file (write_outputs; `summaries` holds runs.json's records)."""
+    start: the untrained policy's), the complete state every `checkpoint_every` episodes (rounded
+    up to whole chunks; 0: only at the end) and with it the figures so far, when `figures_every`
+    seconds of `clock` have passed since they were last drawn (0: at every checkpoint; drawing
+    both takes 0.3-0.6 s here, more than a chunk of a small training), the state when
+    interrupted, and at the end the state and every output file, figures included (write_outputs;
+    `summaries` holds runs.json's records)."""
 
     def __init__(self, out: pathlib.Path, cfg: train.TrainConfig, runs: list[dict], devices: int,
-                 checkpoint_every: int, padded: int | None = None, processes: dict | None = None):
+                 checkpoint_every: int, padded: int | None = None, processes: dict | None = None,
+                 figures_every: float = 0.0, clock=time.monotonic):
         self.out, self.cfg, self.runs = pathlib.Path(out), cfg, runs
         self.devices, self.every, self.padded, self.processes = devices, checkpoint_every, padded, processes
         self.ckpt_chunks = max(1, math.ceil(checkpoint_every / cfg.chunk)) if checkpoint_every else 0
         self.summaries: list[dict] = []
         self.eval_at = train.eval_episodes(cfg)
+        self.figures_every, self.clock, self.drawn = figures_every, clock, None
 
     def start(self, state, prog, resume: bool = False) -> None:
         """A fresh training: config.json, no metrics.csv; a resumed one: metrics.csv as the
@@ -239,7 +243,10 @@ class Writer:
         running = int((np.asarray(state.reason)[: len(self.runs)] == train.RUNNING).sum())
         if self.ckpt_chunks and prog.next_chunk % self.ckpt_chunks == 0 and running:
             save_state(self.out, state, prog.history, prog.evals, prog.next_chunk)
-            write_figures(self.out, self.runs, prog.history, prog.evals, self.eval_at, prog.fl)
+            now = self.clock()
+            if self.drawn is None or now - self.drawn >= self.figures_every:
+                write_figures(self.out, self.runs, prog.history, prog.evals, self.eval_at, prog.fl)
+                self.drawn = now
 
     def interrupted(self, state, prog) -> None:
         """Save the state (the training continues with --resume)."""

@@ -31,7 +31,7 @@ from aerojax import networks, rundir, run as run_mod, tblog, train
 from aerojax.grid import factorial, grid, sample  # noqa: F401 (the grid's one definition; re-exported)
 from aerojax.schedule import (LADDER, Packed, bucket, calls, chunk_program, eval_program, init_host_state,  # noqa: F401
                               local, make_mesh, place, shard)
-from aerojax.fields import NONNEG_INT, POSITIVE_INT, param, validated
+from aerojax.fields import NONNEG, NONNEG_INT, POSITIVE_INT, param, validated
 from aerojax.progress import Progress
 from aerojax.sweep.interrupt import (SIGNALS, TEST_SIGNAL_ENV, InterruptGuard, Interrupted,  # noqa: F401
                                      SelfSignal, exit_status)
@@ -50,6 +50,9 @@ class HostConfig:
                                       "the number of runs)", POSITIVE_INT)
     checkpoint_every: int = param(1000, "save the full training state every N episodes, rounded up to whole "
                                         "chunks, 0: only at the end (default 1000)", NONNEG_INT)
+    figures_every: float = param(30.0, "redraw returns.png and eval.png at a checkpoint only when S seconds "
+                                       "have passed since they were last drawn, 0: at every checkpoint; the end of "
+                                       "a training always draws them (default 30)", NONNEG, metavar="S")
     progress: bool = param(True, "show the progress line")
     tensorboard: str | None = param(None, "also write TensorBoard event files into DIR, one log directory per run "
                                           "(every per-episode output, the periodic evaluations, FL alone's "
@@ -293,7 +296,8 @@ def _run(cfg, runs, devices, out, *, resume, host, label, max_chunks, pad_to, pr
     """The body of `run`; `out` the (locked) run directory or None."""
     runs = run_mod.as_runs(runs)
     step, evaluator, put = programs(cfg, devices, host, runs, processes)
-    writer = rundir.Writer(out, cfg, runs, devices, host.checkpoint_every, pad_to, layout) if out is not None else None
+    writer = None if out is None else rundir.Writer(out, cfg, runs, devices, host.checkpoint_every, pad_to, layout,
+                                                      figures_every=host.figures_every)
     if resume:
         st, history, evals, next_chunk = start if start is not None else rundir.load_state(out, cfg, runs, devices)
         prog = Progressed(history=history, evals=evals, next_chunk=next_chunk)
