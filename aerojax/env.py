@@ -234,9 +234,8 @@ def step(key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams,
     info: `voltage` V_m,k applied to the plant (V; the law (4) clipped to +-v_max when params.v_max
     is set), `saturated` (the law asked for more than v_max), `eta` eta(t_{k+1}) (rad/s), `t`
     t_{k+1} (s), `d_hat`, `truncated` (time limit), `diverged` (|alpha| > alpha_limit or non-finite)
-    and, with `record_substeps`, `substates`: the plant state after each RK4 step, (substeps, 2)
-    (then the substeps run as a scan, plant.hold_step: equal to the unrolled training program to
-    float32 rounding).
+    and, with `record_substeps`, `substates`: the plant state after each RK4 step, (substeps, 2).
+    The substeps run as a lax.scan (plant.hold_step), in training as in evaluation.
     """
     del key  # deterministic plant; the sensor noise's key is the episode's, in state.measured
     timing = params.timing
@@ -262,7 +261,7 @@ def step(key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams,
 
     substep_reward = params.reward_rate == "substeps"
     x_next, sub = plant.hold_step(true_m, x, state.t, voltage, d_ext, timing.plant_dt, timing.substeps,
-                                  record_substeps or substep_reward, scan=record_substeps)
+                                  record_substeps or substep_reward, scan=True)
     k = state.k + 1
     t_next = time_of(k, timing)
     des_next = ref_mod.desired(state.reference, t_next)

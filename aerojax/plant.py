@@ -195,12 +195,15 @@ def hold_step(
 
     Runs `substeps` RK4 steps of size `dt` (s) from time t (s) on x = (alpha, alpha_dot);
     `d_ext_fn(t)` is the injected disturbance acceleration (rad/s^2). Returns the state at the end
-    of the interval and, with `record`, the states after each substep, shape (substeps, 2). The
-    substeps are a Python loop, unrolled into the caller's scan body (the training's program), or
-    with `scan` a `lax.scan` over them (the evaluation's recorded episodes: unrolled and recorded,
-    XLA's CPU program grows exponentially slower beyond about 17 substeps, 15 s for two 60 s
-    episodes at 20; the same operations at the same times, equal to the unrolled loop to float32
-    rounding).
+    of the interval and, with `record`, the states after each substep, shape (substeps, 2). With
+    `scan` (what env.step uses, in training and evaluation) the substeps are a `lax.scan`; without
+    it a Python loop unrolled into the caller's program: the same operations at the same float32
+    times, equal to the scan to float32 rounding (tests/test_plant.py). The scan is what the
+    programs use because the unrolled loop costs at every compilation: tracing the training's chunk
+    program took 1.2-1.5 s unrolled against 0.3 s scanned (10 substeps), and unrolled and recorded,
+    XLA's CPU program grows exponentially slower beyond about 17 substeps (15 s for two 60 s
+    episodes at 20). The default training's outputs are bit for bit the same either way (measured:
+    both algorithms, 150 episodes, returns, evaluations and parameters).
     """
 
     def fun(tau, y):
