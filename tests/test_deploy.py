@@ -53,6 +53,7 @@ def test_numpy_controller_equals_the_jax_controller_over_an_episode(tmp_path, v_
         assert np.max(np.abs(mine)) == pytest.approx(v_max)
 
 
+@pytest.mark.slow
 def test_the_numpy_mean_is_the_one_forward_pass_for_any_bound_slope_and_scaling(tmp_path):
     """deploy's NumPy mirror of the actor = networks.actor_forward (the forward pass of training,
     the rollout trace and export), with a non-default bound, slope and input scaling."""
@@ -195,6 +196,7 @@ def test_safety_stop_writes_zero_volts(tmp_path):
     assert io.writes[-1] == 0.0 and io.disabled and io.v == 0.0
 
 
+@pytest.mark.slow
 def test_deadline_misses_are_counted_and_skipped(tmp_path):
     ctrl = deploy.Controller(deploy.load(_policy_file(tmp_path, _actor())))
     clock = VirtualClock()

@@ -22,6 +22,7 @@ def test_ci95_uses_student_t():
     assert m == 3.0 and hi - m == pytest.approx(2.776 * np.std([1, 2, 3, 4, 5], ddof=1) / np.sqrt(5), rel=1e-3)
 
 
+@pytest.mark.slow
 def test_cli_writes_metrics_trajectories_and_figure(tmp_path, capsys):
     out = tmp_path / "ev"
     assert cli.evaluate_main(["--out", str(out), "--runs", "4", "--seed", "3", "--alpha0", "0.9"]) == 0
@@ -42,6 +43,7 @@ def test_cli_writes_metrics_trajectories_and_figure(tmp_path, capsys):
     assert (out / "response.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_disturbance_changes_the_response_but_not_the_initial_conditions():
     cfg = evaluate.EvalConfig(runs=3)
     plain = evaluate.evaluate(cfg, {"fl": (evaluate.zero_compensator, None)})["fl"]
@@ -84,6 +86,7 @@ def test_a_huge_number_of_runs_is_not_held_in_memory(tmp_path):
     assert tr["fl/alpha"].shape == (10, 6001)
 
 
+@pytest.mark.slow
 def test_parameter_variations_perturb_the_true_plant_only():
     """--param-spread S: each run's five plant parameters lie within +-S of Table 1, the initial
     conditions are those of the unperturbed evaluation, S = 0 is exactly Table 1, and the spread

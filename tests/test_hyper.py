@@ -216,6 +216,7 @@ def test_every_shape_is_checked_before_anything_trains(capsys, tmp_path):
     assert not (tmp_path / "x" / "window-20" / "config.json").exists()
 
 
+@pytest.mark.slow
 def test_one_value_of_a_shape_is_the_same_as_its_flag(tmp_path):
     assert cli.sweep_main([*SHAPE_FLAGS, "--grid", "hidden=8", "gamma=0.99,0.999", "--out", str(tmp_path / "g")]) == 0
     assert cli.sweep_main([*SHAPE_FLAGS, "--grid", "gamma=0.99,0.999", "--hidden", "8", "--out", str(tmp_path / "f")]) == 0

@@ -138,6 +138,7 @@ def test_default_output_directories_are_new_each_time(tmp_path, capsys, monkeypa
     assert code == 0 and "fl_rl" not in json.loads((first / "metrics.json").read_text())  # FL alone now
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("where", ["evaluating", "writing"])
 def test_an_evaluation_interrupted_by_sigterm_writes_nothing_or_everything(tmp_path, capsys, monkeypatch, where):
     """The signal is sent by the evaluation itself at a point the test chooses (no timing)."""

@@ -83,6 +83,7 @@ def test_resume_errors(capsys, tmp_path, trained):
     assert code == 2 and len(err) == 1 and "another configuration" in err[0], err
 
 
+@pytest.mark.slow
 def test_resume_of_an_incomplete_or_altered_directory_is_one_line(capsys, tmp_path, trained):
     nostate = tmp_path / "nostate"  # a valid config.json without its state.npz
     shutil.copytree(trained, nostate)

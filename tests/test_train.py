@@ -41,6 +41,7 @@ def test_chunk_size_does_not_change_results():
     np.testing.assert_array_equal(a.history, b.history)
 
 
+@pytest.mark.slow
 def test_runs_that_differ_only_in_learning_rate_differ():
     runs = sweep.grid(["baseline"], [1e-3, 1e-5], 1)
     st, prog, _ = sweep.run(CFG, runs, devices=2, host=QUIET)
@@ -80,6 +81,7 @@ def test_early_stopping_ends_runs_and_the_program():
     assert np.all(np.isfinite(prog.history[:, :20, 0])) and np.all(np.isnan(prog.history[:, 20:, 0]))
 
 
+@pytest.mark.slow
 def test_the_chunk_compiles_once():
     program, _ = sweep.chunk_program(CFG, 2)
     state, _ = sweep.init_states(CFG, RUNS, 2)
