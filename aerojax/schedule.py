@@ -18,7 +18,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from aerojax import train
+from aerojax import reuse, train
 
 
 def make_mesh(devices: int) -> Mesh:
@@ -138,6 +138,17 @@ class Packed:
         self.cfg, self.runs, self.devices, self.group, self.processes = cfg, runs, devices, group, processes
         self.by_algo = {a: [i for i, r in enumerate(runs) if r.algo == a] for a in train.ALGOS}
         self.mesh = make_mesh(devices * processes)
+        self._reused: dict[str, reuse.Reused] = {}
+
+    def _program(self, algo: str):
+        """The algorithm's chunk program, exported and reused across processes (aerojax.reuse) in a
+        single-process training with the persistent compilation cache on."""
+        if algo not in self._reused:
+            jitted = chunk_program(self.cfg, self.devices * self.processes, critic=algo == "baseline")[0]
+            on = self.processes == 1 and reuse.reuse_enabled()
+            self._reused[algo] = reuse.Reused(jitted, ("chunk", self.cfg, algo == "baseline", self.devices),
+                                              reuse.default_dir() if on else None)
+        return self._reused[algo]
 
     def _gather(self, state, take: list[int], n: int):
         sub = jax.tree.map(lambda x: x[take], state)
@@ -153,7 +164,7 @@ class Packed:
         """One chunk of every running run: (state, outputs (padded runs, chunk, len(OUTPUTS)))."""
         running = np.asarray(state.reason) == train.RUNNING
         outs = np.full((state.reason.shape[0], self.cfg.chunk, len(train.OUTPUTS)), np.nan, np.float32)
-        work = [(chunk_program(self.cfg, self.devices * self.processes, critic=algo == "baseline")[0], part, size)
+        work = [(self._program(algo), part, size)
                 for algo, members in self.by_algo.items()
                 for part, size in calls([i for i in members if running[i]], self.devices, self.group)]
 
