@@ -26,6 +26,7 @@ import os
 import pathlib
 
 import jax
+import jaxlib
 from jax import export
 
 from aerojax import atomic
@@ -54,8 +55,7 @@ def source_hash() -> str:
 def key_of(key, leaves) -> str:
     """The lookup key: `key` (its repr: frozen dataclasses and tuples), every input leaf's shape,
     dtype and sharding, the versions and the package's source."""
-    parts = [repr(key), jax.__version__, jax.lib.__version__ if hasattr(jax.lib, "__version__") else "",
-             source_hash(), str(len(jax.devices()))]
+    parts = [repr(key), jax.__version__, jaxlib.__version__, source_hash(), str(len(jax.devices()))]
     parts += [f"{tuple(x.shape)}:{x.dtype}:{getattr(x, 'sharding', None)}" for x in leaves]
     return hashlib.sha256("\n".join(parts).encode()).hexdigest()
 
