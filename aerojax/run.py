@@ -25,6 +25,7 @@ from flax import struct
 
 from aerojax import controller as ctl
 from aerojax import env, fields, metrics, networks, plant, sensors, stopping
+from aerojax import sac as sac_mod
 from aerojax import reference as ref_mod
 from aerojax.fields import FRACTION, NONNEG_INT, POSITIVE, POSITIVE_INT, UNIT, one_of, param
 
@@ -77,38 +78,61 @@ class TrainConfig:
                                                       "s (default 10)", POSITIVE)
     net: networks.NetConfig = networks.NetConfig()
     spec: env.EpisodeSpec = env.EpisodeSpec()
+    sac: sac_mod.SacConfig = sac_mod.SacConfig()
 
 
 HYPER_PATHS = {"gamma": "gamma", "gae_beta": "gae_beta", "max_grad_norm": "max_grad_norm", "lam": "lam",
                "reward_time_unit": "reward_time_unit", "delta": "stop.delta", "ref_spread": "ref_spread",
                "alpha_limit": "alpha_limit", "steady_after": "steady_after", "param_spread": "param_spread",
                "mean_bound": "net.mean_bound", "mean_slope": "net.mean_slope", "log_std_init": "net.log_std_init",
-               "value_scale": "net.value_scale", "actor_out_gain": "net.actor_out_gain"}
+               "value_scale": "net.value_scale", "actor_out_gain": "net.actor_out_gain",
+               "sac_gamma": "sac.sac_gamma", "sac_tau": "sac.sac_tau", "sac_target_entropy": "sac.sac_target_entropy"}
 """The scalar hyperparameters a sweep may vary in one program, by name (the config field's own name;
 `delta` is the stopping threshold TrainConfig.stop.delta), and where each lives in TrainConfig:
 gamma, GAE beta, the clip norm, lambda of (4) (1/s), the reward's time unit (s), delta, the
 reference's spread, the divergence bound (rad), the start of the logged steady window (s), the
 spread of the training episodes' plants (robust training), and the
 networks' scalars: the mean bound (rad/s^2), the mean's slope, the initial log sigma, the critic's
-value scale and the gain of the actor's last initial layer. None changes an array shape; what
+value scale and the gain of the actor's last initial layer; SAC's discount, target-averaging
+coefficient and entropy target (aerojax/sac.py). None changes an array shape; what
 does stays static (STATIC)."""
 HYPER = tuple(HYPER_PATHS)
 STATIC = {"hidden": "net.hidden", "duration": "spec.duration", "control_dt": "spec.control_dt",
           "substeps": "spec.substeps", "window": "stop.window", "patience": "stop.patience",
           "critic_time": "net.critic_time", "plant": "plant", "v_max": "v_max", "reward_rate": "reward_rate",
-          "delta_mode": "stop.delta_mode", "reward_eta_unit": "reward_eta_unit"}
+          "delta_mode": "stop.delta_mode", "reward_eta_unit": "reward_eta_unit", "sac_batch": "sac.sac_batch",
+          "sac_buffer": "sac.sac_buffer", "sac_warmup": "sac.sac_warmup", "sac_updates": "sac.sac_updates"}
 """The values a sweep's grid may also vary that stay compile-time constants: they change array
 shapes or loop lengths (the networks' widths and the critic's inputs, the episode's length and
 steps, the stopping rule's buffers) or the program's structure (the plant preset, the voltage
 limit, where the reward is collected, delta's unit). One program per combination (aerojax.grid)."""
 
-ALGOS = {"baseline": 1.0, "reinforce": 0.0}
-"""w_baseline of each algorithm: REINFORCE-with-baseline and vanilla REINFORCE."""
+ALGOS = {"baseline": 1.0, "reinforce": 0.0, "sac": 0.0}
+"""w_baseline of each algorithm: REINFORCE-with-baseline and vanilla REINFORCE; SAC (aerojax/sac.py,
+an off-policy learner with a state of its own) does not use it. SAC runs train in a training of
+their own (`learner`)."""
 
-PRESETS = {"paper": {"stop": stopping.PAPER, "stop_return": "discounted"}}
+LEARNERS = {"baseline": "pg", "reinforce": "pg", "sac": "sac"}
+"""The learner family of each algorithm: the policy-gradient runs share one state layout
+(train.TrainState) and may train together; SAC's state (sac.SacState) is another."""
+
+
+def learner(runs) -> str:
+    """The learner family ("pg" or "sac") of a training's runs (Run objects or dicts); ValueError
+    in one line when they mix SAC with the policy-gradient algorithms."""
+    kinds = {LEARNERS[r.algo] for r in as_runs(runs)}
+    if len(kinds) > 1:
+        raise ValueError("algo: got sac with baseline or reinforce runs; expected SAC runs in a training of their "
+                         "own (the policy-gradient runs in another)")
+    return kinds.pop() if kinds else "pg"
+
+PRESETS = {"paper": {"stop": stopping.PAPER, "stop_return": "discounted"},
+           "sac": {"episodes": 40, "chunk": 5, "eval_every": 5, "ref_every": 1}}
 """Named sets of TrainConfig values (`--preset NAME`). "paper": the stopping rule read literally
 (window 400, patience 400, absolute delta 500 on every training episode's discounted G_0); with
-our reward scale it stops every run at episode 800 (REPORT.md)."""
+our reward scale it stops every run at episode 800 (REPORT.md). "sac": a budget for the off-policy
+learner (`--algo sac`): 40 episodes in chunks of 5, evaluated every 5, a new reference every
+episode (a SAC episode costs some 600 updates, a REINFORCE one a single update)."""
 
 
 def preset(name: str) -> TrainConfig:
@@ -140,6 +164,9 @@ class Hyper:
     log_std_init: Any = None
     value_scale: Any = None
     actor_out_gain: Any = None
+    sac_gamma: Any = None
+    sac_tau: Any = None
+    sac_target_entropy: Any = None
 
     def traced(self) -> tuple[str, ...]:
         """The HYPER names this Hyper carries (the others are the configuration's constants)."""

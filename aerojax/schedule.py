@@ -58,8 +58,8 @@ def eval_program(cfg: train.TrainConfig, devices: int):
 
 
 @functools.lru_cache(maxsize=8)
-def _init_program(cfg: train.TrainConfig):
-    return jax.jit(functools.partial(train.init_state, cfg))
+def _init_program(cfg: train.TrainConfig, learner: str = "pg"):
+    return jax.jit(functools.partial(train.init_state, cfg, learner=learner))
 
 
 def shard(state: train.TrainState, cfg: train.TrainConfig, devices: int, processes: int = 1) -> train.TrainState:
@@ -97,7 +97,7 @@ def init_host_state(cfg: train.TrainConfig, runs: list[dict], devices: int,
     # when a program holds eight or more batched QR decompositions (the orthogonal initialisers).
     # Each run's state is copied into the preallocated batch at once (the device copies of all runs
     # are never alive together: a 1,000-run sweep would hold its state twice).
-    init_one = _init_program(cfg)
+    init_one = _init_program(cfg, train.run.learner(runs))
     state = None
     for i in range(n):
         one = init_one(seeds[i], jax.tree.map(lambda x: x[i], hyper))
@@ -146,7 +146,8 @@ class Packed:
         if algo not in self._reused:
             jitted = chunk_program(self.cfg, self.devices * self.processes, critic=algo == "baseline")[0]
             on = self.processes == 1 and reuse.reuse_enabled()
-            self._reused[algo] = reuse.Reused(jitted, ("chunk", self.cfg, algo == "baseline", self.devices),
+            key = ("chunk", self.cfg, algo == "baseline", self.devices) + (("sac",) if algo == "sac" else ())
+            self._reused[algo] = reuse.Reused(jitted, key,
                                               reuse.default_dir() if on else None)
         return self._reused[algo]
 

@@ -17,7 +17,8 @@ from aerojax.cli.printing import print_settings, print_summaries
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests, flag_error,
                                grouped, setup_jax, value_type, with_default, writable_dir)
 
-ALGO_HELP = "baseline = REINFORCE-with-baseline, reinforce = vanilla REINFORCE"
+ALGO_HELP = ("baseline = REINFORCE-with-baseline, reinforce = vanilla REINFORCE, sac = soft actor-critic "
+             "(aerojax/sac.py; with --preset sac for its budget)")
 STATIC_FILE = programs.STATIC_FILE
 
 
@@ -202,6 +203,10 @@ def _train(cfg, runs, out: pathlib.Path, resume: bool, host: sweep.HostConfig, l
     if resume:
         cfg, runs, devices, _ = _resume_checks(str(out))
     else:
+        try:
+            run.learner(runs)  # SAC runs train apart from the policy-gradient ones
+        except ValueError as err:
+            die(flag_error(err))
         devices = session.devices_for(host, runs)
     setup_jax(devices=max(devices, os.cpu_count() or 1))
     try:

@@ -338,7 +338,7 @@ def checkpoint_policy(train_dir, index: int | None = None) -> Policy:
     if not 0 <= index < len(runs):
         raise ValueError(f"--run {index} is out of range: the checkpoint has runs 0..{len(runs) - 1}")
     own = run.config_of(cfg, runs[index])
-    params = rundir.load_params(d, cfg, len(runs))
+    params = rundir.load_params(d, cfg, len(runs), run.learner(runs))
     actor = jax.tree.map(lambda x: jnp.asarray(x[index]), params["actor"])
     return Policy(learned_mean_fn(own.net), actor, summaries[index], own)
 

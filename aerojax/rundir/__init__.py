@@ -148,7 +148,8 @@ def read_padded(out: pathlib.Path) -> int | None:
 def state_template(cfg: train.TrainConfig, runs: list[dict], devices: int, padded: int | None = None) -> dict:
     """Shapes and dtypes of what `save_state` writes, from tracing alone (no compilation)."""
     seeds, hyper, _ = train.run_specs(runs, padded or train.padded_size(len(runs), devices), cfg)
-    state = jax.eval_shape(jax.vmap(functools.partial(train.init_state, cfg)), seeds, hyper)
+    state = jax.eval_shape(jax.vmap(functools.partial(train.init_state, cfg, learner=train.run.learner(runs))),
+                           seeds, hyper)
     return {"state": state,
             "history": jax.ShapeDtypeStruct((len(runs), cfg.episodes, len(train.OUTPUTS)), np.float32),
             "evals": jax.ShapeDtypeStruct((len(runs), train.n_evals(cfg), len(train.EVAL_OUTPUTS)), np.float32),
@@ -320,9 +321,10 @@ def read_history(out: pathlib.Path) -> dict[str, np.ndarray]:
         return dict(f)
 
 
-def load_params(out: pathlib.Path, cfg: train.TrainConfig, n_runs: int) -> dict:
-    """params.npz: every run's final {'actor', 'critic'} parameters, leading axis n_runs."""
-    one = jax.eval_shape(lambda key: networks.init_params(key, cfg.net), jax.random.PRNGKey(0))
+def load_params(out: pathlib.Path, cfg: train.TrainConfig, n_runs: int, learner: str = "pg") -> dict:
+    """params.npz: every run's final {'actor', 'critic'} parameters, leading axis n_runs (a SAC
+    training's critic: its twin critics, train.init_params)."""
+    one = jax.eval_shape(lambda key: train.init_params(cfg, key, learner), jax.random.PRNGKey(0))
     template = jax.tree.map(lambda x: jax.ShapeDtypeStruct((n_runs,) + x.shape, x.dtype), one)
     return checkpoint.load_tree(pathlib.Path(out) / "params.npz", template)
 

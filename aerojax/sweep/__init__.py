@@ -283,6 +283,7 @@ def run(cfg: train.TrainConfig, runs: list, devices: int, out_dir=None, *, resum
     saving when interrupted by Ctrl-C, SIGTERM or SIGHUP.
     """
     run_mod.validate(cfg)
+    run_mod.learner(runs)  # one learner family per training (ValueError in one line)
     if out_dir is not None:  # one writer per run directory (rundir.lock)
         with rundir.lock.held(out_dir):
             return _run(cfg, runs, devices, pathlib.Path(out_dir), resume=resume, host=host, label=label,

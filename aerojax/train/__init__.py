@@ -36,7 +36,7 @@ import numpy as np
 import optax
 from flax import struct
 
-from aerojax import env, losses, metrics, networks, plant, returns, rollout, run, stopping
+from aerojax import env, losses, metrics, networks, plant, returns, rollout, run, sac, stopping
 from aerojax import reference as ref_mod
 from aerojax.run import ALGOS, HYPER, HYPER_PATHS, PRESETS, STATIC, Hyper, Run, TrainConfig, preset  # noqa: F401
 
@@ -97,17 +97,26 @@ def optimiser(kappa: jax.Array, cfg: TrainConfig, h: Hyper | None = None) -> opt
                        optax.adam(optax.linear_schedule(kappa, 0.0, cfg.episodes)))
 
 
-def init_state(cfg: TrainConfig, seed: jax.Array, hyper: Hyper) -> TrainState:
+def init_state(cfg: TrainConfig, seed: jax.Array, hyper: Hyper, learner: str = "pg") -> TrainState | sac.SacState:
     """Fresh state of one run: networks from PRNGKey(seed) (the initial log sigma and the last
-    layer's gain from the run's scalars), the data key split from it."""
+    layer's gain from the run's scalars), the data key split from it. learner "sac" (static: the
+    runs' run.learner): a SAC run's sac.SacState, the same actor from the same key."""
     k_init, k_data = jax.random.split(jax.random.PRNGKey(seed))
     hyper = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), hyper)
     h = run.resolve(cfg, hyper)
+    common = dict(stop=stopping.init(cfg.stop), stop_eval=stopping.init(eval_rule(cfg)), key=k_data,
+                  reason=jnp.asarray(RUNNING, jnp.int32), hyper=hyper)
+    if learner == "sac":
+        return sac.init_state(cfg, sac.init_params(k_init, cfg.net, h), h, **common)
     params = networks.init_params(k_init, cfg.net, h)
     opt = optimiser(h.kappa, cfg, h)
     return TrainState(params=params, opt_actor=opt.init(params["actor"]), opt_critic=opt.init(params["critic"]),
-                      stop=stopping.init(cfg.stop), stop_eval=stopping.init(eval_rule(cfg)), key=k_data,
-                      reason=jnp.asarray(RUNNING, jnp.int32), hyper=hyper)
+                      **common)
+
+
+def init_params(cfg: TrainConfig, key: jax.Array, learner: str = "pg") -> dict:
+    """One run's {'actor', 'critic'} networks as init_state draws them (the layout of params.npz)."""
+    return sac.init_params(key, cfg.net) if learner == "sac" else networks.init_params(key, cfg.net)
 
 
 def episode_rule(cfg: TrainConfig) -> stopping.StopRule:
@@ -140,24 +149,41 @@ def episode_keys(key: jax.Array, n: jax.Array, ref_every: int) -> tuple[jax.Arra
     return jax.random.fold_in(k_ref, n // ref_every), k_x0, k_noise
 
 
-def collect(cfg: TrainConfig, actor_params, key: jax.Array, n: jax.Array,
-            h: Hyper | None = None) -> rollout.Trajectory:
-    """Roll out episode n of a run with the stochastic policy of Eq. (13); the trajectory keeps the
-    actor's hidden activations of every step (traj.aux) for the update. With a param_spread S
-    (traced by a grid, or a non-zero constant) the episode's true plant is drawn within +-S of the
-    preset from the episode's own key (plant.perturbed_plant); at the constant 0 the program is
-    the plain one (the preset's plant as a constant)."""
-    h = run.resolve(cfg, h)
+def episode_start(cfg: TrainConfig, h: Hyper, key: jax.Array,
+                  n: jax.Array) -> tuple[env.EnvParams, env.EnvState, jax.Array]:
+    """(environment, initial state, exploration noise xi (T,)) of episode n of a run with resolved
+    scalars h. With a param_spread S (traced by a grid, or a non-zero constant) the episode's true
+    plant is drawn within +-S of the preset from the episode's own key (plant.perturbed_plant); at
+    the constant 0 the program is the plain one (the preset's plant as a constant)."""
     k_ref, k_x0, k_noise = episode_keys(key, n, cfg.ref_every)
     params = env.build(cfg, h)
     if not (isinstance(h.param_spread, float) and h.param_spread == 0.0):  # robust training: this episode's plant
         params = params.replace(plant=plant.perturbed_plant(jax.random.fold_in(k_x0, 2), h.param_spread, params.plant))
     ref = ref_mod.sample_reference(k_ref, h.ref_spread)
     state0 = env.init_state(params, env.initial_state(k_x0), ref, sensor_key=jax.random.fold_in(k_x0, 1))
-    xi = jax.random.normal(k_noise, (cfg.spec.steps,))
+    return params, state0, jax.random.normal(k_noise, (cfg.spec.steps,))
+
+
+def collect(cfg: TrainConfig, actor_params, key: jax.Array, n: jax.Array,
+            h: Hyper | None = None) -> rollout.Trajectory:
+    """Roll out episode n of a run (episode_start) with the stochastic policy of Eq. (13); the
+    trajectory keeps the actor's hidden activations of every step (traj.aux) for the update."""
+    h = run.resolve(cfg, h)
+    params, state0, xi = episode_start(cfg, h, key, n)
     return rollout.episode(params, state0,
                            lambda obs, xi_k: networks.d_hat_train_trace(cfg.net, actor_params, obs, xi_k, h), xi,
                            with_aux=True)
+
+
+def sac_update(cfg: TrainConfig, s: sac.SacState) -> tuple[sac.SacState, rollout.Trajectory, jax.Array, jax.Array]:
+    """Episode s.episode of a SAC run, learning at every step (sac.episode): what `update` returns
+    for a REINFORCE run (the same episode start: keys, plant, reference, x0 and noise)."""
+    h = run.resolve(cfg, s.hyper)
+    params, state0, xi = episode_start(cfg, h, s.key, s.episode)
+    k_updates = jax.random.fold_in(episode_keys(s.key, s.episode, cfg.ref_every)[2], 1)  # minibatches, policy samples
+    new, rec, diag = sac.episode(cfg, h, s, params, state0, xi, k_updates)
+    traj = rollout.Trajectory(**rec)
+    return new, traj, returns.discounted_returns(traj.reward, h.gamma)[0], diag
 
 
 def _actor(cfg: TrainConfig, h: Hyper, actor_params, traj: rollout.Trajectory) -> tuple[jax.Array, jax.Array]:
@@ -255,8 +281,9 @@ def summary(cfg: TrainConfig, traj: rollout.Trajectory, g0: jax.Array, s: TrainS
 def train_episode(cfg: TrainConfig, s: TrainState, critic: bool = True) -> tuple[TrainState, jax.Array]:
     """One episode and one update of one run; returns (new state, outputs (len(OUTPUTS),)).
     A run that had already stopped is returned unchanged, with NaN outputs. `critic`: see update.
-    The run's scalars are those of s.hyper (run.resolve)."""
-    updated, traj, g0, diag = update(cfg, s, critic)
+    The run's scalars are those of s.hyper (run.resolve). A SAC run (sac.SacState) learns within
+    the episode (sac_update); the decision and outputs are the same."""
+    updated, traj, g0, diag = sac_update(cfg, s) if isinstance(s, sac.SacState) else update(cfg, s, critic)
     new = decide(cfg, s, updated, traj, g0)
     out = summary(cfg, traj, g0, new, diag)
     frozen = s.reason != RUNNING
