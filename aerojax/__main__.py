@@ -12,6 +12,7 @@ COMMANDS = {
     "evaluate": "evaluate FL, the learned compensator and the classical baselines on the same conditions",
     "export": "export a trained compensator to one portable policy file",
     "deploy": "run an exported controller in real time (NumPy alone) against a simulated AERO",
+    "online": "keep training a SAC run's compensator while it controls in real time",
     "launch": "run a multi-process sweep on this machine",
 }
 """Every command (`python -m aerojax.NAME`) and what it does."""

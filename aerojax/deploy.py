@@ -131,13 +131,15 @@ class Controller:
         rate (rad/s) and the time since the start (s)."""
         return self.law(alpha, alpha_dot, *self.desired(t))
 
-    def law(self, alpha: float, alpha_dot: float, alpha_d: float, alpha_d_dot: float, alpha_d_ddot: float) -> float:
-        """Eq. (4) with d_hat = mu_theta(s), clipped to +-v_max: the law in float64, the network in
-        float32 as trained."""
+    def law(self, alpha: float, alpha_dot: float, alpha_d: float, alpha_d_dot: float, alpha_d_ddot: float,
+            d_hat: float | None = None) -> float:
+        """Eq. (4) with d_hat = mu_theta(s) (or the `d_hat` given, rad/s^2: an online learner's
+        action), clipped to +-v_max: the law in float64, the network in float32 as trained."""
         alpha, alpha_dot, a_d, ad_d = float(alpha), float(alpha_dot), float(alpha_d), float(alpha_d_dot)
         e, e_dot = alpha - a_d, alpha_dot - ad_d
         eta = e_dot + self.lam * e
-        d_hat = float(self.policy.d_hat(np.array([alpha, alpha_dot, a_d, ad_d]))) if self.compensate else 0.0
+        if d_hat is None:
+            d_hat = float(self.policy.d_hat(np.array([alpha, alpha_dot, a_d, ad_d]))) if self.compensate else 0.0
         self.last_d_hat = d_hat
         f_hat = -self.omega0_sq * math.sin(alpha)
         v = (-f_hat - d_hat + float(alpha_d_ddot) - self.lam * e_dot - self.lam * eta) / self.b_hat
@@ -242,7 +244,8 @@ def run_loop(ctrl: Controller, io: PlantIO, duration: float = 60.0, pitch_limit:
     """Run `ctrl` on `io` every control period of the policy for `duration` s of `clock` time.
 
     Each period k: wait for t0 + k dt, read, check the safety limits (|alpha| <= pitch_limit rad and
-    finite readings; else write 0 V and stop), compute and write the voltage, log the row. On any
+    finite readings; else write 0 V and stop), compute and write the voltage, log the row, then
+    (a controller with `after_write`, aerojax.online) let it learn until the next period. On any
     exception 0 V is written and the amplifier disabled before it propagates; at the end too.
     Returns the log (t, alpha, alpha_dot, d_hat, voltage, lateness), the number of deadline misses
     (a period that started more than one period late is skipped and counted), the jitter of the
@@ -277,6 +280,8 @@ def run_loop(ctrl: Controller, io: PlantIO, duration: float = 60.0, pitch_limit:
             v = ctrl.step(alpha, alpha_dot, k * dt)
             io.write(v)
             rows.append((k * dt, alpha, alpha_dot, getattr(ctrl, "last_d_hat", 0.0), v, late))
+            if hasattr(ctrl, "after_write"):  # an online learner's updates, in the rest of the period
+                ctrl.after_write()
             k += 1
     finally:
         io.write(0.0)

@@ -178,3 +178,25 @@ def returns_figure(returns: np.ndarray, runs: list[dict], path, width: int = 100
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return drawn
+
+
+def online_figure(rows: list[dict], fl: float, path) -> None:
+    """Learning online (aerojax.online): steady RMSE (rad, log scale) per episode of the acting
+    (stochastic) policy and of the deterministic mean simulated from alpha(0) = pi/4 (episode 0:
+    the run's compensator before learning online), with FL alone on the same plant."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ep = [r["episode"] for r in rows]
+    ax.plot(ep, [r["deterministic_steady_rmse"] for r in rows], "o-", color="C0", label="deterministic mean (14)")
+    acting = [(r["episode"], r["acting_steady_rmse"]) for r in rows if "acting_steady_rmse" in r]
+    if acting:
+        ax.plot(*zip(*acting), "s--", color="C1", label="acting (stochastic) policy, the episode itself")
+    ax.axhline(fl, color="black", ls=":", lw=1.2, label=f"FL alone (d_hat = 0): {fl:.4f} rad")
+    ax.set_yscale("log")
+    ax.set_xlabel("episode of learning online")
+    ax.set_ylabel("steady RMSE (rad)")
+    ax.set_title("learning online on a plant the run was not trained on", fontsize=9)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

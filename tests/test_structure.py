@@ -125,7 +125,7 @@ def test_python_m_aerojax_lists_the_commands():
     res = subprocess.run([sys.executable, "-m", "aerojax"], capture_output=True, text=True, timeout=60,
                          cwd=ROOT.parent)
     assert res.returncode == 0, res.stderr
-    for cmd in ("train", "sweep", "evaluate", "export", "deploy", "launch"):
+    for cmd in ("train", "sweep", "evaluate", "export", "deploy", "launch", "online"):
         line = next(line for line in res.stdout.splitlines() if line.split()[:1] == [cmd])
         assert f"python -m aerojax.{cmd} --help" in line, line
         assert (ROOT / cmd / "__main__.py").is_file() or (ROOT / f"{cmd}.py").is_file()

@@ -8,12 +8,14 @@ Library modules never import this package.
     flags       the flags derived from the config dataclasses, one-line errors, the JAX set-up
     training    train and sweep (aerojax.session, aerojax.grid, aerojax.programs, aerojax.processes)
     evaluation  evaluate and export (aerojax.evaluate, aerojax.compensators, aerojax.export)
+    online      learning online in the real-time loop (aerojax.online)
 
 Every bad value ends the program before any compilation with exit status 2 and one line on
 stderr: `error: --FLAG: got VALUE; expected WHAT`.
 """
 
 from aerojax.cli.evaluation import evaluate_main, export_main  # noqa: F401
+from aerojax.cli.online import online_main  # noqa: F401
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die,  # noqa: F401
                                explicit_dests, flag_error, setup_jax, value_type, writable_dir)
 from aerojax.cli.training import (ALGO_HELP, STATIC_FILE, check_training, merge_main, parse_training,  # noqa: F401

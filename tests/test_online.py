@@ -1,0 +1,102 @@
+"""Learning online in the real-time loop (aerojax/online.py): the compensator's error falls episode
+after episode on a plant the run was not trained on; the safety envelope stays in force."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from aerojax import cli, deploy, online, run, sweep
+
+pytestmark = pytest.mark.slow  # every test needs a SAC training (about 15 s with its compilation)
+
+
+@pytest.fixture(scope="module")
+def sac_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sac") / "run"
+    cfg = dataclasses.replace(run.preset("sac"), episodes=5)
+    sweep.run(cfg, sweep.grid(["sac"], [3e-4], 1), devices=2, out_dir=out, host=sweep.HostConfig(progress=False))
+    return out
+
+
+def test_the_error_falls_episode_after_episode_on_a_perturbed_plant(sac_dir, tmp_path):
+    ol = online.from_checkpoint(sac_dir)
+    true = online.sim_plant(ol, 0.2, 1)
+    nominal = online.sim_plant(ol, 0.0, 1)
+    assert any(abs(true[k] / nominal[k] - 1) > 0.05 for k in ("I_p", "M_b", "D_m", "K_v", "D_t"))
+    report = online.learn_online(ol, true, 8, 60.0, tmp_path / "o", fast=True, say=lambda s: None)
+    eps = report["episodes"]
+    acting = np.array([r["acting_steady_rmse"] for r in eps[1:]])
+    assert len(acting) == 8 and all(r["stopped"] == "done" and r["fallback"] is None for r in eps[1:])
+    # measured (Intel Xeon): 0.0205, 0.0219, 0.0184, 0.0186, 0.0180, 0.0150, 0.0139, 0.0111 rad
+    assert acting[-2:].mean() <= 0.75 * acting[:2].mean(), acting
+    slope = np.polyfit(np.arange(8), np.log(acting), 1)[0]
+    assert slope < 0, acting
+    det = [r["deterministic_steady_rmse"] for r in eps]
+    assert min(det[-3:]) < det[0] < report["fl_deterministic_steady_rmse"], det
+    assert eps[-1]["updates"] == 8 * 599  # one update per completed transition (599 per 600-period episode)
+    files = {p.name for p in (tmp_path / "o").iterdir()}
+    assert {"policy.npz", "online.json", "log.npz", "online.png"} <= files
+    saved = deploy.load(tmp_path / "o" / "policy.npz")  # the learned mean, for aerojax.deploy
+    assert saved.meta["source"]["online_updates"] == 8 * 599
+    assert json.loads((tmp_path / "o" / "online.json").read_text())["episodes"][-1]["episode"] == 8
+
+
+def _broken(ol, value):
+    last = f"layer_{len(ol.own.net.hidden)}"
+    actor = ol.lr.params["actor"]
+    actor = {**actor, last: {**actor[last], "bias": actor[last]["bias"] + value}}
+    ol.lr = ol.lr.replace(params={**ol.lr.params, "actor": actor})
+    return ol
+
+
+def test_a_non_finite_action_falls_back_to_fl_alone_and_stops_learning(sac_dir):
+    ol = _broken(online.from_checkpoint(sac_dir), float("nan"))
+    clock = online.VirtualClock()
+    res = deploy.run_loop(ol, deploy.SimulatedPlant(online.sim_plant(ol, 0.0, 1), (0.6, 0.0), clock=clock), 3.0,
+                          clock=clock, sleep=clock.sleep)
+    assert res["stopped"] == "done" and res["periods"] == 30
+    assert ol.fallback is not None and "FL alone" in ol.fallback
+    assert np.all(res["log"][:, 3] == 0.0) and ol.n == 0
+    fl = deploy.Controller(ol.policy, compensate=False)
+    for t, a, ad, _, v, _ in res["log"][:5]:
+        assert v == pytest.approx(fl.step(a, ad, t), rel=1e-12)
+
+
+def test_the_action_stays_within_its_bound_and_the_pitch_limit_stops(sac_dir):
+    ol = _broken(online.from_checkpoint(sac_dir, learn=False), 1e3)  # mu at +10, noise beyond
+    clock = online.VirtualClock()
+    res = deploy.run_loop(ol, deploy.SimulatedPlant(online.sim_plant(ol, 0.0, 1), (0.6, 0.0), clock=clock), 2.0,
+                          clock=clock, sleep=clock.sleep)
+    assert np.all(np.abs(res["log"][:, 3]) <= ol.own.net.mean_bound) and np.any(res["log"][:, 3] == 10.0)
+    clock = online.VirtualClock()
+    res = deploy.run_loop(online.from_checkpoint(sac_dir), deploy.SimulatedPlant(online.sim_plant(ol, 0.0, 1),
+                                                                                 (1.6, 0.0), clock=clock),
+                          2.0, pitch_limit=1.5, clock=clock, sleep=clock.sleep)
+    assert res["stopped"] == "pitch limit" and res["periods"] == 0
+
+
+def test_real_time_updates_are_timed_between_periods(sac_dir):
+    ol = online.from_checkpoint(sac_dir)
+    report = online.learn_online(ol, online.sim_plant(ol, 0.2, 1), 1, 1.5, None, fast=False, say=lambda s: None)
+    r = report["episodes"][1]
+    assert r["periods"] + r["deadline_misses"] == 15  # a stalled machine may miss; none are lost silently
+    assert r["update_ms"]["mean"] > 0 and r["lateness_ms"]["max"] >= 0
+    assert ol.n == len(ol.update_s) >= 1
+
+
+def test_a_policy_gradient_run_is_refused_in_one_line(tmp_path, capsys):
+    from_pg = tmp_path / "pg"
+    cfg = dataclasses.replace(run.preset("sac"), episodes=1, chunk=1, eval_every=0, stop_return="discounted")
+    sweep.run(cfg, sweep.grid(["baseline"], [1e-4], 1), devices=2, out_dir=from_pg,
+              host=sweep.HostConfig(progress=False))
+    with pytest.raises(SystemExit) as exc:
+        cli.online_main(["--checkpoint", str(from_pg), "--sim", "--out", str(tmp_path / "o")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "expected a SAC run directory" in err[0]
+    assert not (tmp_path / "o").exists()
+    with pytest.raises(SystemExit) as exc:
+        cli.online_main(["--checkpoint", str(tmp_path), "--sim", "--episodes", "0"])
+    assert exc.value.code == 2 and "--episodes: got 0" in capsys.readouterr().err
