@@ -12,9 +12,11 @@ Runs, one after the other on an otherwise idle machine, each in a fresh process:
    --eval-every 0` (30 runs x 20,000 episodes, no early stop), wall time including compilation;
 7. precision.py (bfloat16 products) and breakdown.py (where an episode's time goes);
 8. sweep_time.py: the default `python -m aerojax.sweep` with a cold and a warm compilation cache,
-   where its time goes and its efficiency against the 30-run steady throughput (issue 24).
+   where its time goes and its efficiency against the 30-run steady throughput (issue 24);
+9. sac.py and sac_sb3.py: SAC's episodes to a 90 / 95 % cut against REINFORCE-with-baseline, its
+   throughput, and Stable-Baselines3's SAC on one thread for the same 20 episodes (issue 26).
 Writes benchmarks/results/bench.json (everything), results/scaling.png, and the generated part of
-benchmarks/README.md (between the `bench:start` / `bench:end` markers). About 30 minutes.
+benchmarks/README.md (between the `bench:start` / `bench:end` markers). About 45 minutes.
 `--quick` runs a reduced set (for checking this script, not for figures).
 """
 
@@ -185,6 +187,17 @@ def markdown(doc: dict) -> str:
                 f"{r['compile_s']:.0f} s, chunks {r['chunks_s']:.0f} s, host {r['host_s']:.0f} s)", r["efficiency"] >= 0.8)
         row("issue 24. warm compilation cache: compilation < 5 s", f"{st['warm']['compile_s']:.1f} s",
             st["warm"]["compile_s"] < 5)
+    sc, peer = doc.get("sac"), doc.get("sac_peer")
+    if sc:
+        sr = next(r for r in sc["sac_benchmark"] if r["algo"] == "sac")
+        for cut, most in ((90, 20), (95, 40)):
+            med = sr[f"median_to_{cut}"]
+            row(f"issue 26. SAC: median episodes to a {cut} % cut <= {most} ({sc['seeds']} seeds)",
+                f"{med} (per seed {sr[f'episodes_to_{cut}']})", med is not None and med <= most)
+        if peer and peer["episodes"] == 20:  # (--quick times fewer episodes of the peer: no verdict)
+            one = sc["throughput"]["one_run_20_episodes_s"]
+            row("issue 26. one SAC run of 20 episodes <= 1/10 of Stable-Baselines3's SAC on one thread",
+                f"{one:.1f} s vs {peer['wall_s']:.0f} s ({peer['wall_s'] / one:.0f}x)", one <= peer["wall_s"] / 10)
     pc = doc["precision"]
     lines.append(f"| 6. bfloat16 products with float32 accumulation | update products {pc['update_mlp_speedup']:.2f}x "
                  f"the speed of float32 at the trainer's shapes (2048^3: "
@@ -245,6 +258,9 @@ def main(argv=None) -> int:
     if not args.quick:
         print("sweep time", flush=True)
         doc["sweep_time"] = _run([str(HERE / "sweep_time.py")])
+    print("SAC against REINFORCE-with-baseline, and the Stable-Baselines3 peer (issue 26)", flush=True)
+    doc["sac"] = _run([str(HERE / "sac.py")] + (["--quick"] if args.quick else []))
+    doc["sac_peer"] = _run([str(HERE / "sac_sb3.py"), "--json", "--episodes", "3" if args.quick else "20"], ONE_THREAD)
     doc["minutes"] = (time.perf_counter() - t0) / 60
     (out / "bench.json").write_text(json.dumps(doc, indent=1))
     plot(doc["grid"], out / "scaling.png")
