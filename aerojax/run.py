@@ -101,7 +101,8 @@ STATIC = {"hidden": "net.hidden", "duration": "spec.duration", "control_dt": "sp
           "substeps": "spec.substeps", "window": "stop.window", "patience": "stop.patience",
           "critic_time": "net.critic_time", "plant": "plant", "v_max": "v_max", "reward_rate": "reward_rate",
           "delta_mode": "stop.delta_mode", "reward_eta_unit": "reward_eta_unit", "sac_batch": "sac.sac_batch",
-          "sac_buffer": "sac.sac_buffer", "sac_warmup": "sac.sac_warmup", "sac_updates": "sac.sac_updates"}
+          "sac_buffer": "sac.sac_buffer", "sac_warmup": "sac.sac_warmup", "sac_updates": "sac.sac_updates",
+          "sac_every": "sac.sac_every"}
 """The values a sweep's grid may also vary that stay compile-time constants: they change array
 shapes or loop lengths (the networks' widths and the critic's inputs, the episode's length and
 steps, the stopping rule's buffers) or the program's structure (the plant preset, the voltage
@@ -259,6 +260,9 @@ def validate(cfg: TrainConfig) -> None:
     `NAME: got VALUE; expected WHAT` (the CLI prefixes the flag's dashes)."""
     if cfg.eval_every % cfg.chunk and cfg.eval_every < cfg.episodes:
         raise ValueError(f"eval_every: got {cfg.eval_every!r}; expected a multiple of chunk ({cfg.chunk}), or 0")
+    if cfg.spec.steps % cfg.sac.sac_every:
+        raise ValueError(f"sac_every: got {cfg.sac.sac_every!r}; expected a divisor of the episode's "
+                         f"{cfg.spec.steps} control steps")
     if cfg.stop_return == "eval":
         if not cfg.eval_every:
             raise ValueError("eval_every: got 0; expected a positive number of episodes with stop_return eval")

@@ -13,8 +13,8 @@ reason to differ:
 - the entropy temperature alpha = exp(log_alpha), tuned so that the policy's entropy approaches
   sac_target_entropy (-1 nats = -dim(action)), from alpha = sac_alpha_init (1);
 - a replay buffer of sac_buffer transitions per run (replay.py), on the device;
-- sac_updates gradient updates per environment step (1) once sac_warmup steps (100) are stored,
-  each on a minibatch of sac_batch (256) transitions; Adam with the run's learning rate kappa,
+- sac_updates gradient updates (1) every sac_every control steps (1) once sac_warmup transitions
+  (100) are stored, each on a minibatch of sac_batch (256) transitions; Adam with the run's learning rate kappa,
   constant (no decay, no clipping), for actor, critics and log_alpha alike;
 - order in an update: the temperature's loss, then the critics' (the target with the
   temperature before its step), then the actor's (through the updated critics), then the targets;
@@ -54,7 +54,9 @@ class SacConfig:
     sac_buffer: int = param(60_000, "SAC replay buffer per run, transitions, 48 bytes each; a ring when full "
                                     "(default 60000 = 100 episodes of 600 steps)", POSITIVE_INT)
     sac_warmup: int = param(100, "environment steps stored before SAC's first update (default 100)", NONNEG_INT)
-    sac_updates: int = param(1, "SAC gradient updates per environment step (default 1)", POSITIVE_INT)
+    sac_updates: int = param(1, "SAC gradient updates per round of updates (default 1)", POSITIVE_INT)
+    sac_every: int = param(1, "control steps between SAC's rounds of updates, a divisor of the episode's steps "
+                              "(Stable-Baselines3's train_freq; default 1: every step)", POSITIVE_INT)
     sac_target_entropy: float = param(-1.0, "the policy entropy SAC's temperature is tuned to, nats (default -1 "
                                             "= -dim(action))", FINITE)
     sac_alpha_init: float = param(1.0, "SAC's initial entropy temperature alpha (default 1)", POSITIVE)
@@ -235,13 +237,13 @@ def _updates(cfg, h, lr: Learner, key: jax.Array) -> tuple[Learner, jax.Array]:
 def episode(cfg, h, s: SacState, params: env.EnvParams, state0: env.EnvState, xi: jax.Array,
             key: jax.Array):
     """One training episode of a SAC run, learning while it acts: at every control step the
-    stochastic policy acts (d_hat = mu + sigma xi_k), the transition is stored, then the updates
-    run. Returns (state, the episode's rollout.Trajectory-like record (obs, d_hat, voltage,
+    stochastic policy acts (d_hat = mu + sigma xi_k), the transition is stored, and after every
+    sac_every steps the updates run. Returns (state, the episode's rollout.Trajectory-like record (obs, d_hat, voltage,
     eta_next, reward, final), diagnostics as OUTPUTS[4:])."""
     steps = params.timing.steps
     duration = params.timing.steps * params.timing.control_dt
 
-    def body(carry, inp):
+    def act(carry, inp):  # one control step: act, step the plant, store the transition
         x, meas, lr = carry
         k, xi_k, key_k = inp
         s_k = env.EnvState(alpha=x[0], alpha_dot=x[1], k=k, t=env.time_of(k, params.timing),
@@ -251,13 +253,25 @@ def episode(cfg, h, s: SacState, params: env.EnvParams, state0: env.EnvState, xi
         d_hat = mu + jnp.exp(log_std) * xi_k
         obs_next, s_next, r, _, info = env.step(key_k, s_k, d_hat, params)
         buf = replay.add(lr.buffer, obs, d_hat, r, obs_next, s_k.t / duration, s_next.t / duration)
-        lr, diag = _updates(cfg, h, lr.replace(buffer=buf), key_k)
         packed = jnp.concatenate([obs, jnp.stack([d_hat, info["voltage"], info["eta"], r.astype(obs.dtype), mu])])
-        return ((s_next.alpha, s_next.alpha_dot), s_next.measured, lr), (packed, diag)
+        return ((s_next.alpha, s_next.alpha_dot), s_next.measured, lr.replace(buffer=buf)), packed
 
+    def body(carry, inp):  # sac_every control steps, then the updates
+        if every == 1:
+            (x, meas, lr), packed = act(carry, inp)
+        else:
+            (x, meas, lr), packed = jax.lax.scan(act, carry, inp)
+        lr, diag = _updates(cfg, h, lr, inp[2] if every == 1 else inp[2][-1])
+        return (x, meas, lr), (packed, diag)
+
+    every = cfg.sac.sac_every
     ks = state0.k + jnp.arange(steps, dtype=jnp.int32)
+    inputs = (ks, xi, jax.random.split(key, steps))
+    if every > 1:
+        inputs = jax.tree.map(lambda a: a.reshape((steps // every, every) + a.shape[1:]), inputs)
     carry0 = ((state0.alpha, state0.alpha_dot), state0.measured, s.learner)
-    (final, _, lr), (packed, diag) = jax.lax.scan(body, carry0, (ks, xi, jax.random.split(key, steps)))
+    (final, _, lr), (packed, diag) = jax.lax.scan(body, carry0, inputs)
+    packed = packed.reshape((steps,) + packed.shape[-1:])
     mu = packed[:, 8]
     diag = jnp.concatenate([jnp.nanmean(diag, axis=0), jnp.stack([jnp.mean(jnp.abs(mu)), jnp.max(jnp.abs(mu))])])
     record = dict(obs=packed[:, :4], d_hat=packed[:, 4], voltage=packed[:, 5], eta_next=packed[:, 6],

@@ -1,6 +1,7 @@
 """Sample efficiency and speed of the off-policy learner (`--algo sac`) against REINFORCE-with-baseline.
 
-    python benchmarks/sac.py [--seeds 5] [--sac-episodes 40] [--pg-episodes 20000] [--quick]
+    python benchmarks/sac.py [--seeds 5] [--sac-episodes 40] [--pg-episodes 20000] [--sac-every K] [--no-pg]
+                             [--quick]
 
 In one sitting, each part in this process (2 CPU devices):
 1. SAC, `--seeds` runs (seeds 0..N-1) in one training, lr 3e-4, the preset `sac` (a new reference
@@ -50,16 +51,17 @@ def _summary(name: str, reached: dict, wall: float, episodes: int) -> dict:
     return row
 
 
-def trainings(seeds: int, sac_episodes: int, pg_episodes: int) -> list[dict]:
+def trainings(seeds: int, sac_episodes: int, pg_episodes: int, every: int = 1, pg: bool = True) -> list[dict]:
     from aerojax import run, stopping, sweep, train
 
     quiet = sweep.HostConfig(progress=False)
     rows = []
     sac_cfg = dataclasses.replace(run.preset("sac"), episodes=sac_episodes, chunk=1, eval_every=1,
-                                  stop=stopping.StopRule(window=sac_episodes, patience=sac_episodes + 1))
+                                  stop=stopping.StopRule(window=sac_episodes, patience=sac_episodes + 1),
+                                  sac=dataclasses.replace(run.preset("sac").sac, sac_every=every))
     pg_cfg = train.TrainConfig(episodes=pg_episodes, chunk=100, eval_every=100,
                                stop=stopping.StopRule(window=100, patience=pg_episodes + 100))
-    for name, cfg, lr in (("sac", sac_cfg, 3e-4), ("baseline", pg_cfg, 1e-4)):
+    for name, cfg, lr in (("sac", sac_cfg, 3e-4), ("baseline", pg_cfg, 1e-4))[: 2 if pg else 1]:
         t0 = time.perf_counter()
         _, prog, _ = sweep.run(cfg, sweep.grid([name], [lr], seeds), devices=2, host=quiet)
         wall = time.perf_counter() - t0
@@ -68,13 +70,14 @@ def trainings(seeds: int, sac_episodes: int, pg_episodes: int) -> list[dict]:
     return rows
 
 
-def throughput(runs_list: list[int]) -> dict:
+def throughput(runs_list: list[int], every: int = 1) -> dict:
     import jax
 
     from aerojax import run, stopping, sweep, train
 
+    sac = dataclasses.replace(run.preset("sac").sac, sac_every=every)
     cfg = dataclasses.replace(run.preset("sac"), chunk=2, eval_every=0, stop_return="discounted",
-                              stop=stopping.StopRule(10, 10 ** 6, 0.0, "absolute"))
+                              stop=stopping.StopRule(10, 10 ** 6, 0.0, "absolute"), sac=sac)
     out = {}
     for runs in runs_list:
         grid = sweep.grid(["sac"], [3e-4], runs)
@@ -92,7 +95,7 @@ def throughput(runs_list: list[int]) -> dict:
         print(f"  SAC, {runs:2d} runs: {out[runs]:.2f} episodes/s ({out[runs] / runs:.2f} per run)", flush=True)
     cfg20 = dataclasses.replace(run.preset("sac"), episodes=20, chunk=5, eval_every=0, stop_return="discounted",
                                 stop=stopping.StopRule(10, 10 ** 6, 0.0, "absolute"),
-                                sac=dataclasses.replace(run.preset("sac").sac, sac_warmup=101))  # a new program
+                                sac=dataclasses.replace(sac, sac_warmup=101))  # a new program
     t0 = time.perf_counter()
     sweep.run(cfg20, sweep.grid(["sac"], [3e-4], 1), devices=2, host=sweep.HostConfig(progress=False))
     one20 = time.perf_counter() - t0
@@ -105,6 +108,8 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, default=5, help="runs per algorithm (default: 5)")
     p.add_argument("--sac-episodes", type=int, default=40, help="SAC's budget (default: 40)")
     p.add_argument("--pg-episodes", type=int, default=20000, help="REINFORCE-with-baseline's budget (default: 20000)")
+    p.add_argument("--sac-every", type=int, default=1, help="SAC's control steps per round of updates (default: 1)")
+    p.add_argument("--no-pg", action="store_true", help="skip REINFORCE-with-baseline (default: run it)")
     p.add_argument("--quick", action="store_true", help="2 seeds, 6 SAC and 300 REINFORCE episodes, 1 and 5 runs "
                                                         "(checks this script; default: off)")
     a = p.parse_args(argv)
@@ -115,9 +120,10 @@ def main(argv=None) -> int:
 
     if a.quick:
         a.seeds, a.sac_episodes, a.pg_episodes = 2, 6, 300
-    rows = trainings(a.seeds, a.sac_episodes, a.pg_episodes)
-    tp = throughput([1, 5] if a.quick else [1, 5, 30])
-    print(json.dumps({"sac_benchmark": rows, "throughput": tp, "seeds": a.seeds, "jax": jax.__version__}))
+    rows = trainings(a.seeds, a.sac_episodes, a.pg_episodes, a.sac_every, not a.no_pg)
+    tp = throughput([1, 5] if a.quick else [1, 5, 30], a.sac_every)
+    print(json.dumps({"sac_benchmark": rows, "throughput": tp, "seeds": a.seeds, "sac_every": a.sac_every,
+                      "jax": jax.__version__}))
     return 0
 
 

@@ -35,11 +35,11 @@ def test_the_error_falls_episode_after_episode_on_a_perturbed_plant(sac_dir, tmp
     assert slope < 0, acting
     det = [r["deterministic_steady_rmse"] for r in eps]
     assert min(det[-3:]) < det[0] < report["fl_deterministic_steady_rmse"], det
-    assert eps[-1]["updates"] == 8 * 599  # one update per completed transition (599 per 600-period episode)
+    assert eps[-1]["transitions"] == eps[-1]["update_rounds"] == 8 * 599  # a round per transition (599 an episode)
     files = {p.name for p in (tmp_path / "o").iterdir()}
     assert {"policy.npz", "online.json", "log.npz", "online.png"} <= files
     saved = deploy.load(tmp_path / "o" / "policy.npz")  # the learned mean, for aerojax.deploy
-    assert saved.meta["source"]["online_updates"] == 8 * 599
+    assert saved.meta["source"]["online_update_rounds"] == 8 * 599
     assert json.loads((tmp_path / "o" / "online.json").read_text())["episodes"][-1]["episode"] == 8
 
 
@@ -58,7 +58,7 @@ def test_a_non_finite_action_falls_back_to_fl_alone_and_stops_learning(sac_dir):
                           clock=clock, sleep=clock.sleep)
     assert res["stopped"] == "done" and res["periods"] == 30
     assert ol.fallback is not None and "FL alone" in ol.fallback
-    assert np.all(res["log"][:, 3] == 0.0) and ol.n == 0
+    assert np.all(res["log"][:, 3] == 0.0) and ol.n == ol.rounds == 0
     fl = deploy.Controller(ol.policy, compensate=False)
     for t, a, ad, _, v, _ in res["log"][:5]:
         assert v == pytest.approx(fl.step(a, ad, t), rel=1e-12)

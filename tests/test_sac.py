@@ -175,3 +175,22 @@ def test_a_sac_run_resumes_bit_for_bit_and_evaluates_and_exports(tmp_path):
     meta, arrays = export.document(policy.config, policy.params, {"test": True})
     assert arrays
 
+
+
+def _episode_updates(every: int) -> int:
+    """Adam's step count of the critics after one 100-step episode of a fresh SAC run."""
+    cfg = dataclasses.replace(CFG, sac=dataclasses.replace(CFG.sac, sac_every=every))
+    st = train.init_state(cfg, jnp.uint32(0), run.Hyper(kappa=jnp.float32(3e-4), w_baseline=jnp.float32(0.0)),
+                          learner="sac")
+    new, _ = jax.jit(lambda s: train.train_episode(cfg, s))(st)
+    assert int(new.buffer.size) == 100 and int(new.episode) == 1
+    return int(new.opt_critic[0].count)
+
+
+@pytest.mark.slow
+def test_updates_start_at_the_warm_up_and_come_every_sac_every_steps():
+    # warm-up 50: after step i (0-based) the buffer holds i + 1 transitions; a round needs >= 50
+    assert _episode_updates(1) == 51  # steps 49..99
+    assert _episode_updates(2) == 26  # after steps 49, 51, ..., 99 (sizes 50, 52, ..., 100)
+    with pytest.raises(ValueError, match="sac_every: got 7; expected a divisor of the episode's 100"):
+        run.validate(dataclasses.replace(CFG, sac=dataclasses.replace(CFG.sac, sac_every=7)))

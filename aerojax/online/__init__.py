@@ -62,6 +62,11 @@ def _act(cfg, actor, obs, xi, h):
     return mu + jnp.exp(log_std) * xi
 
 
+@jax.jit
+def _store(lr: sac.Learner, obs, action, reward, obs_next, tau, tau_next):
+    return lr.replace(buffer=replay.add(lr.buffer, obs, action, reward, obs_next, tau, tau_next))
+
+
 @functools.partial(jax.jit, static_argnums=0)
 def _learn(cfg, h, lr: sac.Learner, obs, action, reward, obs_next, tau, tau_next, key, n):
     buf = replay.add(lr.buffer, obs, action, reward, obs_next, tau, tau_next)
@@ -85,7 +90,7 @@ class Online:
         self.cfg, self.own, self.h, self.lr, self.source, self.learn = cfg, own, h, learner, source, learn
         self.ctrl = deploy.Controller(deploy_policy(*self.document()))
         self.policy = self.ctrl.policy  # run_loop reads its control period
-        self.rng, self.key, self.n = np.random.default_rng(seed), jax.random.PRNGKey(seed), 0
+        self.rng, self.key, self.n, self.rounds = np.random.default_rng(seed), jax.random.PRNGKey(seed), 0, 0
         self.unit = env.ETA_UNITS[own.reward_eta_unit]
         self.update_s: list[float] = []
         self.fallback: str | None = None
@@ -94,15 +99,16 @@ class Online:
     def document(self) -> tuple[dict, dict]:
         """The export document (meta, arrays) of the current deterministic mean."""
         actor = jax.tree.map(np.asarray, self.lr.params["actor"])
-        return export.document(self.own, actor, {**self.source, "online_updates": getattr(self, "n", 0)})
+        return export.document(self.own, actor, {**self.source, "online_update_rounds": getattr(self, "rounds", 0)})
 
     def warm_up(self) -> None:
         """Compile the acting and the learning programs before the first period (their results
         discarded): a compilation inside the loop would miss deadlines."""
         z = np.zeros(4, np.float32)
         _act(self.cfg, self.lr.params["actor"], z, np.float32(0.0), self.h).block_until_ready()
-        jax.block_until_ready(_learn(self.cfg, self.h, self.lr, z, np.float32(0), np.float32(0), z, np.float32(0),
-                                     np.float32(0), self.key, np.int32(0)))
+        args = (z, np.float32(0), np.float32(0), z, np.float32(0), np.float32(0))
+        jax.block_until_ready(_store(self.lr, *args))
+        jax.block_until_ready(_learn(self.cfg, self.h, self.lr, *args, self.key, np.int32(0)))
 
     def reset(self) -> None:
         """A new episode: no transition pending."""
@@ -131,12 +137,15 @@ class Online:
         t0 = time.perf_counter()
         obs, a, t, r, obs_next, t_next = self.pending
         d = self.cfg.spec.duration
-        new, _, ok = _learn(self.cfg, self.h, self.lr, obs, np.float32(a), np.float32(r), obs_next,
-                            np.float32(t / d), np.float32(t_next / d), self.key, np.int32(self.n))
-        if bool(ok):
-            self.lr = new
+        args = (obs, np.float32(a), np.float32(r), obs_next, np.float32(t / d), np.float32(t_next / d))
+        if (self.n + 1) % self.cfg.sac.sac_every:  # a round of updates every sac_every transitions
+            self.lr = _store(self.lr, *args)
         else:
-            self.fallback = f"non-finite learner after update {self.n}: FL alone from then on"
+            new, _, ok = _learn(self.cfg, self.h, self.lr, *args, self.key, np.int32(self.n))
+            if bool(ok):
+                self.lr, self.rounds = new, self.rounds + 1
+            else:
+                self.fallback = f"non-finite learner after update {self.n}: FL alone from then on"
         self.update_s.append(time.perf_counter() - t0)
         self.pending, self.n = None, self.n + 1
 
@@ -211,7 +220,8 @@ def learn_online(online: Online, true: dict, episodes: int, duration: float, out
                      "deadline_misses": None if fast else res["deadline_misses"],
                      "lateness_ms": None if fast else res["jitter_ms"],
                      "update_ms": {"mean": float(upd.mean()), "p99": float(np.percentile(upd, 99)),
-                                   "max": float(upd.max())} if len(upd) else None, "updates": online.n})
+                                   "max": float(upd.max())} if len(upd) else None,
+                     "transitions": online.n, "update_rounds": online.rounds})
         logs.append(np.column_stack([np.full(len(log), e), log]))
         r = rows[-1]
         say(f"[online] episode {e}/{episodes}: steady RMSE acting {r['acting_steady_rmse']:.4f}, deterministic "
