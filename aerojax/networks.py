@@ -91,7 +91,7 @@ class Critic(nn.Module):
         return self.cfg.value_scale * raw
 
 
-def _plain(flax_params: dict) -> dict:
+def plain(flax_params: dict) -> dict:
     """Flax's Dense_i layers renamed layer_i (the same leaves in the same order)."""
     return {(f"layer_{k[6:]}" if k.startswith("Dense_") else k): v for k, v in flax_params.items()}
 
@@ -105,12 +105,12 @@ def init_params(key: jax.Array, cfg: NetConfig, scalars=None) -> dict:
     s = cfg if scalars is None else scalars
     k_a, k_c = jax.random.split(key)
     obs = jnp.zeros((4,), jnp.float32)
-    actor = _plain(Actor(cfg).init(k_a, obs)["params"])
+    actor = plain(Actor(cfg).init(k_a, obs)["params"])
     last = f"layer_{len(cfg.hidden)}"
     kernel = actor[last]["kernel"]
     actor[last] = {**actor[last], "kernel": jnp.asarray(s.actor_out_gain, kernel.dtype) * kernel}
     actor["log_std"] = jnp.full((), s.log_std_init, jnp.float32)
-    critic = _plain(Critic(cfg).init(k_c, obs, jnp.zeros((), jnp.float32))["params"])
+    critic = plain(Critic(cfg).init(k_c, obs, jnp.zeros((), jnp.float32))["params"])
     return {"actor": actor, "critic": critic}
 
 
@@ -127,7 +127,7 @@ def zero_output(actor_params: dict) -> dict:
     return {**actor_params, last: jax.tree.map(jnp.zeros_like, actor_params[last])}
 
 
-def _dense(layer: dict, x: jax.Array) -> jax.Array:
+def dense(layer: dict, x: jax.Array) -> jax.Array:
     """One dense layer (kernel (in, out), bias (out,)): the operations of flax.linen.Dense."""
     y = jax.lax.dot_general(x, layer["kernel"], (((x.ndim - 1,), (0,)), ((), ())))
     return y + jnp.reshape(layer["bias"], (1,) * (y.ndim - 1) + (-1,))
@@ -154,9 +154,9 @@ def actor_forward(cfg: NetConfig, actor_params, obs: jax.Array,
     ls = layers(actor_params)
     x, hidden = obs / jnp.asarray(cfg.obs_scale, obs.dtype), []
     for layer in ls[:-1]:
-        x = jnp.tanh(_dense(layer, x))
+        x = jnp.tanh(dense(layer, x))
         hidden.append(x)
-    return _mean(s, _dense(ls[-1], x)[..., 0]), actor_params["log_std"], tuple(hidden)
+    return _mean(s, dense(ls[-1], x)[..., 0]), actor_params["log_std"], tuple(hidden)
 
 
 def actor_apply(cfg: NetConfig, actor_params, obs: jax.Array, scalars=None) -> tuple[jax.Array, jax.Array]:
@@ -197,8 +197,8 @@ def critic_apply(cfg: NetConfig, critic_params, obs: jax.Array, tau: jax.Array |
     ls = layers(critic_params)
     x = _inputs(cfg, obs, tau)
     for layer in ls[:-1]:
-        x = jnp.tanh(_dense(layer, x))
-    return s.value_scale * _dense(ls[-1], x)[..., 0]
+        x = jnp.tanh(dense(layer, x))
+    return s.value_scale * dense(ls[-1], x)[..., 0]
 
 
 @jax.custom_vjp
@@ -238,4 +238,4 @@ def actor_replay(cfg: NetConfig, actor_params, obs: jax.Array, hidden: tuple[jax
     ls = layers(actor_params)
     x = obs / jnp.asarray(cfg.obs_scale, obs.dtype)
     h = _torso_replay(ls[:-1], x, tuple(jax.lax.stop_gradient(a) for a in hidden))
-    return _mean(s, _dense(ls[-1], h)[..., 0]), actor_params["log_std"]
+    return _mean(s, dense(ls[-1], h)[..., 0]), actor_params["log_std"]

@@ -90,7 +90,7 @@ def init_params(key: jax.Array, net: networks.NetConfig, scalars=None) -> dict:
     k_pg, k1, k2 = jax.random.split(key, 3)
     actor = networks.init_params(k_pg, net, scalars)["actor"]
     x = jnp.zeros((5 + int(net.critic_time),), jnp.float32)
-    q = [networks._plain(QNet(net.hidden).init(k, x)["params"]) for k in (k1, k2)]
+    q = [networks.plain(QNet(net.hidden).init(k, x)["params"]) for k in (k1, k2)]
     return {"actor": actor, "critic": jax.tree.map(lambda a, b: jnp.stack([a, b]), *q)}
 
 
@@ -102,8 +102,8 @@ def q_apply(cfg, q_params, obs, action, tau, h) -> jax.Array:
         ls = networks.layers(p)
         y = x
         for layer in ls[:-1]:
-            y = jnp.tanh(networks._dense(layer, y))
-        return cfg.sac.sac_q_scale * networks._dense(ls[-1], y)[..., 0]
+            y = jnp.tanh(networks.dense(layer, y))
+        return cfg.sac.sac_q_scale * networks.dense(ls[-1], y)[..., 0]
     return jax.vmap(one)(q_params)
 
 

@@ -100,3 +100,25 @@ def test_a_policy_gradient_run_is_refused_in_one_line(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         cli.online_main(["--checkpoint", str(tmp_path), "--sim", "--episodes", "0"])
     assert exc.value.code == 2 and "--episodes: got 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        cli.online_main(["--sim"])  # neither --checkpoint nor --resume
+    assert exc.value.code == 2 and "--resume DIR instead" in capsys.readouterr().err
+
+
+def test_an_interrupted_session_resumes_to_the_uninterrupted_one(sac_dir, tmp_path):
+    quiet = dict(fast=True, say=lambda s: None)
+    ol = online.from_checkpoint(sac_dir)
+    true = online.sim_plant(ol, 0.2, 1)
+    whole = online.learn_online(ol, true, 3, 20.0, tmp_path / "whole", **quiet)
+    online.learn_online(online.from_checkpoint(sac_dir), true, 1, 20.0, tmp_path / "part", **quiet)  # stopped after 1
+    again, previous = online.resume(tmp_path / "part")
+    assert previous["episodes"][-1]["episode"] == 1 and again.n == 199
+    resumed = online.learn_online(again, true, 3, 20.0, tmp_path / "part", previous=previous, **quiet)
+    def learned(rows):  # everything but the update times (wall clock even with --fast)
+        return [{k: v for k, v in r.items() if k != "update_ms"} for r in rows]
+    assert learned(resumed["episodes"]) == learned(whole["episodes"]) and len(whole["episodes"]) == 4
+    for name in ("learner.npz", "log.npz"):
+        with np.load(tmp_path / "whole" / name) as a, np.load(tmp_path / "part" / name) as b:
+            assert a.files == b.files and all(np.array_equal(a[k], b[k]) for k in a.files)
+    with pytest.raises(ValueError, match="expected the directory of a session"):
+        online.resume(tmp_path)

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import math
 import pathlib
+import sys
 
-from aerojax import online, rundir
+from aerojax import checkpoint, online, rundir
 from aerojax.cli.flags import Parser, UsageError, die, setup_jax
 
 
@@ -13,11 +14,15 @@ def online_main(argv: list[str] | None = None) -> int:
     """`python -m aerojax.online --checkpoint DIR --sim [...]`; one line and status 2 on a bad value."""
     p = Parser(prog="python -m aerojax.online",
                description="Keep training a SAC run's compensator while it controls, in real time.")
-    p.add_argument("--checkpoint", required=True, help="a SAC training directory (python -m aerojax.train --algo sac)")
+    p.add_argument("--checkpoint", default=None, help="a SAC training directory (python -m aerojax.train --algo sac; "
+                                                      "default: none, then --resume)")
+    p.add_argument("--resume", default=None, help="continue the interrupted session in this directory, with its "
+                                                  "plant, episode length and clock (default: a new session)")
     p.add_argument("--run", type=int, default=0, help="which run of it (default: 0)")
     p.add_argument("--sim", action="store_true", required=True, help="against the simulated plant, as aerojax.deploy "
                                                                     "(default: required)")
-    p.add_argument("--episodes", type=int, default=10, help="episodes of learning (default: 10)")
+    p.add_argument("--episodes", type=int, default=None, help="episodes of learning in all (default: 10, or the "
+                                                               "resumed session's)")
     p.add_argument("--duration", type=float, default=60.0, help="seconds per episode (default: 60)")
     p.add_argument("--param-spread", type=float, default=0.2, help="the simulated plant's parameters within +-S of "
                                                                    "the training preset's, fraction (default: 0.2)")
@@ -28,7 +33,9 @@ def online_main(argv: list[str] | None = None) -> int:
     p.add_argument("--pitch-limit", type=float, default=1.5, help="safety stop beyond this |pitch|, rad (default: 1.5)")
     p.add_argument("--out", default=None, help="output directory (default: a new runs/online/DATE-TIME)")
     a = p.parse_args(argv)
-    for flag, value, ok, want in (("--episodes", a.episodes, a.episodes >= 1, "at least 1"),
+    if (a.checkpoint is None) == (a.resume is None):
+        die(UsageError("--checkpoint", a.checkpoint, "a SAC training directory, or --resume DIR instead (one of them)"))
+    for flag, value, ok, want in (("--episodes", a.episodes, a.episodes is None or a.episodes >= 1, "at least 1"),
                                   ("--duration", a.duration, math.isfinite(a.duration) and a.duration > 0,
                                    "a positive number of seconds"),
                                   ("--param-spread", a.param_spread, 0 <= a.param_spread < 1, "a fraction in [0, 1)"),
@@ -37,12 +44,26 @@ def online_main(argv: list[str] | None = None) -> int:
             die(UsageError(flag, value, want))
     setup_jax()
     try:
-        ol = online.from_checkpoint(a.checkpoint, a.run, learn=not a.no_learn)
-    except ValueError as err:
+        if a.resume is not None:
+            ol, previous = online.resume(a.resume)
+        else:
+            ol, previous = online.from_checkpoint(a.checkpoint, a.run, learn=not a.no_learn), None
+    except (ValueError, checkpoint.CheckpointError) as err:
         die(err)
-    out = pathlib.Path(a.out) if a.out else rundir.fresh.unique(pathlib.Path("runs") / "online")
+    if previous is not None:
+        out, true = pathlib.Path(a.resume), previous["plant"]
+        episodes = a.episodes or previous["planned"]
+        duration, fast, limit = previous["duration"], previous["fast"], previous["pitch_limit"]
+    else:
+        out = pathlib.Path(a.out) if a.out else rundir.fresh.unique(pathlib.Path("runs") / "online")
+        true, episodes = online.sim_plant(ol, a.param_spread, a.plant_seed), a.episodes or 10
+        duration, fast, limit = a.duration, a.fast, a.pitch_limit
     print(f"[online] output directory {out}", flush=True)
-    online.learn_online(ol, online.sim_plant(ol, a.param_spread, a.plant_seed), a.episodes, a.duration, out, a.fast,
-                        a.pitch_limit)
-    print(f"wrote {out}/policy.npz, online.json, log.npz, online.png")
+    try:
+        online.learn_online(ol, true, episodes, duration, out, fast, limit, previous=previous)
+    except KeyboardInterrupt:
+        print(f"[online] interrupted: 0 V written; the last completed episode is saved; continue with "
+              f"--resume {out}", file=sys.stderr)
+        return 130
+    print(f"wrote {out}/policy.npz, learner.npz, online.json, log.npz, online.png")
     return 0

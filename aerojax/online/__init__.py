@@ -2,6 +2,7 @@
 
     python -m aerojax.online --checkpoint DIR [--run I] --sim [--episodes 10] [--duration 60]
                              [--param-spread 0.2] [--plant-seed 1] [--fast] [--out DIR]
+    python -m aerojax.online --resume OUT --sim [--episodes N]
 
 The loop is aerojax.deploy's (`run_loop`: wait for the period, read, the safety checks, the law
 (4), write) with an `Online` controller in place of the deployed one. At every control period k:
@@ -23,7 +24,8 @@ run was not trained on. Episode e starts from x0 ~ rho_0 drawn from PRNGKey(e), 
 reference. After every episode (atomically): policy.npz (the deterministic mean (14), for
 aerojax.deploy), online.json (per episode: the acting policy's steady RMSE, the deterministic
 mean's steady RMSE from alpha(0) = pi/4 on the same plant (deploy.simulate), deadline misses,
-lateness and update time per period) and online.png. --fast replaces the wall clock by a virtual
+lateness and update time per period), log.npz, online.png and learner.npz (with online.json's
+counters and noise state, what `resume` continues from, transition for transition). --fast replaces the wall clock by a virtual
 one (no waiting): what is learned is what real time learns when no deadline is missed (the same
 reads, writes and updates in the same order); timing figures are then not measured.
 """
@@ -40,7 +42,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aerojax import atomic, deploy, env, export, networks, plant, plots, replay, rundir, run, sac
+from aerojax import atomic, checkpoint, deploy, env, export, networks, plant, plots, replay, rundir, run, sac
 
 
 class VirtualClock:
@@ -167,7 +169,8 @@ def from_checkpoint(train_dir, index: int = 0, learn: bool = True, seed: int = 0
     state = rundir.load_state(d, cfg, runs, devices)[0]
     one = jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[index]), state)
     r = run.as_runs(runs)[index]
-    source = {"checkpoint": str(d), "index": index, "algo": r.algo, "lr": r.lr, "seed": r.seed, "online": True}
+    source = {"checkpoint": str(d), "index": index, "algo": r.algo, "lr": r.lr, "seed": r.seed, "online": True,
+              "learn": learn}
     return Online(cfg, run.config_of(cfg, r), run.resolve(cfg, one.hyper), one.learner, source, seed, learn)
 
 
@@ -195,17 +198,27 @@ def deterministic_rmse(policy: deploy.Policy | None, ctrl: deploy.Controller, tr
 
 
 def learn_online(online: Online, true: dict, episodes: int, duration: float, out: pathlib.Path | None = None,
-                 fast: bool = False, pitch_limit: float = 1.5, say=print) -> dict:
-    """`episodes` episodes of `duration` s of the real-time loop, learning; the report (online.json)."""
+                 fast: bool = False, pitch_limit: float = 1.5, say=print, previous: dict | None = None) -> dict:
+    """Episodes of `duration` s of the real-time loop, learning, up to `episodes` in all; the
+    report (online.json). `previous`: the report of an interrupted session in `out` (resume), whose
+    episodes are kept and continued (the learner, its counters and the noise's generator restored
+    by `resume`)."""
     after = online.own.steady_after
-    fl = deterministic_rmse(None, online.ctrl, true, duration, after)
-    rows = [{"episode": 0, "deterministic_steady_rmse": deterministic_rmse(online.policy, online.ctrl, true,
-                                                                            duration, after)}]
-    say(f"[online] FL alone {fl:.4f} rad, the run's compensator {rows[0]['deterministic_steady_rmse']:.4f} rad "
-        f"(steady RMSE from alpha(0) = pi/4 on the simulated plant)")
-    logs = []
+    if previous is None:
+        fl = deterministic_rmse(None, online.ctrl, true, duration, after)
+        rows = [{"episode": 0, "deterministic_steady_rmse": deterministic_rmse(online.policy, online.ctrl, true,
+                                                                                duration, after)}]
+        logs = []
+        say(f"[online] FL alone {fl:.4f} rad, the run's compensator {rows[0]['deterministic_steady_rmse']:.4f} rad "
+            f"(steady RMSE from alpha(0) = pi/4 on the simulated plant)")
+    else:
+        fl, rows = previous["fl_deterministic_steady_rmse"], previous["episodes"]
+        with np.load(out / "log.npz") as f:
+            logs = [f["log"]]
+        say(f"[online] resuming after episode {rows[-1]['episode']} of {episodes}")
+    report = previous
     online.warm_up()
-    for e in range(1, episodes + 1):
+    for e in range(rows[-1]["episode"] + 1, episodes + 1):
         clock = VirtualClock() if fast else time.monotonic
         x0 = np.asarray(env.initial_state(jax.random.PRNGKey(e)), np.float64)
         online.reset()
@@ -229,14 +242,37 @@ def learn_online(online: Online, true: dict, episodes: int, duration: float, out
             + ("" if fast else f"; misses {r['deadline_misses']}, lateness p99 {r['lateness_ms']['p99']:.2f} ms")
             + (f"; update {r['update_ms']['mean']:.2f} ms mean, {r['update_ms']['max']:.2f} max" if r["update_ms"] else "")
             + (f"; {online.fallback}" if online.fallback else ""))
-        report = {"plant": true, "fl_deterministic_steady_rmse": fl, "episodes": rows, "duration": duration,
-                  "fast": fast, "source": online.source}
+        report = {"plant": true, "fl_deterministic_steady_rmse": fl, "episodes": rows, "planned": episodes,
+                  "duration": duration,
+                  "fast": fast, "pitch_limit": pitch_limit, "source": online.source,
+                  "learner": {"transitions": online.n, "update_rounds": online.rounds, "fallback": online.fallback,
+                              "noise": online.rng.bit_generator.state}}
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
+            checkpoint.save_tree(out / "learner.npz", online.lr)  # before the report that names it
             export.write(out / "policy.npz", *online.document())
-            atomic.write_text(out / "online.json", json.dumps(report, indent=2))
             atomic.save_npz(out / "log.npz", log=np.concatenate(logs), columns=np.array(("episode",) + res["columns"]))
             plots.online_figure(rows, fl, out / "online.png")
+            atomic.write_text(out / "online.json", json.dumps(report, indent=2))
         if res["stopped"] != "done":
             break
     return report
+
+
+def resume(out) -> tuple[Online, dict]:
+    """(the Online controller, the report) of an interrupted session in `out`: the learner of its
+    last completed episode (learner.npz), its counters and the exploration noise's generator, so
+    the continued session is the one that was not interrupted; ValueError in one line when `out`
+    holds none."""
+    out = pathlib.Path(out)
+    try:
+        report = json.loads((out / "online.json").read_text())
+    except (OSError, ValueError):
+        raise ValueError(f"--resume: got {str(out)!r}; expected the directory of a session of "
+                         "python -m aerojax.online (online.json)") from None
+    src, st = report["source"], report["learner"]
+    online = from_checkpoint(src["checkpoint"], src["index"], learn=src.get("learn", True))
+    online.lr = jax.tree.map(jnp.asarray, checkpoint.load_tree(out / "learner.npz", online.lr))
+    online.n, online.rounds, online.fallback = st["transitions"], st["update_rounds"], st["fallback"]
+    online.rng.bit_generator.state = st["noise"]
+    return online, report
