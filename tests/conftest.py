@@ -6,7 +6,8 @@ one temporary directory per test run, never the user's ~/.cache/aerojax (a test 
 what real sweeps later read, and a user's cache must not make the tests pass). The directory is
 exported as $AEROJAX_CACHE and $AEROJAX_GROUP_CACHE, so command-line subprocesses share it, and
 the compilation cache is switched on here, before any test, so the suite's timing does not
-depend on which test first calls an entry point (cli.setup_jax). It is removed at the end. With
+depend on which test first calls an entry point (cli.setup_jax); the backend is started here too,
+so the two devices do not depend on it either. It is removed at the end. With
 pytest-xdist (`make test` runs two workers) the workers share the controller's directory.
 
 float64 is switched on only inside tests that ask for the `x64` fixture (numerical-order tests);
@@ -33,6 +34,9 @@ os.environ["AEROJAX_GROUP_CACHE"] = os.path.join(CACHE_ROOT, "group.json")
 jax.config.update("jax_compilation_cache_dir", os.environ["AEROJAX_CACHE"])
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+# the backend started now, with its two devices: an entry point called in-process later (evaluate's
+# cli.setup_jax(devices=1)) cannot change the device count for the tests after it, whatever the order
+jax.devices()
 
 
 def pytest_sessionfinish(session, exitstatus):

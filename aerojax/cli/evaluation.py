@@ -62,7 +62,8 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     except (checkpoint.CheckpointError, ValueError, KeyError, TypeError) as err:
         die(UsageError("--checkpoint", args.checkpoint, f"a training output directory ({err})"))
     except KeyboardInterrupt as exc:
-        print(f"[evaluate] {_signal_name(exc)}: stopped before writing anything to {args.out}", file=sys.stderr)
+        what = interrupt.signal_name(getattr(exc, "signum", signal.SIGINT))
+        print(f"[evaluate] {what}: stopped before writing anything to {args.out}", file=sys.stderr)
         return interrupt.exit_status(exc)
     extra = {} if ev.policy is None else {"checkpoint": str(args.checkpoint), "checkpoint_run": ev.policy.info}
     extra.update(ev.designs)
@@ -96,11 +97,6 @@ def evaluate_main(argv: list[str] | None = None) -> int:
               f"{s['corr_d_hat_d']:.3f}  rms d_tilde {s['d_tilde_rms_steady']:.3f} rad/s^2")
     print(f"wrote {args.out}/metrics.json, trajectories.npz, response.png")
     return 0
-
-
-def _signal_name(exc: BaseException) -> str:
-    signum = getattr(exc, "signum", signal.SIGINT)
-    return "Ctrl-C" if signum == signal.SIGINT else signal.Signals(signum).name
 
 
 def _settling_text(m: dict, pct: int) -> str:

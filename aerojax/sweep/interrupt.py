@@ -26,49 +26,52 @@ def exit_status(exc: BaseException) -> int:
     return 128 + getattr(exc, "signum", signal.SIGINT)
 
 
-class InterruptGuard:
+def signal_name(signum: int) -> str:
+    """How a signal is named to the user: "Ctrl-C" for SIGINT, else its name (SIGTERM, SIGHUP)."""
+    return "Ctrl-C" if signum == signal.SIGINT else signal.Signals(signum).name
+
+
+class _Handling:
+    """Context manager: `_handler` handles SIGNALS for the block; the previous handlers are
+    restored on exit."""
+
+    _old: dict = {}
+
+    def _handler(self, signum, frame):  # pragma: no cover (each subclass has its own)
+        raise NotImplementedError
+
+    def __enter__(self):
+        self._old = {sig: signal.signal(sig, self._handler) for sig in SIGNALS}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+class InterruptGuard(_Handling):
     """Context manager: the first SIGINT, SIGTERM or SIGHUP sets `requested` and `signum` (the loop
     finishes its chunk, saves and stops); a second one raises KeyboardInterrupt at once. The
     previous handlers are restored on exit."""
 
     def __init__(self, label: str):
-        self.label, self.requested, self.signum, self._old = label, False, None, {}
+        self.label, self.requested, self.signum = label, False, None
 
     def _handler(self, signum, frame):
         if self.requested:
             raise KeyboardInterrupt
         self.requested, self.signum = True, signum
-        what = "Ctrl-C" if signum == signal.SIGINT else signal.Signals(signum).name
-        print(f"\n[{self.label}] {what}: saving after this chunk (again to abort without saving)", file=sys.stderr)
-
-    def __enter__(self) -> "InterruptGuard":
-        self._old = {sig: signal.signal(sig, self._handler) for sig in SIGNALS}
-        return self
-
-    def __exit__(self, *exc) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
+        print(f"\n[{self.label}] {signal_name(signum)}: saving after this chunk (again to abort without saving)",
+              file=sys.stderr)
 
 
-class RaiseOnSignal:
+class RaiseOnSignal(_Handling):
     """Context manager for work with nothing to save part way (an evaluation): SIGINT, SIGTERM and
     SIGHUP raise Interrupted(signum) at once, where Python's default would only do so for SIGINT
     (SIGTERM would end the process without a word). The previous handlers are restored on exit."""
 
-    def __init__(self):
-        self._old = {}
-
-    @staticmethod
-    def _handler(signum, frame):
+    def _handler(self, signum, frame):
         raise Interrupted(signum)
-
-    def __enter__(self) -> "RaiseOnSignal":
-        self._old = {sig: signal.signal(sig, self._handler) for sig in SIGNALS}
-        return self
-
-    def __exit__(self, *exc) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
 
 
 TEST_SIGNAL_ENV = "AEROJAX_TEST_SIGNAL"
