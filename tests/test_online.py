@@ -1,4 +1,4 @@
-"""Learning online in the real-time loop (aerojax/online.py): the compensator's error falls episode
+"""Learning online in the real-time loop (aerojax/online): the compensator's error falls episode
 after episode on a plant the run was not trained on; the safety envelope stays in force."""
 
 import dataclasses
