@@ -81,7 +81,9 @@ def test_real_time_updates_are_timed_between_periods(sac_dir):
     ol = online.from_checkpoint(sac_dir)
     report = online.learn_online(ol, online.sim_plant(ol, 0.2, 1), 1, 1.5, None, fast=False, say=lambda s: None)
     r = report["episodes"][1]
-    assert r["periods"] + r["deadline_misses"] == 15  # a stalled machine may miss; none are lost silently
+    # a stalled machine may miss periods (a late start skips to the current one, possibly past the
+    # last), but none is lost silently
+    assert r["periods"] >= 2 and r["periods"] + r["deadline_misses"] >= 15
     assert r["update_ms"]["mean"] > 0 and r["lateness_ms"]["max"] >= 0
     assert ol.n == len(ol.update_s) >= 1
 
