@@ -121,19 +121,15 @@ class Learner:
     buffer: replay.Buffer
 
 
+LEARNER_FIELDS = tuple(f.name for f in dataclasses.fields(Learner))
+
+
 @struct.dataclass
-class SacState:
+class SacState(Learner):
     """Complete state of one SAC run: the Learner's fields and what every run has (stopping
     states, data key, status, traced scalars), so the scheduler, checkpoints and evaluation
     treat it as a REINFORCE run's train.TrainState."""
 
-    params: dict
-    target: dict
-    opt_actor: optax.OptState
-    opt_critic: optax.OptState
-    opt_alpha: optax.OptState
-    log_alpha: jax.Array
-    buffer: replay.Buffer
     stop: object
     stop_eval: object
     key: jax.Array
@@ -147,12 +143,10 @@ class SacState:
 
     @property
     def learner(self) -> Learner:
-        return Learner(self.params, self.target, self.opt_actor, self.opt_critic, self.opt_alpha, self.log_alpha,
-                       self.buffer)
+        return Learner(**{n: getattr(self, n) for n in LEARNER_FIELDS})
 
     def with_learner(self, lr: Learner) -> "SacState":
-        return self.replace(params=lr.params, target=lr.target, opt_actor=lr.opt_actor, opt_critic=lr.opt_critic,
-                            opt_alpha=lr.opt_alpha, log_alpha=lr.log_alpha, buffer=lr.buffer)
+        return self.replace(**{n: getattr(lr, n) for n in LEARNER_FIELDS})
 
 
 def optimiser(kappa) -> optax.GradientTransformation:
@@ -241,7 +235,7 @@ def episode(cfg, h, s: SacState, params: env.EnvParams, state0: env.EnvState, xi
     sac_every steps the updates run. Returns (state, the episode's rollout.Trajectory-like record (obs, d_hat, voltage,
     eta_next, reward, final), diagnostics as OUTPUTS[4:])."""
     steps = params.timing.steps
-    duration = params.timing.steps * params.timing.control_dt
+    duration = params.timing.duration
 
     def act(carry, inp):  # one control step: act, step the plant, store the transition
         x, meas, lr = carry

@@ -58,10 +58,8 @@ class VirtualClock:
         self.now += max(dt, 0.0)
 
 
-@functools.partial(jax.jit, static_argnums=0)
-def _act(cfg, actor, obs, xi, h):
-    mu, log_std, _ = networks.actor_forward(cfg.net, actor, obs, h)
-    return mu + jnp.exp(log_std) * xi
+_act = jax.jit(networks.d_hat_train, static_argnums=0)
+"""d_hat ~ N(mu(s), sigma^2) of Eq. (13), as mu + sigma xi: (net config, actor, obs, xi, scalars)."""
 
 
 @jax.jit
@@ -107,7 +105,7 @@ class Online:
         """Compile the acting and the learning programs before the first period (their results
         discarded): a compilation inside the loop would miss deadlines."""
         z = np.zeros(4, np.float32)
-        _act(self.cfg, self.lr.params["actor"], z, np.float32(0.0), self.h).block_until_ready()
+        _act(self.cfg.net, self.lr.params["actor"], z, np.float32(0.0), self.h).block_until_ready()
         args = (z, np.float32(0), np.float32(0), z, np.float32(0), np.float32(0))
         jax.block_until_ready(_store(self.lr, *args))
         jax.block_until_ready(_learn(self.cfg, self.h, self.lr, *args, self.key, np.int32(0)))
@@ -125,7 +123,7 @@ class Online:
             self.pending = (*self.prev, r, obs, t)
         d_hat = 0.0
         if self.fallback is None:
-            d = float(_act(self.cfg, self.lr.params["actor"], obs, np.float32(self.rng.standard_normal()), self.h))
+            d = float(_act(self.cfg.net, self.lr.params["actor"], obs, np.float32(self.rng.standard_normal()), self.h))
             if math.isfinite(d):
                 d_hat = min(max(d, -self.own.net.mean_bound), self.own.net.mean_bound)
             else:
@@ -158,14 +156,13 @@ def from_checkpoint(train_dir, index: int = 0, learn: bool = True, seed: int = 0
     d = pathlib.Path(train_dir)
     if not rundir.is_finished(d):
         raise ValueError(f"--checkpoint: got {str(d)!r}; expected a finished training directory (runs.json)")
-    cfg, runs = rundir.read_description(d)
+    cfg, runs, devices, _ = rundir.read_config(d)
     if run.learner(runs) != "sac":
         raise ValueError(f"--checkpoint: got {str(d)!r} (a {runs[0]['algo'] if isinstance(runs[0], dict) else runs[0].algo} "
                          "training); expected a SAC run directory (--algo sac): online learning continues its "
                          "critics and temperature")
     if not 0 <= index < len(runs):
         raise ValueError(f"--run: got {index}; expected 0..{len(runs) - 1}")
-    devices = json.loads((d / "config.json").read_text()).get("devices", 1)
     state = rundir.load_state(d, cfg, runs, devices)[0]
     one = jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[index]), state)
     r = run.as_runs(runs)[index]
