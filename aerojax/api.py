@@ -27,6 +27,7 @@ from aerojax.train import EVAL_OUTPUTS
 from aerojax import grid as grid_mod
 from aerojax.evaluate import EvalConfig  # noqa: F401 (re-exported)
 from aerojax.run import Run, TrainConfig  # noqa: F401 (re-exported)
+from aerojax.rundir import tables
 
 
 def runs(algos=("baseline",), lrs=(1e-4,), seeds: int = 1, grid: dict | None = None, seed0: int = 0) -> list[Run]:
@@ -59,7 +60,7 @@ def train(cfg: TrainConfig, runs_: list[Run], out=None, *, devices: int | None =
 def history(out) -> dict[str, np.ndarray]:
     """Every trained episode of every run as columns of equal length (metrics.csv: run, algo, lr,
     seed, episode and train.OUTPUTS), ready for pandas.DataFrame(history(out))."""
-    return rundir.read_metrics_csv(pathlib.Path(out))
+    return tables.read_metrics_csv(pathlib.Path(out))
 
 
 def evaluations(out) -> dict[str, np.ndarray]:

@@ -3,7 +3,7 @@ measured once and cached.
 
 Why: a batch of runs whose weights and activations no longer fit in the cores' caches trains
 slower per run (benchmarks/README.md: one program over 240 runs loses 12 % per run-episode), so a
-sweep trains an algorithm's runs in calls of at most `group` runs per device (sweep.calls). The
+sweep trains an algorithm's runs in calls of at most `group` runs per device (schedule.calls). The
 best size is a property of the machine (cache sizes, cores), not of the sweep.
 
 Measurement (`measure`): for every candidate size g of CANDIDATES, the chunk program of
@@ -30,10 +30,10 @@ from typing import Callable
 import jax
 import numpy as np
 
-from aerojax import atomic, stopping, sweep, train
+from aerojax import atomic, grid, run, schedule, stopping, train
 
 CANDIDATES = (8, 12, 16, 24, 32)
-"""Per-device batch sizes tried (the bucket ladder's, sweep.LADDER); smaller calls were never
+"""Per-device batch sizes tried (the bucket ladder's, schedule.LADDER); smaller calls were never
 faster here (benchmarks/README.md)."""
 CHUNK = 4
 """Episodes per timed call of the measurement."""
@@ -55,7 +55,7 @@ def _processor() -> str:
     return platform.processor() or platform.machine()
 
 
-def machine_key(cfg: train.TrainConfig, devices: int) -> str:
+def machine_key(cfg: run.TrainConfig, devices: int) -> str:
     """What the best group depends on: processor, cores, jax version, devices, episode shapes."""
     return (f"{_processor()} | cores {os.cpu_count()} | jax {jax.__version__} | devices {devices} | "
             f"hidden {'x'.join(map(str, cfg.net.hidden))} | steps {cfg.spec.steps}x{cfg.spec.substeps}")
@@ -64,20 +64,20 @@ def machine_key(cfg: train.TrainConfig, devices: int) -> str:
 def needed(runs: list, devices: int) -> bool:
     """Whether the group can matter: some algorithm has more than min(CANDIDATES) runs per device
     (runs: run.Run or their dicts)."""
-    per_algo = [sum(r.algo == a for r in train.run.as_runs(runs)) for a in train.ALGOS]
+    per_algo = [sum(r.algo == a for r in train.run.as_runs(runs)) for a in run.ALGOS]
     return max(per_algo) > devices * min(CANDIDATES)
 
 
-def measure(cfg: train.TrainConfig, devices: int, candidates=CANDIDATES,
+def measure(cfg: run.TrainConfig, devices: int, candidates=CANDIDATES,
             log: Callable[[str], None] = lambda s: None) -> dict[int, float]:
     """Best seconds per run-episode of the baseline chunk program at each per-device batch size."""
-    probe = train.TrainConfig(chunk=CHUNK, eval_every=0, stop_return="discounted", net=cfg.net, spec=cfg.spec,
+    probe = run.TrainConfig(chunk=CHUNK, eval_every=0, stop_return="discounted", net=cfg.net, spec=cfg.spec,
                               stop=stopping.StopRule(1, 10 ** 6, 0.0, "absolute"))
     out = {}
     for g in candidates:
-        runs = sweep.grid(["baseline"], [1e-4], g * devices)
-        program, _ = sweep.chunk_program(probe, devices, critic=True)
-        state = sweep.shard(sweep.init_host_state(probe, runs, devices), probe, devices)
+        runs = grid.grid(["baseline"], [1e-4], g * devices)
+        program, _ = schedule.chunk_program(probe, devices, critic=True)
+        state = schedule.shard(schedule.init_host_state(probe, runs, devices), probe, devices)
         times = []
         for i in range(5):
             t0 = time.perf_counter()
@@ -95,7 +95,7 @@ def best(table: dict[int, float]) -> int:
     return min(table, key=lambda g: table[g])
 
 
-def group_size(cfg: train.TrainConfig, devices: int, path: pathlib.Path | None = None,
+def group_size(cfg: run.TrainConfig, devices: int, path: pathlib.Path | None = None,
                measure_fn: Callable[..., dict[int, float]] = measure,
                log: Callable[[str], None] = lambda s: None) -> int:
     """The cached best group for this machine, measured (and written to `path`) when missing. An

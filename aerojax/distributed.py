@@ -55,6 +55,7 @@ from jax._src import distributed as jax_distributed  # the runtime's key-value s
 
 from aerojax import rundir, train
 from aerojax.fields import NONNEG_INT, POSITIVE, POSITIVE_INT, param, validated
+from aerojax.rundir import tables
 
 ENV = {"coordinator": ("AEROJAX_COORDINATOR",), "num_processes": ("AEROJAX_NUM_PROCESSES", "SLURM_NTASKS"),
        "process_id": ("AEROJAX_PROCESS_ID", "SLURM_PROCID")}
@@ -264,7 +265,7 @@ def merge(out: pathlib.Path) -> list[dict]:
     state = _merged_state([s for s, _, _, _ in parts], index, train.padded_size(len(runs), devices))
     next_chunk = max(n for _, _, _, n in parts)
     rundir.save_state(out, state, history, evals, next_chunk)
-    rundir.rewrite_metrics_csv(out, runs, history, min(next_chunk * cfg.chunk, cfg.episodes), cfg.chunk)
+    tables.rewrite_metrics_csv(out, runs, history, min(next_chunk * cfg.chunk, cfg.episodes), cfg.chunk)
     return rundir.write_outputs(out, runs, state, history, evals, train.eval_episodes(cfg), _merged_fl(out, layout, order))
 
 

@@ -19,7 +19,8 @@ import dataclasses
 
 import numpy as np
 
-from aerojax import fields, run, rundir
+from aerojax import fields, run
+from aerojax.rundir import tables
 
 GRID_NAMES = (*run.HYPER, *run.STATIC)
 """Every name a --grid may vary: the traced ones first, then the static ones."""
@@ -155,7 +156,7 @@ def with_static(cfg: run.TrainConfig, values: dict) -> run.TrainConfig:
 
 def value_text(v) -> str:
     """A grid value in a directory name or a table: a float as %g, a width list as 64x64x64."""
-    return f"{v:g}" if isinstance(v, float) else str(rundir.value_text(v))
+    return f"{v:g}" if isinstance(v, float) else str(tables.value_text(v))
 
 
 def program_dir(values: dict) -> str:

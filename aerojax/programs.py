@@ -21,14 +21,13 @@ import pathlib
 from typing import Callable
 
 from aerojax import grid, rundir, run, session, sweep
+from aerojax.rundir import tables
 
-STATIC_FILE = rundir.STATIC_FILE
 
 TrainOne = Callable[[run.TrainConfig, list, pathlib.Path, bool], list]
 """train_one(cfg, runs, out_dir, resume) -> run summaries: one program's training (session.train)."""
 
 
-write_programs, read_programs, is_programs_dir = rundir.write_programs, rundir.read_programs, rundir.is_programs_dir
 
 
 def _saved_base(top: pathlib.Path, programs: list[dict], cfg: run.TrainConfig | None) -> run.TrainConfig:
@@ -58,9 +57,9 @@ def run_programs(cfg: run.TrainConfig | None, runs: list[dict] | None, programs:
     given, top = str(top), pathlib.Path(top)
     if resume:
         try:
-            programs, runs = read_programs(top)
+            programs, runs = rundir.read_programs(top)
         except (OSError, ValueError, KeyError) as err:
-            raise ValueError(f"resume: got {given!r}; expected a readable {STATIC_FILE} ({err})") from None
+            raise ValueError(f"resume: got {given!r}; expected a readable {rundir.STATIC_FILE} ({err})") from None
         cfg = _saved_base(top, programs, cfg)
     cfgs = [grid.with_static(cfg, st) for st in programs]
     if not resume:
@@ -69,7 +68,7 @@ def run_programs(cfg: run.TrainConfig | None, runs: list[dict] | None, programs:
         removed = rundir.fresh.check(top, overwrite)
         if removed:
             log(f"[{label}] overwrite: removed {removed} file(s) of the earlier run in {top}")
-        write_programs(top, programs, runs)
+        rundir.write_programs(top, programs, runs)
     if train_one is None:
         def train_one(c, r, out, again):  # TensorBoard: one sub-directory per program, as the run directories
             tb = None if host.tensorboard is None else str(pathlib.Path(host.tensorboard) / out.name)
@@ -83,8 +82,8 @@ def run_programs(cfg: run.TrainConfig | None, runs: list[dict] | None, programs:
         d = top / name
         log(f"[{label}] program {k + 1} of {len(programs)}: {name}")
         train_one(c, runs, d, resume and rundir.has_config(d))
-        rows += [{**st, **r} for r in rundir.settings_table(rundir.read_summaries(d), rundir.read_config(d)[0])]
-    rows = rundir.rank_rows(rows)
-    rundir.write_summary_csv(top, rows, extra=tuple(programs[0]))
+        rows += [{**st, **r} for r in tables.settings_table(rundir.read_summaries(d), rundir.read_config(d)[0])]
+    rows = tables.rank_rows(rows)
+    tables.write_summary_csv(top, rows, extra=tuple(programs[0]))
     log(f"[{label}] all {len(programs)} programs: every setting ranked together in {top}/summary.csv")
     return rows

@@ -18,7 +18,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from aerojax import reuse, train
+from aerojax import reuse, run, train
 
 
 def make_mesh(devices: int) -> Mesh:
@@ -31,7 +31,7 @@ def make_mesh(devices: int) -> Mesh:
 
 
 @functools.lru_cache(maxsize=16)
-def chunk_program(cfg: train.TrainConfig, devices: int, critic: bool = True):
+def chunk_program(cfg: run.TrainConfig, devices: int, critic: bool = True):
     """The jitted chunk over a batch of runs: state -> (state, outputs (runs, chunk, len(OUTPUTS)));
     critic = False: the program of REINFORCE runs, without the critic (train.update)."""
     mesh = make_mesh(devices)
@@ -41,7 +41,7 @@ def chunk_program(cfg: train.TrainConfig, devices: int, critic: bool = True):
 
 
 @functools.lru_cache(maxsize=8)
-def eval_program(cfg: train.TrainConfig, devices: int):
+def eval_program(cfg: run.TrainConfig, devices: int):
     """The jitted periodic evaluation of all runs: (state, decide) -> (state, (runs,
     len(EVAL_OUTPUTS))); with decide true (any evaluation after training episodes) the state has
     seen the evaluation through train.eval_decide (a no-op unless stop_return = "eval")."""
@@ -58,11 +58,11 @@ def eval_program(cfg: train.TrainConfig, devices: int):
 
 
 @functools.lru_cache(maxsize=8)
-def _init_program(cfg: train.TrainConfig, learner: str = "pg"):
+def _init_program(cfg: run.TrainConfig, learner: str = "pg"):
     return jax.jit(functools.partial(train.init_state, cfg, learner=learner))
 
 
-def shard(state: train.TrainState, cfg: train.TrainConfig, devices: int, processes: int = 1) -> train.TrainState:
+def shard(state: train.TrainState, cfg: run.TrainConfig, devices: int, processes: int = 1) -> train.TrainState:
     """Place a (host) batched state on the mesh of the chunk program, run axis sharded; with
     several processes `state` is this process's part (its devices' blocks)."""
     _, mesh = chunk_program(cfg, devices * processes)
@@ -87,7 +87,7 @@ def local(x) -> np.ndarray:
     return np.concatenate([np.asarray(s.data) for s in shards])
 
 
-def init_host_state(cfg: train.TrainConfig, runs: list[dict], devices: int,
+def init_host_state(cfg: run.TrainConfig, runs: list[dict], devices: int,
                     pad_to: int | None = None) -> train.TrainState:
     """Initial batched state as numpy arrays, padded to a multiple of the devices or to `pad_to`
     (pads frozen)."""
@@ -133,10 +133,10 @@ class Packed:
     still-running runs are gathered into bucketed batches (`calls`), trained by that algorithm's
     program, and scattered back. Stopped runs are never computed."""
 
-    def __init__(self, cfg: train.TrainConfig, runs: list[dict], devices: int, group: int, processes: int = 1):
+    def __init__(self, cfg: run.TrainConfig, runs: list[dict], devices: int, group: int, processes: int = 1):
         runs = train.run.as_runs(runs)
         self.cfg, self.runs, self.devices, self.group, self.processes = cfg, runs, devices, group, processes
-        self.by_algo = {a: [i for i, r in enumerate(runs) if r.algo == a] for a in train.ALGOS}
+        self.by_algo = {a: [i for i, r in enumerate(runs) if r.algo == a] for a in run.ALGOS}
         self.mesh = make_mesh(devices * processes)
         self._reused: dict[str, reuse.Reused] = {}
 

@@ -21,6 +21,7 @@ import sys
 from typing import Callable
 
 from aerojax import calibrate, checkpoint, rundir, run, sweep
+from aerojax.rundir import tables
 
 
 def print_to_stderr(line: str) -> None:
@@ -58,8 +59,8 @@ def devices_for(host: sweep.HostConfig, runs: list[dict]) -> int:
 
 def write_settings(out, cfg: run.TrainConfig, summaries: list[dict]) -> list[dict]:
     """summary.csv of the run directory `out` (one row per setting, ranked); returns the rows."""
-    rows = rundir.settings_table(summaries, cfg)
-    rundir.write_summary_csv(pathlib.Path(out), rows)
+    rows = tables.settings_table(summaries, cfg)
+    tables.write_summary_csv(pathlib.Path(out), rows)
     return rows
 
 

@@ -31,10 +31,10 @@ def main(argv=None) -> int:
     import jax
     import jax.numpy as jnp
 
-    from aerojax import env, networks, rollout, train
+    from aerojax import env, networks, rollout, run, train
 
-    cfg = train.TrainConfig()
-    one = train.init_state(cfg, jnp.uint32(0), train.Hyper(kappa=jnp.float32(1e-4), w_baseline=jnp.float32(1.0)))
+    cfg = run.TrainConfig()
+    one = train.init_state(cfg, jnp.uint32(0), run.Hyper(kappa=jnp.float32(1e-4), w_baseline=jnp.float32(1.0)))
     st = jax.tree.map(lambda x: jnp.stack([x] * r), one)
     params = train.env_params(cfg)
     x0 = jnp.tile(jnp.array([[0.8, 0.0]]), (r, 1))

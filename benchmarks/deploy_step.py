@@ -25,9 +25,9 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     import jax
 
-    from aerojax import deploy, export, networks, train
+    from aerojax import deploy, export, networks, run
 
-    cfg = train.TrainConfig()
+    cfg = run.TrainConfig()
     actor = networks.init_params(jax.random.PRNGKey(0), cfg.net)["actor"]
     with tempfile.TemporaryDirectory() as tmp:
         meta, arrays = export.document(cfg, actor, {"benchmark": True})

@@ -2,7 +2,7 @@
 
 `python benchmarks/groups.py [--runs 30 120 240] [--groups 8 16] [--plain]` measures, in one
 process and one sitting, the steady-state episodes/s of one chunk of the whole sweep: with
-`sweep.Packed` (each algorithm's runs in calls of at most `group` runs per device) for every group
+`schedule.Packed` (each algorithm's runs in calls of at most `group` runs per device) for every group
 size, and with `--plain` also the old single program over all runs. Half the runs are
 REINFORCE-with-baseline, half REINFORCE; chunk 20 episodes; compile and two warm-up calls, then
 the median of 3 timed calls. Peak RSS of the process at the end. Prints one JSON line.
@@ -32,10 +32,10 @@ def main(argv=None) -> int:
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
     import jax
 
-    from aerojax import stopping, sweep, train
+    from aerojax import grid, run, schedule, stopping
 
     # a rule that never fires in the benchmark, with a short window (its sort is per episode)
-    cfg = train.TrainConfig(chunk=args.chunk, eval_every=0, stop_return="discounted",
+    cfg = run.TrainConfig(chunk=args.chunk, eval_every=0, stop_return="discounted",
                             stop=stopping.StopRule(10, 10 ** 6, 0.0, "absolute"))
 
     def timed(step, state, n_runs):
@@ -53,14 +53,14 @@ def main(argv=None) -> int:
     points = []
     for r in args.runs:
         half = r // 2
-        runs = sweep.grid(["baseline"], [1e-4], half) + sweep.grid(["reinforce"], [1e-4], r - half, seed0=half)
+        runs = grid.grid(["baseline"], [1e-4], half) + grid.grid(["reinforce"], [1e-4], r - half, seed0=half)
         for g in args.groups:
-            eps = timed(sweep.Packed(cfg, runs, args.devices, g).chunk, sweep.init_host_state(cfg, runs, args.devices), r)
+            eps = timed(schedule.Packed(cfg, runs, args.devices, g).chunk, schedule.init_host_state(cfg, runs, args.devices), r)
             points.append({"runs": r, "group": g, "scheduler": "packed", "episodes_per_s": eps})
             print(f"runs {r:4d} packed group {g:3d}: {eps:7.0f} episodes/s", file=sys.stderr, flush=True)
         if args.plain:
-            program, _ = sweep.chunk_program(cfg, args.devices)
-            eps = timed(program, sweep.shard(sweep.init_host_state(cfg, runs, args.devices), cfg, args.devices), r)
+            program, _ = schedule.chunk_program(cfg, args.devices)
+            eps = timed(program, schedule.shard(schedule.init_host_state(cfg, runs, args.devices), cfg, args.devices), r)
             points.append({"runs": r, "group": None, "scheduler": "plain", "episodes_per_s": eps})
             print(f"runs {r:4d} plain          : {eps:7.0f} episodes/s", file=sys.stderr, flush=True)
     print(json.dumps({"devices": args.devices, "chunk": args.chunk, "points": points,

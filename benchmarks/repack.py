@@ -4,7 +4,7 @@
 same sweep (half REINFORCE-with-baseline, half REINFORCE, chunk 100, no periodic evaluation) four
 ways, alternating the order over repeats:
 - plain: one program over all runs every chunk (`HostConfig(repack=False)`, the old scheduler);
-- packed: one program per algorithm, REINFORCE without the critic (`sweep.Packed`), no stops;
+- packed: one program per algorithm, REINFORCE without the critic (`schedule.Packed`), no stops;
 - plain, half stopped: half of the runs (every other run of each algorithm) stop after a quarter
   of the budget; the plain program still computes them;
 - packed, half stopped: the same stops; stopped runs leave the batch.
@@ -35,24 +35,24 @@ def main(argv=None) -> int:
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
     import jax
 
-    from aerojax import stopping, sweep, train
+    from aerojax import grid, run, schedule, stopping, sweep, train
 
     chunk = 100
-    cfg = train.TrainConfig(episodes=args.episodes, chunk=chunk, eval_every=0, stop_return="discounted",
+    cfg = run.TrainConfig(episodes=args.episodes, chunk=chunk, eval_every=0, stop_return="discounted",
                             stop=stopping.StopRule(10, 10 ** 6, 0.0, "absolute"))  # never fires; short window
     half = args.runs // 2
-    runs = sweep.grid(["baseline"], [1e-4], half) + sweep.grid(["reinforce"], [1e-4], args.runs - half, seed0=half)
+    runs = grid.grid(["baseline"], [1e-4], half) + grid.grid(["reinforce"], [1e-4], args.runs - half, seed0=half)
     n_chunks = args.episodes // chunk
     stopped = np.arange(args.runs) % 2 == 0  # every other run of each algorithm
 
     def sweep_time(packed: bool, stop_half: bool) -> float:
-        state = sweep.init_host_state(cfg, runs, args.devices)
+        state = schedule.init_host_state(cfg, runs, args.devices)
         if packed:
-            sched = sweep.Packed(cfg, runs, args.devices, sweep.DEFAULT_GROUP)
+            sched = schedule.Packed(cfg, runs, args.devices, sweep.DEFAULT_GROUP)
             step = sched.chunk
         else:
-            program, _ = sweep.chunk_program(cfg, args.devices)
-            state = sweep.shard(state, cfg, args.devices)
+            program, _ = schedule.chunk_program(cfg, args.devices)
+            state = schedule.shard(state, cfg, args.devices)
             step = program
         t0 = time.perf_counter()
         for c in range(n_chunks):
@@ -62,7 +62,7 @@ def main(argv=None) -> int:
                 reason[: args.runs][stopped] = train.EARLY_STOP
                 state = st.replace(reason=reason)
                 if not packed:
-                    state = sweep.shard(state, cfg, args.devices)
+                    state = schedule.shard(state, cfg, args.devices)
             state, outs = step(state)
             jax.block_until_ready(outs)
         return time.perf_counter() - t0

@@ -22,20 +22,20 @@ import numpy as np
 
 
 def measure(runs_list: list[int], rounds: int, chunk: int) -> list[dict]:
-    from aerojax import cli
+    from aerojax import cli, grid, run
 
     cli.setup_jax(devices=2, cache_dir="")
     import jax
 
-    from aerojax import reuse, schedule, stopping, sweep, train
+    from aerojax import reuse, schedule, stopping
 
-    cfg = train.TrainConfig(chunk=chunk, eval_every=0, stop_return="discounted",
+    cfg = run.TrainConfig(chunk=chunk, eval_every=0, stop_return="discounted",
                             stop=stopping.StopRule(10, 10 ** 6, 0.0, "absolute"))
     rows = []
     for runs in runs_list:
         for algo in ("baseline", "reinforce"):
             critic = algo == "baseline"
-            host = sweep.init_host_state(cfg, sweep.grid([algo], [1e-4], runs), 2)
+            host = schedule.init_host_state(cfg, grid.grid([algo], [1e-4], runs), 2)
             jitted = schedule.chunk_program(cfg, 2, critic=critic)[0]
             with tempfile.TemporaryDirectory() as tmp:
                 programs = {"traced": jitted,

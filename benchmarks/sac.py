@@ -53,17 +53,18 @@ def _summary(name: str, reached: dict, wall: float, episodes: int) -> dict:
 
 def trainings(seeds: int, sac_episodes: int, pg_episodes: int, every: int = 1, pg: bool = True) -> list[dict]:
     from aerojax import run, stopping, sweep, train
+    from aerojax import grid as grid_mod
 
     quiet = sweep.HostConfig(progress=False)
     rows = []
     sac_cfg = dataclasses.replace(run.preset("sac"), episodes=sac_episodes, chunk=1, eval_every=1,
                                   stop=stopping.StopRule(window=sac_episodes, patience=sac_episodes + 1),
                                   sac=dataclasses.replace(run.preset("sac").sac, sac_every=every))
-    pg_cfg = train.TrainConfig(episodes=pg_episodes, chunk=100, eval_every=100,
+    pg_cfg = run.TrainConfig(episodes=pg_episodes, chunk=100, eval_every=100,
                                stop=stopping.StopRule(window=100, patience=pg_episodes + 100))
     for name, cfg, lr in (("sac", sac_cfg, 3e-4), ("baseline", pg_cfg, 1e-4))[: 2 if pg else 1]:
         t0 = time.perf_counter()
-        _, prog, _ = sweep.run(cfg, sweep.grid([name], [lr], seeds), devices=2, host=quiet)
+        _, prog, _ = sweep.run(cfg, grid_mod.grid([name], [lr], seeds), devices=2, host=quiet)
         wall = time.perf_counter() - t0
         reached = {c: first_cut(prog.evals, train.eval_episodes(cfg), prog.fl, c / 100) for c in (90, 95)}
         rows.append(_summary(name, reached, wall, cfg.episodes))
@@ -73,16 +74,17 @@ def trainings(seeds: int, sac_episodes: int, pg_episodes: int, every: int = 1, p
 def throughput(runs_list: list[int], every: int = 1) -> dict:
     import jax
 
-    from aerojax import run, stopping, sweep, train
+    from aerojax import run, schedule, stopping, sweep
+    from aerojax import grid as grid_mod
 
     sac = dataclasses.replace(run.preset("sac").sac, sac_every=every)
     cfg = dataclasses.replace(run.preset("sac"), chunk=2, eval_every=0, stop_return="discounted",
                               stop=stopping.StopRule(10, 10 ** 6, 0.0, "absolute"), sac=sac)
     out = {}
     for runs in runs_list:
-        grid = sweep.grid(["sac"], [3e-4], runs)
-        state = sweep.init_host_state(cfg, grid, 2)
-        step = sweep.Packed(cfg, grid, 2, 16).chunk
+        grid = grid_mod.grid(["sac"], [3e-4], runs)
+        state = schedule.init_host_state(cfg, grid, 2)
+        step = schedule.Packed(cfg, grid, 2, 16).chunk
         state, o = step(state)  # compilation and the first (slower) execution
         jax.block_until_ready(o)
         times = []
@@ -97,7 +99,7 @@ def throughput(runs_list: list[int], every: int = 1) -> dict:
                                 stop=stopping.StopRule(10, 10 ** 6, 0.0, "absolute"),
                                 sac=dataclasses.replace(sac, sac_warmup=101))  # a new program
     t0 = time.perf_counter()
-    sweep.run(cfg20, sweep.grid(["sac"], [3e-4], 1), devices=2, host=sweep.HostConfig(progress=False))
+    sweep.run(cfg20, grid_mod.grid(["sac"], [3e-4], 1), devices=2, host=sweep.HostConfig(progress=False))
     one20 = time.perf_counter() - t0
     print(f"  one SAC run of 20 episodes: {one20:.1f} s (compilation included)", flush=True)
     return {"episodes_per_s": out, "one_run_20_episodes_s": one20}

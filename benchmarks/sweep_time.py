@@ -116,7 +116,7 @@ def child(sweep_args: list[str]) -> dict:
     schedule.Packed.chunk = chunk
     schedule.Packed.evaluate = timed("evaluations", schedule.Packed.evaluate)
     sweep_mod.fl_alone = timed("fl_alone", sweep_mod.fl_alone)
-    sweep_mod.init_host_state = timed("initial_state", sweep_mod.init_host_state)
+    schedule.init_host_state = timed("initial_state", schedule.init_host_state)
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
         rc = cli.sweep_main([*sweep_args, "--out", out, "--no-progress"])

@@ -1,10 +1,10 @@
 """Steady-state training throughput of what `make sweep` runs, at every sweep size.
 
 One point (`--runs R --devices D [--plain] --json`): half REINFORCE-with-baseline, half REINFORCE
-runs (one run: baseline), trained by the sweep's own scheduler, `sweep.Packed` (each algorithm's
+runs (one run: baseline), trained by the sweep's own scheduler, `schedule.Packed` (each algorithm's
 runs in its own program, REINFORCE without the critic, in calls of at most `--group` runs per
 device; the same code path as `sweep.run`), or with `--plain` by the old single program over all
-runs (`sweep.chunk_program`, the critic computed for every run). The first call (compilation
+runs (`schedule.chunk_program`, the critic computed for every run). The first call (compilation
 included) is timed separately, two more warm up, then the median (with min and max) of `--calls`
 calls of a `--chunk`-episode chunk; prints one JSON line last with episodes_per_s, compile_s
 (the first call), peak_rss_mb. The early-stopping rule never fires (a 10-episode window that
@@ -32,34 +32,35 @@ MIXED_ALL = {"lam": [2.5, 3.0], "reward_time_unit": [1.0, 2.0], "delta": [0.01, 
              "value_scale": [100.0, 50.0], "actor_out_gain": [0.01, 0.02], "alpha_limit": [3.14159, 3.0],
              "steady_after": [10.0, 20.0]}
 """--mixed all: besides MIXED, run i takes value i % 2 of each of these, so every name of
-train.HYPER is a traced value."""
+run.HYPER is a traced value."""
 
 
 def point(runs: int, devices: int, chunk: int, calls: int, group: int, plain: bool, mixed: str | None = None) -> dict:
     """Measure one (runs, devices) point in this process."""
-    from aerojax import cli
+    from aerojax import cli, run, schedule
+    from aerojax import grid as grid_mod
 
     cli.setup_jax(devices=max(devices, 2), cache_dir="")
     import jax
     import numpy as np
 
-    from aerojax import stopping, sweep, train
+    from aerojax import stopping, train
 
-    cfg = train.TrainConfig(chunk=chunk, eval_every=0, stop_return="discounted",
+    cfg = run.TrainConfig(chunk=chunk, eval_every=0, stop_return="discounted",
                             stop=stopping.StopRule(10, 10 ** 6, 0.0, "absolute"))
     half = max(1, runs // 2) if runs > 1 else 1
-    grid = sweep.grid(["baseline"], [1e-4], half) + sweep.grid(["reinforce"], [1e-4], runs - half, seed0=half)
+    grid = grid_mod.grid(["baseline"], [1e-4], half) + grid_mod.grid(["reinforce"], [1e-4], runs - half, seed0=half)
     if mixed:
-        settings = sweep.factorial(MIXED)
+        settings = grid_mod.factorial(MIXED)
         grid = [{**r, **settings[i % len(settings)]} for i, r in enumerate(grid)]
         if mixed == "all":
             grid = [{**r, **{k: v[i % len(v)] for k, v in MIXED_ALL.items()}} for i, r in enumerate(grid)]
-    state = sweep.init_host_state(cfg, grid, devices)
+    state = schedule.init_host_state(cfg, grid, devices)
     if plain:
-        step, _ = sweep.chunk_program(cfg, devices)
-        state = sweep.shard(state, cfg, devices)
+        step, _ = schedule.chunk_program(cfg, devices)
+        state = schedule.shard(state, cfg, devices)
     else:
-        step = sweep.Packed(cfg, grid, devices, group).chunk
+        step = schedule.Packed(cfg, grid, devices, group).chunk
     t0 = time.perf_counter()
     state, out = step(state)
     jax.block_until_ready(out)
@@ -96,7 +97,7 @@ def main(argv=None) -> int:
     p.add_argument("--plain", action="store_true", help="the old single program over all runs")
     p.add_argument("--mixed", nargs="?", const="grid", choices=("grid", "all"), default=None,
                    help="every run with its own gamma, beta and clip norm (a hyperparameter grid in one program, "
-                        "issue 14); --mixed all: every name of train.HYPER traced")
+                        "issue 14); --mixed all: every name of run.HYPER traced")
     p.add_argument("--json", action="store_true", help="print the point as one JSON line (last line)")
     args = p.parse_args(argv)
     res = point(args.runs, args.devices, args.chunk, args.calls, args.group, args.plain, args.mixed)

@@ -43,7 +43,7 @@ import numpy as np  # noqa: E402
 import collapse  # noqa: E402  (experiments/collapse.py)
 import controllers  # noqa: E402
 import robustness  # noqa: E402
-from aerojax import curves, evaluate, metrics, plots, run, rundir, stopping, train  # noqa: E402
+from aerojax import compensators, curves, evaluate, metrics, plots, run, rundir, stopping, train  # noqa: E402
 
 LRS = (1e-3, 1e-4, 1e-5)
 ALGOS = ("baseline", "reinforce")
@@ -58,7 +58,7 @@ INTERVALS = {"method": "percentile bootstrap", "function": "aerojax.metrics.boot
 """How every interval in results.json is computed (report.py reads this key to know that the
 intervals over runs are bootstrap ones; a results.json without it predates the change)."""
 DEFAULT = stopping.StopRule()  # aerojax's default rule, applied to evaluations every 200 episodes
-DEFAULT_EVAL_EVERY = train.TrainConfig().eval_every
+DEFAULT_EVAL_EVERY = run.TrainConfig().eval_every
 CANDIDATES = [  # (name, what the rule sees, rule, evaluation period or None for training episodes)
     ("paper: absolute 500 on G_0", "return", stopping.PAPER, None),
     ("absolute 5 on G_0", "return", stopping.StopRule(400, 400, 5.0, "absolute"), None),
@@ -95,7 +95,7 @@ def _stops(t, idx, which, rule, every) -> list[int | None]:
         return stopping.stop_episodes(t["h"][which][idx], rule)
     step = every // EVAL_E
     x = t["h"][which][idx][:, step::step]  # evaluations after every, 2 every, ... episodes
-    es = stopping.stop_episodes(x, train.eval_rule(train.TrainConfig(stop=rule, eval_every=every, stop_return="eval")))
+    es = stopping.stop_episodes(x, train.eval_rule(run.TrainConfig(stop=rule, eval_every=every, stop_return="eval")))
     return [None if e is None or e * every >= BUDGET else e * every for e in es]
 
 
@@ -246,7 +246,7 @@ def evaluate_seeds(t, disturbance: bool, figure: pathlib.Path | None) -> dict:
     per_seed = []
     for i in _idx(t, "baseline", 1e-4):
         fn, params, _ = evaluate.load_policy(t["dir"], i)
-        res = evaluate.evaluate(cfg, {"fl": (evaluate.zero_compensator, None), "fl_rl": (fn, params)})
+        res = evaluate.evaluate(cfg, {"fl": (compensators.zero_compensator, None), "fl_rl": (fn, params)})
         doc = evaluate.metrics_json(res, cfg)
         seed = t["runs"][i]["seed"]
         per_seed.append({"seed": seed, "run": i,

@@ -39,7 +39,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aerojax import cli, curves, networks, returns, rollout, rundir, train
+from aerojax import cli, curves, networks, returns, rollout, run, rundir, train
 
 PHASE = 1000
 
@@ -137,7 +137,7 @@ def onset(eval_rmse: np.ndarray, eval_episode: np.ndarray) -> int | None:
     return int(eval_episode[best + later[0]]) if later.size else None
 
 
-def final_episode_stats(cfg: train.TrainConfig, params: dict, key: jax.Array, episode: int) -> dict:
+def final_episode_stats(cfg: run.TrainConfig, params: dict, key: jax.Array, episode: int) -> dict:
     """Advantage spread, saturation and raw output of one training episode of the final policy."""
     traj = train.collect(cfg, params["actor"], key, jnp.asarray(episode))
     mu, _ = networks.actor_apply(cfg.net, params["actor"], traj.obs)

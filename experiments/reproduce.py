@@ -66,9 +66,8 @@ TRAININGS = {
 
 def wanted_config(args: list[str]) -> dict:
     """The config.json `train` section and runs a sweep with these flags writes (no training)."""
-    from aerojax import cli, configio, sweep
+    from aerojax import cli, configio, grid, sweep
 
-    from aerojax import grid
 
     p = cli.training_parser("reproduce", "", "x")
     p.add_argument("--algos", nargs="+", default=["baseline", "reinforce"])
@@ -79,19 +78,19 @@ def wanted_config(args: list[str]) -> dict:
     settings = grid.expand(grid.parse_grid(ns.grid))[0] if ns.grid else None
     return {"train": json.loads(json.dumps(configio.to_dict(cli.training_config(ns)))),
             "runs": [r.to_dict() if hasattr(r, "to_dict") else r
-                     for r in sweep.grid(ns.algos, ns.lrs, ns.seeds, ns.seed, settings)]}
+                     for r in grid.grid(ns.algos, ns.lrs, ns.seeds, ns.seed, settings)]}
 
 
 def complete(out: pathlib.Path, args: list[str]) -> bool:
     """out holds a finished training with exactly the configuration of `args`."""
-    from aerojax import configio, rundir, train as train_mod
+    from aerojax import configio, rundir, run
 
     if not (rundir.is_finished(out) and (out / "wall_s.txt").is_file()):
         return False
 
     cfg, runs, _, _ = rundir.read_config(out)
     want = wanted_config(args)
-    return cfg == configio.from_dict(train_mod.TrainConfig, want["train"]) and runs == want["runs"]
+    return cfg == configio.from_dict(run.TrainConfig, want["train"]) and runs == want["runs"]
 
 
 def train(name: str, reuse: bool) -> float:

@@ -19,7 +19,7 @@ import pathlib
 
 import numpy as np
 
-from aerojax import cli, evaluate, metrics, rundir
+from aerojax import cli, compensators, evaluate, metrics, rundir
 
 SPREADS = (0.0, 0.1, 0.2, 0.3)
 
@@ -34,7 +34,7 @@ def table(train_dir: pathlib.Path, algo: str, lr: float, runs: int = 100) -> lis
         fl, rl = None, []
         for i in seeds:
             fn, params, _ = evaluate.load_policy(train_dir, i)
-            res = evaluate.evaluate(cfg, {"fl": (evaluate.zero_compensator, None), "fl_rl": (fn, params)})
+            res = evaluate.evaluate(cfg, {"fl": (compensators.zero_compensator, None), "fl_rl": (fn, params)})
             fl = {m: float(res["fl"][m].mean()) for m in ("rmse_steady", "rms_voltage")}
             rl.append({m: float(res["fl_rl"][m].mean()) for m in ("rmse_steady", "rms_voltage")})
         row = {"param_spread": spread, "disturbance": dist, "seeds": len(seeds), "runs": runs, "fl": fl,

@@ -14,7 +14,7 @@ import numpy as np
 import optax
 import pytest
 
-from aerojax import env, networks, reference, rollout, train
+from aerojax import env, networks, reference, rollout, run, train
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import baseline_numpy as bn  # noqa: E402
@@ -44,7 +44,7 @@ def test_numpy_baseline_matches_the_jax_trainer(x64):
     critic = bn.init_mlp(rng, 1.0)
     for p in actor[1:8:2] + critic[1::2]:
         p += 0.1 * rng.standard_normal(p.shape)  # non-zero biases
-    cfg = train.TrainConfig(episodes=10)
+    cfg = run.TrainConfig(episodes=10)
 
     # gradients on a short random batch: hand-written backprop vs jax.grad of train.loss_fn
     n = 24

@@ -20,6 +20,7 @@ import numpy as np  # noqa: E402
 import optax  # noqa: E402
 
 from aerojax import env, networks, reference, rollout, train  # noqa: E402
+from aerojax import run
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import baseline_numpy as bn  # noqa: E402
@@ -58,7 +59,7 @@ def test_torch_baseline_matches_the_jax_trainer(x64):
     actor, critic = bt.Actor(actor_np, torch.float64), bt.Critic(critic_np, torch.float64)
     params = {"actor": _to_flax(actor), "critic": _to_flax(critic)}
     assert actor.log_std.dtype == torch.float64 and params["actor"]["layer_0"]["kernel"].dtype == jnp.float64
-    cfg = train.TrainConfig(episodes=10)
+    cfg = run.TrainConfig(episodes=10)
 
     # the Python-loop episode vs rollout.episode and baseline_numpy.episode (50 steps, same noise)
     steps, ref = 50, reference.Reference(amplitude=0.7, omega=0.6)

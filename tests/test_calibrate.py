@@ -5,9 +5,9 @@ import json
 
 import pytest
 
-from aerojax import calibrate, cli, sweep, train
+from aerojax import calibrate, cli, grid, run, sweep, train
 
-CFG = train.TrainConfig()
+CFG = run.TrainConfig()
 
 
 def test_the_fastest_candidate_is_cached_and_read_back(tmp_path):
@@ -24,7 +24,7 @@ def test_the_fastest_candidate_is_cached_and_read_back(tmp_path):
     assert doc[calibrate.machine_key(CFG, 2)]["seconds_per_run_episode"] == {"8": 3e-4, "12": 2e-4, "16": 2.5e-4}
     # another device count or another network shape is another entry
     assert calibrate.group_size(CFG, 1, path, lambda c, d, log: {8: 1.0, 16: 0.5}) == 16
-    wide = train.TrainConfig(net=train.networks.NetConfig(hidden=(128, 128)))
+    wide = run.TrainConfig(net=train.networks.NetConfig(hidden=(128, 128)))
     assert calibrate.machine_key(wide, 2) != calibrate.machine_key(CFG, 2)
     assert len(json.loads(path.read_text())) == 2
 
@@ -40,16 +40,16 @@ def test_an_unreadable_cache_is_measured_again(tmp_path, content):
 
 
 def test_asked_for_only_when_some_algorithm_has_more_runs_per_device_than_the_smallest_candidate():
-    assert not calibrate.needed(sweep.grid(["baseline", "reinforce"], [1e-3, 1e-4, 1e-5], 5), 2)  # 15 each: 8/device
-    assert calibrate.needed(sweep.grid(["baseline"], [1e-4], 17), 2)
-    assert calibrate.needed(sweep.grid(["reinforce"], [1e-4], 9), 1)
+    assert not calibrate.needed(grid.grid(["baseline", "reinforce"], [1e-3, 1e-4, 1e-5], 5), 2)  # 15 each: 8/device
+    assert calibrate.needed(grid.grid(["baseline"], [1e-4], 17), 2)
+    assert calibrate.needed(grid.grid(["reinforce"], [1e-4], 9), 1)
 
 
 @pytest.mark.slow
 def test_the_measurement_times_real_programs(capsys):
     """Small candidates so that it stays short: every candidate gets a positive time."""
     lines = []
-    table = calibrate.measure(train.TrainConfig(episodes=100), 2, candidates=(1, 2), log=lines.append)
+    table = calibrate.measure(run.TrainConfig(episodes=100), 2, candidates=(1, 2), log=lines.append)
     assert set(table) == {1, 2} and all(0 < v < 1 for v in table.values()) and len(lines) == 2
 
 
@@ -57,7 +57,7 @@ def test_the_measurement_times_real_programs(capsys):
 def test_the_flag_overrides_and_a_large_sweep_uses_the_cache(tmp_path, monkeypatch):
     cache = tmp_path / "group.json"
     monkeypatch.setenv("AEROJAX_GROUP_CACHE", str(cache))
-    key = calibrate.machine_key(train.TrainConfig(episodes=2, chunk=2, eval_every=0), 2)
+    key = calibrate.machine_key(run.TrainConfig(episodes=2, chunk=2, eval_every=0), 2)
     cache.write_text(json.dumps({key: {"group": 3}}))
     seen = []
     real = sweep.run

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 from tensorboardX.proto import event_pb2
 
-from aerojax import cli, evaluate, rundir, sweep, train
+from aerojax import cli, grid, run, sweep, train
+from aerojax.rundir import tables
 
 
 def _events(logdir):
@@ -49,7 +50,7 @@ def test_train_then_evaluate_the_checkpoint(tmp_path):
     # metrics.csv, eval.csv and the TensorBoard scalars (one log directory per run, the same tags in
     # each) hold exactly the history; the hparams table has each run's settings
     hist = np.load(out / "history.npz")
-    csv, ev_csv = rundir.read_metrics_csv(out), rundir.read_eval_csv(out)
+    csv, ev_csv = tables.read_metrics_csv(out), tables.read_eval_csv(out)
     assert len(csv["episode"]) == 2 * 20
     assert sorted(p.name for p in tb.iterdir()) == ["run000_baseline_lr0.001_seed0", "run001_baseline_lr0.0001_seed0"]
     steps = list(hist["eval_episode"])
@@ -93,7 +94,7 @@ def test_train_then_evaluate_the_checkpoint(tmp_path):
 
 
 def test_sweep_grid_is_the_paper_protocol():
-    runs = sweep.grid(["baseline", "reinforce"], sweep.PAPER_LRS, 3)
+    runs = grid.grid(["baseline", "reinforce"], sweep.PAPER_LRS, 3)
     assert len(runs) == 18
     assert {(r["algo"], r["lr"]) for r in runs} == {(a, lr) for a in ("baseline", "reinforce") for lr in (1e-3, 1e-4, 1e-5)}
 
@@ -111,9 +112,9 @@ def test_a_budget_shorter_than_the_stopping_window_just_runs(tmp_path, capsys):
 def test_the_paper_preset_is_the_literal_rule_and_flags_still_override():
     p = cli.training_parser("x", "x", "runs/x")
     cfg = cli.training_config(cli.parse_training(p, ["--preset", "paper"]))
-    assert cfg == train.preset("paper")
+    assert cfg == run.preset("paper")
     assert (cfg.stop.window, cfg.stop.patience, cfg.stop.delta, cfg.stop.delta_mode) == (400, 400, 500.0, "absolute")
-    assert cfg.stop_return == "discounted" and train.TrainConfig().stop_return == "eval"
+    assert cfg.stop_return == "discounted" and run.TrainConfig().stop_return == "eval"
     p = cli.training_parser("x", "x", "runs/x")
     cfg = cli.training_config(cli.parse_training(p, ["--preset", "paper", "--delta", "7", "--episodes", "900"]))
     assert cfg.stop.delta == 7.0 and cfg.stop.window == 400 and cfg.episodes == 900

@@ -11,9 +11,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import cli, deploy, env, evaluate, export, networks, plant, rollout, train
+from aerojax import cli, deploy, env, evaluate, export, networks, plant, rollout
+from aerojax import run as run_mod
 
-CFG = train.TrainConfig()
+CFG = run_mod.TrainConfig()
 
 
 def _actor(scale=0.6):
@@ -57,7 +58,7 @@ def test_numpy_controller_equals_the_jax_controller_over_an_episode(tmp_path, v_
 def test_the_numpy_mean_is_the_one_forward_pass_for_any_bound_slope_and_scaling(tmp_path):
     """deploy's NumPy mirror of the actor = networks.actor_forward (the forward pass of training,
     the rollout trace and export), with a non-default bound, slope and input scaling."""
-    cfg = train.TrainConfig(net=networks.NetConfig(mean_bound=4.0, mean_slope=3.0, obs_scale=(1.0, 2.0, 0.5, 3.0)))
+    cfg = run_mod.TrainConfig(net=networks.NetConfig(mean_bound=4.0, mean_slope=3.0, obs_scale=(1.0, 2.0, 0.5, 3.0)))
     actor = _actor()
     obs = 2.0 * np.asarray(jax.random.normal(jax.random.PRNGKey(5), (200, 4)))
     pol = deploy.load(_policy_file(tmp_path, actor, cfg))

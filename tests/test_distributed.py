@@ -13,7 +13,9 @@ import time
 import numpy as np
 import pytest
 
-from aerojax import distributed, launch, sweep
+from aerojax import distributed, launch
+from aerojax import grid as grid_mod
+from aerojax.sweep import interrupt
 
 PY = [sys.executable, "-m", "aerojax.sweep"]
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -115,7 +117,7 @@ def test_a_killed_sweep_resumes_to_the_same_result(single, tmp_path):
     out = tmp_path / "killed"
     port = launch.free_port()
     # process 1 kills itself right after its checkpoint of chunk 3 of 8 ($AEROJAX_TEST_SIGNAL: no polling) ...
-    kill = {**ENV, sweep.TEST_SIGNAL_ENV: "3:SIGKILL"}
+    kill = {**ENV, interrupt.TEST_SIGNAL_ENV: "3:SIGKILL"}
     procs = [_start(out, i, port, ["--episodes", "400"], env=kill if i == 1 else None) for i in range(2)]
     assert procs[1].wait(timeout=900) == -signal.SIGKILL, procs[1].communicate()[1][-2000:]
     procs[0].send_signal(signal.SIGKILL)  # ... and takes process 0 with it (it cannot go on without process 1)
@@ -175,14 +177,13 @@ def test_assignment_is_the_single_process_layout_by_process():
     assert size == 6 and parts == [[0, 1, 2, 3, 4, 5], [6, 7, 8]]
     with pytest.raises(distributed.DistributedError):
         distributed.assignment(2, 2, 2)  # process 1 would hold no run
-    from aerojax import sweep
-    grid = sweep.grid(["baseline", "reinforce"], [1e-3, 1e-4, 1e-5], 5)  # 15 + 15 runs, algorithm-major
+    grid = grid_mod.grid(["baseline", "reinforce"], [1e-3, 1e-4, 1e-5], 5)  # 15 + 15 runs, algorithm-major
     parts = distributed.balanced(grid, 2)
     assert [sum(grid[i]["algo"] == "baseline" for i in p) for p in parts] == [8, 7]
     assert [sum(grid[i]["algo"] == "reinforce" for i in p) for p in parts] == [7, 8]
-    assert distributed.balanced(sweep.grid(["baseline", "reinforce"], [1e-4], 1), 2) == [[0], [1]]
+    assert distributed.balanced(grid_mod.grid(["baseline", "reinforce"], [1e-4], 1), 2) == [[0], [1]]
     with pytest.raises(distributed.DistributedError):
-        distributed.balanced(sweep.grid(["baseline"], [1e-4], 1), 2)
+        distributed.balanced(grid_mod.grid(["baseline"], [1e-4], 1), 2)
     assert sorted(i for p in parts for i in p) == list(range(30))
     assert distributed.fingerprint({"a": 1, "b": 2}) == distributed.fingerprint({"b": 2, "a": 1})
     cmds = launch.commands(2, 1234, ["--seeds", "1"], cores=2)

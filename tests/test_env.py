@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from aerojax import disturbance as dist_mod
-from aerojax import env, networks, plant, rollout, train
+from aerojax import env, networks, plant, rollout, run
 from aerojax import reference as ref_mod
 
 
 def _policy():
-    cfg = train.TrainConfig()
+    cfg = run.TrainConfig()
     params = networks.init_params(jax.random.PRNGKey(5), cfg.net)["actor"]
     # a non-trivial compensator: the initial actor's mean is ~0, so scale its raw output up
     return lambda obs, xi: 3.0 * jnp.tanh(obs[0] - obs[2]) + networks.d_hat_train(cfg.net, params, obs, xi)

@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from aerojax import cli, evaluate, metrics, plant, stability, transients
+from aerojax import cli, compensators, evaluate, metrics, plant, stability, transients
 
 
 def test_metrics_on_a_known_signal():
@@ -46,9 +46,9 @@ def test_cli_writes_metrics_trajectories_and_figure(tmp_path, capsys):
 @pytest.mark.slow
 def test_disturbance_changes_the_response_but_not_the_initial_conditions():
     cfg = evaluate.EvalConfig(runs=3)
-    plain = evaluate.evaluate(cfg, {"fl": (evaluate.zero_compensator, None)})["fl"]
+    plain = evaluate.evaluate(cfg, {"fl": (compensators.zero_compensator, None)})["fl"]
     dist = evaluate.evaluate(evaluate.EvalConfig(runs=3, disturbance=True),
-                             {"fl": (evaluate.zero_compensator, None)})["fl"]
+                             {"fl": (compensators.zero_compensator, None)})["fl"]
     np.testing.assert_array_equal(plain["alpha"][:, 0], dist["alpha"][:, 0])
     assert np.all(dist["rmse_steady"] > plain["rmse_steady"])
     assert np.all(np.abs(dist["d_ext"]).max(axis=1) > 0.1)
@@ -59,7 +59,7 @@ def test_batched_evaluation_keeps_every_metric_and_bounds_the_traces():
     """--runs beyond one batch: metrics for every run (equal to one big batch up to the float32
     rounding of a different batch size), bands over all runs, traces only for the first runs,
     one compiled program for all batches (the last batch is padded)."""
-    ctrl = {"fl": (evaluate.zero_compensator, None)}
+    ctrl = {"fl": (compensators.zero_compensator, None)}
     whole = evaluate.evaluate(evaluate.EvalConfig(runs=11, disturbance=True), ctrl)["fl"]
     before = evaluate.simulate._cache_size()
     parts = evaluate.evaluate(evaluate.EvalConfig(runs=11, disturbance=True, batch=5, keep_traces=4), ctrl)["fl"]
@@ -99,7 +99,7 @@ def test_parameter_variations_perturb_the_true_plant_only():
     for name in ("I_p", "M_b", "D_m", "K_v", "D_t"):
         u = np.asarray(getattr(plants, name)) / getattr(true, name)
         assert 0.7 - 1e-6 <= u.min() and u.max() <= 1.3 + 1e-6 and u.std() > 0.1, name
-    ctrl = {"fl": (evaluate.zero_compensator, None)}
+    ctrl = {"fl": (compensators.zero_compensator, None)}
     flat = evaluate.evaluate(evaluate.EvalConfig(runs=8), ctrl)["fl"]["rmse_steady"]
     zero = evaluate.evaluate(evaluate.EvalConfig(runs=8, param_spread=0.0), ctrl)["fl"]["rmse_steady"]
     varied = evaluate.evaluate(evaluate.EvalConfig(runs=8, param_spread=0.3), ctrl)["fl"]["rmse_steady"]

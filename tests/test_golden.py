@@ -13,7 +13,7 @@ import jax
 import numpy as np
 import pytest
 
-from aerojax import compensators, env, evaluate, stopping, sweep, train
+from aerojax import compensators, env, evaluate, grid, run, stopping, sweep
 
 
 def test_initial_conditions_of_seed_0():
@@ -33,9 +33,9 @@ def test_fl_alone_on_the_papers_set_up():
 
 @pytest.mark.slow
 def test_three_training_episodes_of_both_algorithms():
-    cfg = train.TrainConfig(episodes=3, chunk=3, eval_every=0, stop_return="discounted",
+    cfg = run.TrainConfig(episodes=3, chunk=3, eval_every=0, stop_return="discounted",
                             stop=stopping.StopRule(window=10, patience=10, delta=5.0, delta_mode="absolute"))
-    runs = sweep.grid(["baseline", "reinforce"], [1e-4], 1)
+    runs = grid.grid(["baseline", "reinforce"], [1e-4], 1)
     st, prog, _ = sweep.run(cfg, runs, devices=2, host=sweep.HostConfig(progress=False))
     np.testing.assert_allclose(prog.history[:, :, 0],
                                [[-211.9697723388672, -221.41949462890625, -251.348388671875],

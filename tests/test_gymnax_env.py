@@ -11,7 +11,7 @@ import pytest
 gymnax = pytest.importorskip("gymnax")
 from gymnax.wrappers.purerl import LogWrapper  # noqa: E402
 
-from aerojax import env, train  # noqa: E402
+from aerojax import env, run  # noqa: E402
 from aerojax.gymnax_env import AeroPitchGymnax  # noqa: E402
 
 
@@ -57,7 +57,7 @@ def test_gymnax_steps_are_env_steps_bit_for_bit_and_reset_at_the_time_limit():
 def test_a_purejaxrl_style_scan_over_a_batch_of_environments():
     """PureJaxRL's recipe unchanged: LogWrapper, vmapped reset/step over a batch of params, random
     actions from action_space, lax.scan; the logged episode returns are the sums of the rewards."""
-    base = AeroPitchGymnax.from_config(train.TrainConfig(lam=2.5))
+    base = AeroPitchGymnax.from_config(run.TrainConfig(lam=2.5))
     assert float(base.params.controller.lam) == 2.5 and base.action_bound == 10.0
     g = LogWrapper(base)
     n, steps = 3, 2 * base.params.timing.steps

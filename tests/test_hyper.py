@@ -10,10 +10,12 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import cli, evaluate, fields, networks, rundir, stopping, sweep, train
+from aerojax import cli, evaluate, fields, networks, run, rundir, stopping, sweep, train
+from aerojax import grid as grid_mod
+from aerojax.rundir import tables
 
 PLAIN = sweep.HostConfig(progress=False, repack=False)
-CFG = train.TrainConfig(episodes=60, chunk=20, eval_every=20, stop=stopping.StopRule(window=20, patience=20))
+CFG = run.TrainConfig(episodes=60, chunk=20, eval_every=20, stop=stopping.StopRule(window=20, patience=20))
 SETTINGS = [{"gamma": 0.99, "gae_beta": 0.9, "max_grad_norm": 0.25, "mean_bound": 5.0, "log_std_init": -0.5},
             {"gamma": 0.999, "gae_beta": 0.98, "max_grad_norm": 0.5, "value_scale": 30.0, "mean_slope": 3.0},
             {"gamma": 0.995, "gae_beta": 0.95, "max_grad_norm": 1.0, "lam": 2.0, "actor_out_gain": 0.1,
@@ -22,7 +24,7 @@ SETTINGS = [{"gamma": 0.99, "gae_beta": 0.9, "max_grad_norm": 0.25, "mean_bound"
              "ref_spread": 0.05, "steady_after": 20.0}]
 
 
-def _static(setting: dict) -> train.TrainConfig:
+def _static(setting: dict) -> run.TrainConfig:
     """The setting written into the configuration by hand (not through a traced run.Hyper)."""
     stop = dataclasses.replace(CFG.stop, delta=setting.get("delta", CFG.stop.delta))
     net_names = {f.name for f in dataclasses.fields(networks.NetConfig)}
@@ -33,12 +35,12 @@ def _static(setting: dict) -> train.TrainConfig:
 
 @pytest.mark.slow
 def test_a_run_in_a_mixed_grid_learns_what_it_learns_with_static_values():
-    runs = sweep.grid(["baseline"], [1e-3], 1, settings=SETTINGS)  # 4 runs: one per setting, seed 0
+    runs = grid_mod.grid(["baseline"], [1e-3], 1, settings=SETTINGS)  # 4 runs: one per setting, seed 0
     _, mixed, _ = sweep.run(CFG, runs, 1, host=PLAIN)
     worst = 0.0
     for k, st in enumerate(SETTINGS):
         # the same run with the values as static config, in a program of the same per-device batch (4)
-        static_runs = sweep.grid(["baseline"], [1e-3], 4)
+        static_runs = grid_mod.grid(["baseline"], [1e-3], 4)
         _, ref, _ = sweep.run(_static(st), static_runs, 1, host=PLAIN)
         a, b = mixed.history[k], ref.history[0]
         # float32 rounding (XLA folds the static constants, not the traced values), compounded
@@ -58,13 +60,13 @@ def test_a_run_in_a_mixed_grid_learns_what_it_learns_with_static_values():
 
 
 def test_without_a_grid_the_values_stay_constants():
-    _, hyper, _ = train.run_specs(sweep.grid(["baseline"], [1e-4], 2), 2, CFG)
+    _, hyper, _ = train.run_specs(grid_mod.grid(["baseline"], [1e-4], 2), 2, CFG)
     assert hyper.traced() == ()  # only the learning rate and the algorithm's weight are traced
     np.testing.assert_allclose(hyper.kappa, [1e-4, 1e-4])
     np.testing.assert_array_equal(hyper.w_baseline, [1.0, 1.0])
     assert train.run.resolve(CFG, hyper).gamma == CFG.gamma  # a Python constant of the program
     # only what some run sets is traced, for every run (cfg's value where a run does not set it)
-    _, hyper, _ = train.run_specs(sweep.grid(["baseline"], [1e-4], 1, settings=[{"gamma": 0.9}, {"mean_bound": 5.0}]),
+    _, hyper, _ = train.run_specs(grid_mod.grid(["baseline"], [1e-4], 1, settings=[{"gamma": 0.9}, {"mean_bound": 5.0}]),
                                   2, CFG)
     assert hyper.traced() == ("gamma", "mean_bound")
     np.testing.assert_allclose(hyper.gamma, [0.9, CFG.gamma])
@@ -72,7 +74,7 @@ def test_without_a_grid_the_values_stay_constants():
 
 
 def test_every_hyper_name_is_a_scalar_field_of_the_config():
-    for name, path in train.HYPER_PATHS.items():
+    for name, path in run.HYPER_PATHS.items():
         assert path.rsplit(".", 1)[-1] == name or (name, path) == ("delta", "stop.delta")
         assert isinstance(fields.get(CFG, path), float)
     cfg = train.run.config_of(CFG, {"algo": "baseline", "lr": 1e-4, "seed": 0, "mean_bound": 4.0, "delta": 0.2,
@@ -82,10 +84,10 @@ def test_every_hyper_name_is_a_scalar_field_of_the_config():
 
 
 def test_factorial_and_seeded_sample():
-    f = sweep.factorial({"gamma": [0.99, 0.999], "gae_beta": [0.9, 0.95, 0.98]})
+    f = grid_mod.factorial({"gamma": [0.99, 0.999], "gae_beta": [0.9, 0.95, 0.98]})
     assert len(f) == 6 and f[0] == {"gamma": 0.99, "gae_beta": 0.9} and f[-1] == {"gamma": 0.999, "gae_beta": 0.98}
-    a = sweep.sample(50, {"gamma": (0.9, 0.999, False), "max_grad_norm": (0.1, 10.0, True)}, 3)
-    assert a == sweep.sample(50, {"gamma": (0.9, 0.999, False), "max_grad_norm": (0.1, 10.0, True)}, 3)
+    a = grid_mod.sample(50, {"gamma": (0.9, 0.999, False), "max_grad_norm": (0.1, 10.0, True)}, 3)
+    assert a == grid_mod.sample(50, {"gamma": (0.9, 0.999, False), "max_grad_norm": (0.1, 10.0, True)}, 3)
     g, c = np.array([s["gamma"] for s in a]), np.array([s["max_grad_norm"] for s in a])
     assert g.min() >= 0.9 and g.max() <= 0.999 and c.min() >= 0.1 and c.max() <= 10.0
     assert abs(np.mean(np.log10(c))) < 0.4  # log-uniform on [-1, 1] decades: mean near 0
@@ -122,7 +124,7 @@ def test_the_cli_grid_writes_its_hyperparameters_and_ranks_the_settings(tmp_path
     assert saved[2]["gamma"] == 0.999  # config.json, hence --resume, carries them
     lines = (out / "summary.csv").read_text().splitlines()
     assert lines[0].startswith("rank,algo,lr,gamma") and len(lines) == 3
-    table = rundir.settings_table(runs, cfg)
+    table = tables.settings_table(runs, cfg)
     assert sorted(r["rank"] for r in table) == [1, 2] and {r["seeds"] for r in table} == {2}
     assert table[0]["final_mean_return"] >= table[1]["final_mean_return"]
     # a run's own network scalars and lambda reach its exported controller
@@ -139,7 +141,7 @@ def test_the_cli_grid_writes_its_hyperparameters_and_ranks_the_settings(tmp_path
 
 @pytest.mark.slow
 def test_a_grid_resumes_bit_for_bit(tmp_path):
-    runs = sweep.grid(["baseline", "reinforce"], [1e-3], 1, settings=SETTINGS[:2])
+    runs = grid_mod.grid(["baseline", "reinforce"], [1e-3], 1, settings=SETTINGS[:2])
     _, whole, _ = sweep.run(CFG, runs, 1, tmp_path / "a", host=PLAIN)
     sweep.run(CFG, runs, 1, tmp_path / "b", host=PLAIN, max_chunks=1)  # stopped after one chunk, saved
     cfg, saved, devices, _ = rundir.read_config(tmp_path / "b")
@@ -220,7 +222,7 @@ def test_every_shape_is_checked_before_anything_trains(capsys, tmp_path):
 def test_one_value_of_a_shape_is_the_same_as_its_flag(tmp_path):
     assert cli.sweep_main([*SHAPE_FLAGS, "--grid", "hidden=8", "gamma=0.99,0.999", "--out", str(tmp_path / "g")]) == 0
     assert cli.sweep_main([*SHAPE_FLAGS, "--grid", "gamma=0.99,0.999", "--hidden", "8", "--out", str(tmp_path / "f")]) == 0
-    assert not (tmp_path / "g" / cli.STATIC_FILE).exists()
+    assert not (tmp_path / "g" / rundir.STATIC_FILE).exists()
     np.testing.assert_array_equal(np.load(tmp_path / "g" / "returns.npy"), np.load(tmp_path / "f" / "returns.npy"))
 
 

@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import networks, train
+from aerojax import networks, run, train
 
 
 def _params(cfg, dtype=jnp.float32):
@@ -97,8 +97,8 @@ def test_replay_gradient_is_the_recomputed_gradient(x64, cfg):
 def test_training_loss_with_the_record_equals_the_recomputed_loss():
     """train.loss_fn on a collected trajectory (with its record) and on the same trajectory without
     it (actor recomputed): the same loss and gradients to float32 rounding."""
-    cfg = train.TrainConfig()
-    s = train.init_state(cfg, jnp.uint32(4), train.Hyper(kappa=jnp.float32(1e-4), w_baseline=jnp.float32(1.0)))
+    cfg = run.TrainConfig()
+    s = train.init_state(cfg, jnp.uint32(4), run.Hyper(kappa=jnp.float32(1e-4), w_baseline=jnp.float32(1.0)))
     traj = train.collect(cfg, s.params["actor"], s.key, s.episode)
     assert traj.aux is not None
     bare = dataclasses.replace(traj, aux=None)

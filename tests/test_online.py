@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from aerojax import cli, deploy, online, run, sweep
+from aerojax import cli, deploy, grid, online, run, sweep
 
 pytestmark = pytest.mark.slow  # every test needs a SAC training (about 15 s with its compilation)
 
@@ -16,7 +16,7 @@ pytestmark = pytest.mark.slow  # every test needs a SAC training (about 15 s wit
 def sac_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("sac") / "run"
     cfg = dataclasses.replace(run.preset("sac"), episodes=5)
-    sweep.run(cfg, sweep.grid(["sac"], [3e-4], 1), devices=2, out_dir=out, host=sweep.HostConfig(progress=False))
+    sweep.run(cfg, grid.grid(["sac"], [3e-4], 1), devices=2, out_dir=out, host=sweep.HostConfig(progress=False))
     return out
 
 
@@ -91,7 +91,7 @@ def test_real_time_updates_are_timed_between_periods(sac_dir):
 def test_a_policy_gradient_run_is_refused_in_one_line(tmp_path, capsys):
     from_pg = tmp_path / "pg"
     cfg = dataclasses.replace(run.preset("sac"), episodes=1, chunk=1, eval_every=0, stop_return="discounted")
-    sweep.run(cfg, sweep.grid(["baseline"], [1e-4], 1), devices=2, out_dir=from_pg,
+    sweep.run(cfg, grid.grid(["baseline"], [1e-4], 1), devices=2, out_dir=from_pg,
               host=sweep.HostConfig(progress=False))
     with pytest.raises(SystemExit) as exc:
         cli.online_main(["--checkpoint", str(from_pg), "--sim", "--out", str(tmp_path / "o")])

@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import cli, deploy, evaluate, export, networks, plant, train
+from aerojax import cli, compensators, deploy, evaluate, export, networks, plant, run, train
 from aerojax import controller as ctl
 
 
@@ -34,11 +34,11 @@ def test_the_device_holds_the_papers_set_point_within_its_amplifier(x64):
 
 
 def test_configs_take_the_preset_plant_and_its_limit_unless_overridden():
-    e = train.env_params(train.TrainConfig(plant="aero2"))
+    e = train.env_params(run.TrainConfig(plant="aero2"))
     assert e.plant == plant.aero2_plant() and e.v_max == 24.0
     assert e.controller.nominal == plant.nominal_plant()  # FL keeps Table 1's controller model
-    assert train.env_params(train.TrainConfig(plant="aero2", v_max=18.0)).v_max == 18.0
-    assert train.env_params(train.TrainConfig()).plant == plant.true_plant()
+    assert train.env_params(run.TrainConfig(plant="aero2", v_max=18.0)).v_max == 18.0
+    assert train.env_params(run.TrainConfig()).plant == plant.true_plant()
     ev = evaluate.env_params(evaluate.EvalConfig(plant="aero2"))
     assert ev.plant == plant.aero2_plant() and ev.v_max == 24.0
     # parameter spread is drawn around the preset
@@ -54,7 +54,7 @@ def test_fl_stays_inside_the_device_limit_on_aero2_but_not_on_table_1():
     res = {}
     for name in ("paper", "aero2"):
         cfg = evaluate.EvalConfig(runs=8, plant=name, v_max=24.0)
-        res[name] = evaluate.evaluate(cfg, {"fl": (evaluate.zero_compensator, None)})["fl"]
+        res[name] = evaluate.evaluate(cfg, {"fl": (compensators.zero_compensator, None)})["fl"]
     assert np.all(res["aero2"]["saturation_fraction"] == 0.0) and np.all(res["aero2"]["max_abs_voltage"] < 24.0)
     assert res["paper"]["saturation_fraction"].mean() > 0.3
 
@@ -73,12 +73,12 @@ def test_evaluate_cli_with_the_preset_and_a_bad_name(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_export_records_the_training_plant_and_deploy_simulates_it(tmp_path):
-    cfg = train.TrainConfig(plant="aero2")
+    cfg = run.TrainConfig(plant="aero2")
     actor = networks.init_params(jax.random.PRNGKey(2), cfg.net)["actor"]
     meta, arrays = export.document(cfg, actor, {"test": True})
     assert meta["v_max"] == 24.0 and meta["trained_on"]["preset"] == "aero2"
     assert meta["trained_on"]["D_m"] == pytest.approx(2.42e-3) and meta["lam"] == ctl.LAM
-    assert export.document(train.TrainConfig(), actor, {})[0]["trained_on"]["preset"] == "paper"
+    assert export.document(run.TrainConfig(), actor, {})[0]["trained_on"]["preset"] == "paper"
     path = export.write(tmp_path / "p.npz", meta, arrays)
     # the JAX-free closed loop on the recorded plant reproduces evaluate's FL + initial compensator
     ctrl = deploy.Controller(deploy.load(path))

@@ -81,7 +81,7 @@ def test_checkpoints_redraw_the_figures_at_most_every_figures_every_seconds(tmp_
     monkeypatch.setattr(rundir, "write_figures", lambda out, runs, hist, *a: drawn.append(now[0]))
     monkeypatch.setattr(rundir, "save_state", lambda out, state, hist, ev, k: saved.append(k))
     monkeypatch.setattr(rundir, "append_metrics_csv", lambda *a: None)
-    cfg = train.TrainConfig(episodes=100, chunk=10, eval_every=0, stop_return="discounted")
+    cfg = run.TrainConfig(episodes=100, chunk=10, eval_every=0, stop_return="discounted")
     runs = [run.Run("baseline", 1e-4, 0)]
     w = rundir.Writer(tmp_path, cfg, runs, 1, checkpoint_every=10, figures_every=30.0, clock=lambda: now[0])
     state = types.SimpleNamespace(reason=np.array([train.RUNNING]))

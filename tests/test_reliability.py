@@ -12,7 +12,8 @@ import jax
 import numpy as np
 import pytest
 
-from aerojax import cli, env, evaluate, networks, rollout, stopping, sweep, train
+from aerojax import cli, env, grid, run, stopping, sweep, train
+from aerojax.sweep import interrupt
 
 QUIET = sweep.HostConfig(progress=False)
 
@@ -139,7 +140,7 @@ def test_errors_come_before_any_compilation_and_without_traceback(tmp_path):
 
 
 SPEC = env.EpisodeSpec(duration=20.0)
-CFG = train.TrainConfig(episodes=30, chunk=10, spec=SPEC, stop_return="discounted",
+CFG = run.TrainConfig(episodes=30, chunk=10, spec=SPEC, stop_return="discounted",
                         stop=stopping.StopRule(10, 10, 5.0, "absolute"))
 
 
@@ -170,8 +171,8 @@ def test_a_diverging_run_is_frozen_and_leaves_the_others_bit_identical():
 
 @pytest.mark.slow
 def test_a_pitch_beyond_its_bound_counts_as_divergence():
-    cfg = train.TrainConfig(**{**CFG.__dict__, "alpha_limit": 0.3})  # alpha(0) >= pi/6 > 0.3
-    _, prog, summ = sweep.run(cfg, sweep.grid(["baseline"], [1e-4], 2), devices=2, host=QUIET)
+    cfg = run.TrainConfig(**{**CFG.__dict__, "alpha_limit": 0.3})  # alpha(0) >= pi/6 > 0.3
+    _, prog, summ = sweep.run(cfg, grid.grid(["baseline"], [1e-4], 2), devices=2, host=QUIET)
     assert all(s["stop_reason"] == "diverged" and s["stop_episode"] == 1 for s in summ)
 
 
@@ -218,7 +219,7 @@ def test_interrupted_and_resumed_equals_uninterrupted(sig, reference_run, tmp_pa
     """Killed (SIGKILL) or interrupted (SIGINT, SIGTERM) right after chunk 15 of 40 by the training
     itself ($AEROJAX_TEST_SIGNAL: no polling, so no race with a fast or a loaded machine), then
     resumed: every output equals the uninterrupted run's."""
-    proc = _train_proc(tmp_path, env={**ENV, sweep.TEST_SIGNAL_ENV: f"15:{signal.Signals(sig).name}"})
+    proc = _train_proc(tmp_path, env={**ENV, interrupt.TEST_SIGNAL_ENV: f"15:{signal.Signals(sig).name}"})
     code = proc.wait(timeout=900)
     _, err = proc.communicate()
     if sig in (signal.SIGINT, signal.SIGTERM):  # saved, conventional status 128 + signal (130, 143)
@@ -243,29 +244,29 @@ def test_interrupted_and_resumed_equals_uninterrupted(sig, reference_run, tmp_pa
 
 
 def test_the_guard_saves_on_sigterm_and_sighup_and_restores_the_handlers():
-    from aerojax import sweep
+    pass
 
-    before = {sig: signal.getsignal(sig) for sig in sweep.SIGNALS}
+    before = {sig: signal.getsignal(sig) for sig in interrupt.SIGNALS}
     for sig in (signal.SIGTERM, signal.SIGHUP):
-        with sweep.InterruptGuard("t") as guard:
+        with interrupt.InterruptGuard("t") as guard:
             os.kill(os.getpid(), sig)
             time.sleep(0.01)
             assert guard.requested and guard.signum == sig
             with pytest.raises(KeyboardInterrupt):  # a second signal aborts
                 os.kill(os.getpid(), signal.SIGINT)
                 time.sleep(0.01)
-        assert sweep.exit_status(sweep.Interrupted(sig)) == 128 + sig
-    assert {sig: signal.getsignal(sig) for sig in sweep.SIGNALS} == before
-    assert sweep.exit_status(KeyboardInterrupt()) == 130
+        assert interrupt.exit_status(interrupt.Interrupted(sig)) == 128 + sig
+    assert {sig: signal.getsignal(sig) for sig in interrupt.SIGNALS} == before
+    assert interrupt.exit_status(KeyboardInterrupt()) == 130
 
 
 def test_the_test_signal_hook_is_parsed_and_checked():
-    assert sweep.SelfSignal.from_env(None) is None and sweep.SelfSignal.from_env("") is None
-    hook = sweep.SelfSignal.from_env("15:SIGTERM")
+    assert interrupt.SelfSignal.from_env(None) is None and interrupt.SelfSignal.from_env("") is None
+    hook = interrupt.SelfSignal.from_env("15:SIGTERM")
     assert (hook.at, hook.signum) == (15, signal.SIGTERM)
     for bad in ("0:SIGTERM", "x:SIGTERM", "3:SIGNOPE", "3", ":SIGKILL"):
         with pytest.raises(ValueError, match="AEROJAX_TEST_SIGNAL"):
-            sweep.SelfSignal.from_env(bad)
+            interrupt.SelfSignal.from_env(bad)
 
 
 @pytest.mark.slow

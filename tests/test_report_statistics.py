@@ -179,12 +179,12 @@ def test_last_evals_scatter_leaves_out_collapsed_runs(analysis):
 
 def _fake_training(out, flags, critic_time=False):
     """A finished run directory (config.json, runs.json, history.npz) whose seeds collapse as flagged."""
-    from aerojax import rundir, sweep, train
+    from aerojax import grid, run, rundir
 
     out.mkdir(parents=True)
-    cfg = train.TrainConfig(episodes=2000, eval_every=100)
+    cfg = run.TrainConfig(episodes=2000, eval_every=100)
     cfg = dataclasses.replace(cfg, net=dataclasses.replace(cfg.net, critic_time=critic_time))
-    runs = sweep.grid(["baseline"], [1e-3], len(flags), 0)
+    runs = grid.grid(["baseline"], [1e-3], len(flags), 0)
     rundir.write_config(out, cfg, runs, 1, 0)
     (out / "runs.json").write_text(json.dumps([{"episodes": 2000} for _ in runs]))
     ep = np.arange(0, 2001, 100)

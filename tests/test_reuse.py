@@ -5,10 +5,10 @@ import numpy as np
 import jax
 import pytest
 
-from aerojax import reuse, schedule, sweep, train
+from aerojax import grid, reuse, run, schedule
 
-CFG = train.TrainConfig(episodes=20, chunk=10, eval_every=10)
-RUNS = sweep.grid(["baseline", "reinforce"], [1e-3, 1e-4], 1)
+CFG = run.TrainConfig(episodes=20, chunk=10, eval_every=10)
+RUNS = grid.grid(["baseline", "reinforce"], [1e-3, 1e-4], 1)
 
 
 def _chunk(program, critic):
@@ -39,7 +39,7 @@ def test_the_key_changes_with_the_configuration_the_shapes_and_the_source(monkey
     leaves = [jax.ShapeDtypeStruct((4, 3), np.float32)]
     base = reuse.key_of(("chunk", CFG, True, 2), leaves)
     assert reuse.key_of(("chunk", CFG, True, 2), leaves) == base
-    assert reuse.key_of(("chunk", train.TrainConfig(episodes=21, chunk=10, eval_every=10), True, 2), leaves) != base
+    assert reuse.key_of(("chunk", run.TrainConfig(episodes=21, chunk=10, eval_every=10), True, 2), leaves) != base
     assert reuse.key_of(("chunk", CFG, False, 2), leaves) != base
     assert reuse.key_of(("chunk", CFG, True, 2), [jax.ShapeDtypeStruct((6, 3), np.float32)]) != base
     monkeypatch.setattr(reuse, "source_hash", lambda: "another version of the package")

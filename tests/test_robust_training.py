@@ -6,9 +6,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import plant, sweep, train
+from aerojax import grid, plant, run, sweep, train
 
-CFG = train.TrainConfig(episodes=20, chunk=10, eval_every=0, stop_return="discounted",
+CFG = run.TrainConfig(episodes=20, chunk=10, eval_every=0, stop_return="discounted",
                         spec=train.env.EpisodeSpec(duration=6.0))
 QUIET = sweep.HostConfig(progress=False)
 
@@ -25,7 +25,7 @@ def test_each_episode_draws_its_plant_and_the_zero_spread_is_the_plain_program()
     actor = jax.tree.map(lambda x: jnp.asarray(x)[0], init.params["actor"])
     key = jax.random.PRNGKey(0)
     plain = train.collect(CFG, actor, key, jnp.int32(3))
-    robust_cfg = train.TrainConfig(**{**CFG.__dict__, "param_spread": 0.3})
+    robust_cfg = run.TrainConfig(**{**CFG.__dict__, "param_spread": 0.3})
     robust = [train.collect(robust_cfg, actor, key, jnp.int32(n)) for n in (3, 4)]
     assert not np.array_equal(plain.obs, robust[0].obs)  # another plant, same initial state and noise
     np.testing.assert_array_equal(plain.obs[0], robust[0].obs[0])
@@ -34,17 +34,17 @@ def test_each_episode_draws_its_plant_and_the_zero_spread_is_the_plain_program()
     ratio = np.array([float(p3.I_p) / 2.15e-2, float(p3.K_v) / 5e-3])
     assert np.all(np.abs(ratio - 1) <= 0.3) and float(p3.I_p) != float(p4.I_p)
     # traced (a grid value) at 0: the preset's plant in every episode, the same numbers to float32 rounding
-    traced = train.Hyper(kappa=1e-3, w_baseline=1.0, param_spread=jnp.float32(0.0))
+    traced = run.Hyper(kappa=1e-3, w_baseline=1.0, param_spread=jnp.float32(0.0))
     zero = train.collect(CFG, actor, key, jnp.int32(3), traced)
     np.testing.assert_allclose(zero.obs, plain.obs, rtol=1e-5, atol=1e-6)
 
 
 @pytest.mark.slow
 def test_a_grid_over_the_spread_trains_in_one_program():
-    runs = sweep.grid(["baseline"], [1e-3], 1, settings=[{"param_spread": 0.0}, {"param_spread": 0.2}])
+    runs = grid.grid(["baseline"], [1e-3], 1, settings=[{"param_spread": 0.0}, {"param_spread": 0.2}])
     _, prog, summ = sweep.run(CFG, runs, devices=2, host=QUIET)
     assert [s["param_spread"] for s in summ] == [0.0, 0.2]
     h = prog.history[:, :, train.OUTPUTS.index("return")]
     assert np.all(np.isfinite(h)) and not np.array_equal(h[0], h[1])
-    _, alone, _ = sweep.run(CFG, sweep.grid(["baseline"], [1e-3], 1), devices=2, host=QUIET)
+    _, alone, _ = sweep.run(CFG, grid.grid(["baseline"], [1e-3], 1), devices=2, host=QUIET)
     np.testing.assert_allclose(h[0], alone.history[0, :, 0], rtol=1e-4)  # spread 0 in the grid = the plain run

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from aerojax import disturbance as dist_mod
-from aerojax import env, evaluate, rollout
+from aerojax import compensators, env, evaluate, rollout
 from aerojax import reference as ref_mod
 
 
@@ -80,7 +80,7 @@ def test_simulate_compiles_once_for_new_inputs():
     outs = []
     for seed in (0, 1, 2):
         x0s, _, _ = evaluate.draw_conditions(evaluate.EvalConfig(runs=7, seed=seed))
-        outs.append(evaluate.simulate(scn, x0s, None, None, evaluate.zero_compensator, 10.0))
+        outs.append(evaluate.simulate(scn, x0s, None, None, compensators.zero_compensator, 10.0))
     assert evaluate.simulate._cache_size() == before + 1
     assert outs[0]["alpha"].shape == (7, 6001)
     assert not np.allclose(outs[0]["alpha"][:, 0], outs[1]["alpha"][:, 0])

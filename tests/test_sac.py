@@ -10,11 +10,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import env, evaluate, export, losses, networks, replay, run, sac, stopping, sweep, train
+from aerojax import env, evaluate, export, grid, losses, networks, replay, run, sac, stopping, sweep, train
 
 QUIET = sweep.HostConfig(progress=False)
 SHORT = env.EpisodeSpec(duration=10.0)  # 100 control steps
-CFG = train.TrainConfig(episodes=4, chunk=2, eval_every=2, eval_runs=2, ref_every=1, spec=SHORT,
+CFG = run.TrainConfig(episodes=4, chunk=2, eval_every=2, eval_runs=2, ref_every=1, spec=SHORT,
                         stop=stopping.StopRule(window=2, patience=2),
                         sac=sac.SacConfig(sac_buffer=300, sac_warmup=50, sac_batch=32))
 
@@ -145,15 +145,15 @@ def test_a_sac_state_keeps_the_papers_actor():
 
 def test_sac_and_policy_gradient_runs_do_not_mix():
     with pytest.raises(ValueError, match="training of their own"):
-        run.learner(sweep.grid(["sac", "baseline"], [1e-4], 1))
-    assert run.learner(sweep.grid(["sac"], [1e-4], 2)) == "sac"
-    assert run.learner(sweep.grid(["baseline", "reinforce"], [1e-4], 1)) == "pg"
+        run.learner(grid.grid(["sac", "baseline"], [1e-4], 1))
+    assert run.learner(grid.grid(["sac"], [1e-4], 2)) == "sac"
+    assert run.learner(grid.grid(["baseline", "reinforce"], [1e-4], 1)) == "pg"
 
 
 @pytest.mark.slow
 def test_sac_cuts_the_fl_error_within_ten_episodes():
     cfg = dataclasses.replace(run.preset("sac"), episodes=10)
-    _, prog, summ = sweep.run(cfg, sweep.grid(["sac"], [3e-4], 2), devices=2, host=QUIET)
+    _, prog, summ = sweep.run(cfg, grid.grid(["sac"], [3e-4], 2), devices=2, host=QUIET)
     final = np.asarray([s["final_eval_steady_rmse"] for s in summ])
     fl = summ[0]["fl_eval_steady_rmse"]
     assert np.all(final < 0.3 * fl), (final, fl)  # measured: 85 % and 94 % cuts (0.0088, 0.0038 vs 0.0600)
@@ -162,7 +162,7 @@ def test_sac_cuts_the_fl_error_within_ten_episodes():
 
 @pytest.mark.slow
 def test_a_sac_run_resumes_bit_for_bit_and_evaluates_and_exports(tmp_path):
-    runs = sweep.grid(["sac"], [1e-3], 2)
+    runs = grid.grid(["sac"], [1e-3], 2)
     full, prog_full, _ = sweep.run(CFG, runs, devices=2, host=QUIET)
     sweep.run(CFG, runs, devices=2, out_dir=tmp_path / "r", host=QUIET, max_chunks=1)  # stopped after chunk 1
     resumed, prog_res, _ = sweep.run(CFG, runs, devices=2, out_dir=tmp_path / "r", host=QUIET, resume=True)

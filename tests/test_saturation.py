@@ -7,8 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import cli, env, evaluate, metrics, plant, rollout, train
-from aerojax import reference as ref_mod
+from aerojax import cli, compensators, env, evaluate, metrics, plant, rollout, run, train
 
 
 def _fl_episode(params, x0=(0.9, 0.0)):
@@ -53,8 +52,8 @@ def test_saturation_fraction_metric():
 
 
 def test_training_config_carries_the_limit():
-    cfg = train.TrainConfig(v_max=18.0)
-    assert train.env_params(cfg).v_max == 18.0 and train.env_params(train.TrainConfig()).v_max is None
+    cfg = run.TrainConfig(v_max=18.0)
+    assert train.env_params(cfg).v_max == 18.0 and train.env_params(run.TrainConfig()).v_max is None
 
 
 @pytest.mark.slow
@@ -63,7 +62,7 @@ def test_evaluate_cli_reports_the_time_in_saturation(tmp_path):
     assert cli.evaluate_main(["--out", str(out), "--runs", "3", "--v-max", "18"]) == 0
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["fl"]["max_abs_voltage"] <= 18.0 + 1e-4 and 0.0 < doc["fl"]["saturation_fraction"] < 1.0
-    free = evaluate.evaluate(evaluate.EvalConfig(runs=3), {"fl": (evaluate.zero_compensator, None)})["fl"]
+    free = evaluate.evaluate(evaluate.EvalConfig(runs=3), {"fl": (compensators.zero_compensator, None)})["fl"]
     assert np.all(free["saturation_fraction"] == 0.0) and np.all(free["max_abs_voltage"] > 18.0)
 
 

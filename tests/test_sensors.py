@@ -9,8 +9,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import cli, controller as ctl, env, evaluate, rollout, sensors, train
+from aerojax import cli, compensators, controller as ctl, env, evaluate, rollout, sensors, train
 from aerojax import reference as ref_mod
+from aerojax import run
 
 Q = 2 * math.pi / sensors.AERO2_PITCH_COUNTS
 
@@ -100,9 +101,9 @@ def test_noise_is_a_function_of_the_episode_key_and_step_only():
 
 
 def test_off_by_default_and_the_configs_carry_it():
-    assert train.env_params(train.TrainConfig()).sensor is None
+    assert train.env_params(run.TrainConfig()).sensor is None
     on = sensors.SensorModel(enabled=True, rate="difference")
-    assert train.env_params(train.TrainConfig(sensor=on)).sensor == on
+    assert train.env_params(run.TrainConfig(sensor=on)).sensor == on
     assert evaluate.env_params(evaluate.EvalConfig(sensor=on)).sensor == on
     assert evaluate.sensor_keys(evaluate.EvalConfig()) is None
 
@@ -114,7 +115,7 @@ def test_evaluate_and_train_clis_with_the_sensor(tmp_path, capsys):
                               "--controller", "fl", "fl_eso"]) == 0
     doc = json.loads((out / "metrics.json").read_text())
     assert doc["config"]["sensor"]["enabled"] and doc["config"]["sensor"]["rate"] == "difference"
-    clean = evaluate.evaluate(evaluate.EvalConfig(runs=3), {"fl": (evaluate.zero_compensator, None)})["fl"]
+    clean = evaluate.evaluate(evaluate.EvalConfig(runs=3), {"fl": (compensators.zero_compensator, None)})["fl"]
     assert doc["fl"]["rmse_steady"] != pytest.approx(float(clean["rmse_steady"].mean()), rel=1e-6)
     tr = tmp_path / "tr"
     assert cli.train_main(["--out", str(tr), "--episodes", "4", "--chunk", "2", "--eval-every", "2", "--no-progress",

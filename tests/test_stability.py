@@ -8,7 +8,7 @@ from aerojax import baselines, compensators, env, evaluate, plant, stability
 from aerojax import disturbance as dist_mod
 
 RUNS = 3
-FL = {"fl": (evaluate.zero_compensator, None)}
+FL = {"fl": (compensators.zero_compensator, None)}
 
 
 def _exact(params):
@@ -16,7 +16,7 @@ def _exact(params):
     return params.replace(controller=params.controller.replace(nominal=params.plant))
 
 
-def _simulate(params, dists=None, mean_fn=evaluate.zero_compensator, policy=None, tune=None):
+def _simulate(params, dists=None, mean_fn=compensators.zero_compensator, policy=None, tune=None):
     cfg = evaluate.EvalConfig(runs=RUNS)
     x0s, _, _ = evaluate.draw_conditions(cfg)
     out = evaluate.simulate(params, x0s, dists, policy, mean_fn, cfg.steady_after, None, None, tune)
@@ -37,7 +37,7 @@ def test_an_exact_model_without_disturbance_leaves_no_lumped_disturbance():
     assert np.all(out["eta_max_steady"] > 0.0) and np.all(np.isnan(out["eta_bound_ratio"]))
     assert np.all(out["inside_bound"] == 0.0)
     assert np.all(out["eta_max_steady"] < 0.05)  # the hold alone: measured 0.026 rad/s at 10 Hz
-    tuned = evaluate.evaluate(evaluate.EvalConfig(runs=RUNS), {"fl_oracle": (evaluate.zero_compensator, None,
+    tuned = evaluate.evaluate(evaluate.EvalConfig(runs=RUNS), {"fl_oracle": (compensators.zero_compensator, None,
                                                                             baselines.OracleFL())}, params)
     assert np.all(tuned["fl_oracle"]["d_lumped"] == 0.0) and np.all(tuned["fl_oracle"]["epsilon"] == 0.0)
 

@@ -7,7 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from aerojax import metrics, rundir, train
+from aerojax import metrics, run
+from aerojax.rundir import tables
 
 
 def test_bimodal_rmse_t_interval_goes_negative_bootstrap_does_not():
@@ -82,18 +83,18 @@ def test_bootstrap_edge_cases(monkeypatch):
 
 
 def test_settings_table_intervals_are_bootstrap_over_seeds():
-    cfg = train.TrainConfig()
+    cfg = run.TrainConfig()
     rmse = [0.003, 0.0031, 0.0029, 0.0032, 0.06]  # one failed seed of five
     ret = [-20.0, -21.0, -19.5, -20.5, -300.0]  # returns <= 0
     summaries = [{"algo": "baseline", "lr": 1e-3, "seed": i, "final_mean_return": g, "final_eval_steady_rmse": e}
                  for i, (g, e) in enumerate(zip(ret, rmse))]
     summaries.append({"algo": "reinforce", "lr": 1e-3, "seed": 0, "final_mean_return": -50.0,
                       "final_eval_steady_rmse": 0.01})
-    rows = {r["algo"]: r for r in rundir.settings_table(summaries, cfg)}
+    rows = {r["algo"]: r for r in tables.settings_table(summaries, cfg)}
     b = rows["baseline"]
     assert metrics.mean_ci95(np.array(rmse))[2] < 0 and metrics.mean_ci95(np.array(ret))[3] > 0  # what t claimed
     assert min(rmse) <= b["eval_ci95_lo"] <= b["final_eval_steady_rmse"] <= b["eval_ci95_hi"] <= max(rmse)
     assert min(ret) <= b["return_ci95_lo"] <= b["final_mean_return"] <= b["return_ci95_hi"] <= max(ret) < 0
     one = rows["reinforce"]  # one seed: the value itself
     assert (one["return_ci95_lo"], one["return_ci95_hi"], one["eval_ci95_lo"]) == (-50.0, -50.0, 0.01)
-    assert set(rundir.SUMMARY_COLUMNS) <= set(b)
+    assert set(tables.SUMMARY_COLUMNS) <= set(b)

@@ -9,7 +9,7 @@ import sys
 import pytest
 
 import aerojax
-from aerojax import cli, evaluate, fields, stopping, sweep, train
+from aerojax import cli, evaluate, fields, run, stopping, sweep
 
 ROOT = pathlib.Path(aerojax.__file__).parent
 LAZY_ALLOWED = {("aerojax.tblog", "tensorboardX")}
@@ -156,17 +156,17 @@ def _documented_defaults(cls):
 def test_every_training_flag_defaults_to_its_config_field(main_parser):
     p = cli.training_parser("x", "x", "runs/x")
     args = p.parse_args([])
-    assert cli.config_from_args(train.TrainConfig, args, "train") == train.TrainConfig()
+    assert cli.config_from_args(run.TrainConfig, args, "train") == run.TrainConfig()
     assert cli.config_from_args(sweep.HostConfig, args, "host") == sweep.HostConfig()
     flags = {a.dest: a for a in p._actions}
-    for path, default in _documented_defaults(train.TrainConfig).items():
+    for path, default in _documented_defaults(run.TrainConfig).items():
         assert flags["train__" + path.replace(".", "__")].default == default
 
 
 def test_flags_set_nested_fields():
     args = cli.training_parser("x", "x", "runs/x").parse_args(
         ["--window", "30", "--gamma", "0.9", "--hidden", "32", "16", "--duration", "20", "--no-progress"])
-    cfg = cli.config_from_args(train.TrainConfig, args, "train")
+    cfg = cli.config_from_args(run.TrainConfig, args, "train")
     assert cfg.stop == stopping.StopRule(window=30) and cfg.gamma == 0.9 and cfg.net.hidden == (32, 16)
     assert cfg.spec.duration == 20.0 and not cli.config_from_args(sweep.HostConfig, args, "host").progress
 
@@ -179,8 +179,8 @@ def test_evaluate_flags_default_to_eval_config():
 
 def test_lam_and_steady_after_are_defined_once():
     from aerojax import controller, metrics
-    assert train.TrainConfig().lam == controller.Controller(nominal=None).lam == controller.LAM
-    assert train.TrainConfig().steady_after == evaluate.EvalConfig().steady_after == metrics.STEADY_AFTER
+    assert run.TrainConfig().lam == controller.Controller(nominal=None).lam == controller.LAM
+    assert run.TrainConfig().steady_after == evaluate.EvalConfig().steady_after == metrics.STEADY_AFTER
 
 
 @pytest.mark.parametrize("args,line", [
@@ -205,7 +205,7 @@ def test_domains_describe_and_check():
     assert fields.UNIT.contains(1.0) and not fields.UNIT.contains(1.01) and not fields.UNIT.contains(float("nan"))
     assert not fields.POSITIVE_INT.contains(0) and not fields.POSITIVE_INT.contains(True)
     assert fields.FRACTION.describe() == "a finite float in [0, 1)"
-    assert dataclasses.is_dataclass(train.TrainConfig)
+    assert dataclasses.is_dataclass(run.TrainConfig)
 
 
 @pytest.mark.slow

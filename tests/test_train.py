@@ -4,14 +4,14 @@ import numpy as np
 import optax
 import pytest
 
-from aerojax import env, evaluate, networks, rollout, stopping, sweep, train
+from aerojax import compensators, env, evaluate, grid, networks, rollout, run, schedule, stopping, sweep, train
 
 QUIET = sweep.HostConfig(progress=False)
 
 SHORT = env.EpisodeSpec(duration=20.0)
-CFG = train.TrainConfig(episodes=40, chunk=10, spec=SHORT, stop_return="discounted",
+CFG = run.TrainConfig(episodes=40, chunk=10, spec=SHORT, stop_return="discounted",
                         stop=stopping.StopRule(window=10, patience=10, delta=5.0, delta_mode="absolute"))
-RUNS = sweep.grid(["baseline", "reinforce"], [1e-3, 1e-4], 1)
+RUNS = grid.grid(["baseline", "reinforce"], [1e-3, 1e-4], 1)
 
 
 def _params(state, i):
@@ -37,13 +37,13 @@ def test_a_sweep_equals_its_runs_trained_one_by_one():
 @pytest.mark.slow
 def test_chunk_size_does_not_change_results():
     _, a, _ = sweep.run(CFG, RUNS[:2], devices=2, host=QUIET)
-    _, b, _ = sweep.run(train.TrainConfig(**{**CFG.__dict__, "chunk": 20}), RUNS[:2], devices=2, host=QUIET)
+    _, b, _ = sweep.run(run.TrainConfig(**{**CFG.__dict__, "chunk": 20}), RUNS[:2], devices=2, host=QUIET)
     np.testing.assert_array_equal(a.history, b.history)
 
 
 @pytest.mark.slow
 def test_runs_that_differ_only_in_learning_rate_differ():
-    runs = sweep.grid(["baseline"], [1e-3, 1e-5], 1)
+    runs = grid.grid(["baseline"], [1e-3, 1e-5], 1)
     st, prog, _ = sweep.run(CFG, runs, devices=2, host=QUIET)
     ret = prog.history[:, :, 0]
     assert ret[0, 0] == ret[1, 0]  # same seed: same networks, same first episode
@@ -58,7 +58,7 @@ def test_runs_that_differ_only_in_learning_rate_differ():
 
 @pytest.mark.slow
 def test_a_stopped_run_is_frozen_while_the_others_go_on():
-    program, _ = sweep.chunk_program(CFG, 2)
+    program, _ = schedule.chunk_program(CFG, 2)
     state, _ = sweep.init_states(CFG, RUNS, 2)
     state, _ = program(state)
     frozen = state.replace(reason=state.reason.at[1].set(train.EARLY_STOP))
@@ -74,7 +74,7 @@ def test_a_stopped_run_is_frozen_while_the_others_go_on():
 
 @pytest.mark.slow
 def test_early_stopping_ends_runs_and_the_program():
-    cfg = train.TrainConfig(**{**CFG.__dict__, "episodes": 200, "stop": stopping.StopRule(10, 10, 1e9, "absolute")})
+    cfg = run.TrainConfig(**{**CFG.__dict__, "episodes": 200, "stop": stopping.StopRule(10, 10, 1e9, "absolute")})
     st, prog, summ = sweep.run(cfg, RUNS, devices=2, host=QUIET)
     assert all(s["stop_reason"] == "early_stop" and s["stop_episode"] == 20 for s in summ)
     assert prog.next_chunk == 2  # the host loop ended once every run had stopped
@@ -83,7 +83,7 @@ def test_early_stopping_ends_runs_and_the_program():
 
 @pytest.mark.slow
 def test_the_chunk_compiles_once():
-    program, _ = sweep.chunk_program(CFG, 2)
+    program, _ = schedule.chunk_program(CFG, 2)
     state, _ = sweep.init_states(CFG, RUNS, 2)
     state, _ = program(state)
     size = program._cache_size()
@@ -95,13 +95,13 @@ def test_the_chunk_compiles_once():
 @pytest.mark.slow
 def test_baseline_learns_to_cut_the_fl_steady_error():
     """300 episodes of REINFORCE-with-baseline at lr 1e-4 on the paper's task."""
-    cfg = train.TrainConfig(chunk=100)  # default horizon and stopping; three chunks only
-    st, prog, _ = sweep.run(cfg, sweep.grid(["baseline"], [1e-4], 1), devices=1, host=QUIET, max_chunks=3)
+    cfg = run.TrainConfig(chunk=100)  # default horizon and stopping; three chunks only
+    st, prog, _ = sweep.run(cfg, grid.grid(["baseline"], [1e-4], 1), devices=1, host=QUIET, max_chunks=3)
     ret = prog.history[0, :300, 0]
     assert ret[-50:].mean() > ret[:50].mean() + 20.0, (ret[:50].mean(), ret[-50:].mean())
     actor = jax.tree.map(lambda x: np.asarray(x)[0], st.params["actor"])
     ev = evaluate.evaluate(evaluate.EvalConfig(runs=10), {
-        "fl": (evaluate.zero_compensator, None),
+        "fl": (compensators.zero_compensator, None),
         "fl_rl": (lambda p, obs: networks.d_hat_deploy(cfg.net, p, obs), actor)})
     fl, rl = ev["fl"]["rmse_steady"].mean(), ev["fl_rl"]["rmse_steady"].mean()
     assert rl < 0.7 * fl, (rl, fl)
@@ -116,9 +116,9 @@ def test_the_periodic_evaluation_is_the_mean_policy_on_fixed_conditions():
     policy of the initial parameters on the eval_runs fixed initial states, G_0 discounted in
     float64 numpy, the plain sum, the steady RMSE at the control instants. Chunking does not
     change the evaluations."""
-    cfg = train.TrainConfig(**{**CFG.__dict__, "eval_every": 20, "eval_runs": 3, "stop": stopping.StopRule(40, 40)})
+    cfg = run.TrainConfig(**{**CFG.__dict__, "eval_every": 20, "eval_runs": 3, "stop": stopping.StopRule(40, 40)})
     _, a, summ = sweep.run(cfg, RUNS[:2], devices=2, host=QUIET)
-    _, b, _ = sweep.run(train.TrainConfig(**{**cfg.__dict__, "chunk": 20}), RUNS[:2], devices=2, host=QUIET)
+    _, b, _ = sweep.run(run.TrainConfig(**{**cfg.__dict__, "chunk": 20}), RUNS[:2], devices=2, host=QUIET)
     np.testing.assert_array_equal(a.evals, b.evals)
     assert train.eval_episodes(cfg) == (0, 20, 40) and np.all(np.isfinite(a.evals))
     init = sweep.init_states(cfg, RUNS[:2], 2)[0]
@@ -149,7 +149,7 @@ def test_the_periodic_evaluation_is_the_mean_policy_on_fixed_conditions():
 def test_the_stopping_rule_sees_the_return_it_is_told_to():
     """stop_return = "undiscounted": the rule runs on the logged plain sum of rewards (applying it
     afterwards to that column gives the same stop episodes), which is not the discounted G_0."""
-    cfg = train.TrainConfig(**{**CFG.__dict__, "episodes": 60, "stop_return": "undiscounted",
+    cfg = run.TrainConfig(**{**CFG.__dict__, "episodes": 60, "stop_return": "undiscounted",
                                "stop": stopping.StopRule(window=10, patience=10, delta=0.01, delta_mode="relative")})
     _, prog, summ = sweep.run(cfg, RUNS, devices=2, host=QUIET)
     col = train.OUTPUTS.index("return_sum")
@@ -168,9 +168,9 @@ def test_the_eval_reading_stops_on_the_periodic_evaluations():
     afterwards to the evaluations of the same runs trained without stopping, fires; up to there
     the two trainings are identical (the rule only ends runs)."""
     rule = stopping.StopRule(window=20, patience=20, delta=0.02, delta_mode="relative")
-    cfg = train.TrainConfig(**{**CFG.__dict__, "episodes": 100, "eval_every": 10, "eval_runs": 2,
+    cfg = run.TrainConfig(**{**CFG.__dict__, "episodes": 100, "eval_every": 10, "eval_runs": 2,
                                "stop_return": "eval", "stop": rule})
-    full = train.TrainConfig(**{**cfg.__dict__, "stop": stopping.StopRule(20, 200, 0.02, "relative")})
+    full = run.TrainConfig(**{**cfg.__dict__, "stop": stopping.StopRule(20, 200, 0.02, "relative")})
     _, a, summ = sweep.run(cfg, RUNS, devices=2, host=QUIET)
     _, b, _ = sweep.run(full, RUNS, devices=2, host=QUIET)
     er = train.eval_rule(cfg)
@@ -205,7 +205,7 @@ def test_the_diagnostics_are_the_gradients_before_clipping():
         assert h[col["grad_norm_critic"]] == pytest.approx(float(optax.tree.norm(grads["critic"])), rel=1e-3, abs=1e-12)
         if r["algo"] == "baseline":
             assert h[col["critic_rmse"]] == pytest.approx(float(diag[0]), rel=1e-3)
-        else:  # the REINFORCE program has no critic (sweep.Packed): no critic error to log
+        else:  # the REINFORCE program has no critic (schedule.Packed): no critic error to log
             assert np.isnan(h[col["critic_rmse"]])
         assert (h[col["grad_norm_critic"]] == 0.0) == (r["algo"] == "reinforce")
         assert np.all(prog.history[i, :10, col["mu_abs_max"]] <= CFG.net.mean_bound)
@@ -219,8 +219,8 @@ def test_per_algorithm_programs_change_no_result():
     """Repacking with one program per algorithm (REINFORCE without the critic) gives every run the
     same returns, outputs and parameters, bit for bit, as one plain program of the same per-device
     batch size (here 1 run per device) that computes the critic for every run."""
-    cfg = train.TrainConfig(**{**CFG.__dict__, "episodes": 30, "stop": stopping.StopRule(10, 100, 5.0, "absolute")})
-    mixed = sweep.grid(["baseline", "reinforce"], [1e-3, 1e-4], 1)
+    cfg = run.TrainConfig(**{**CFG.__dict__, "episodes": 30, "stop": stopping.StopRule(10, 100, 5.0, "absolute")})
+    mixed = grid.grid(["baseline", "reinforce"], [1e-3, 1e-4], 1)
     st, prog, _ = sweep.run(cfg, mixed, devices=2, host=QUIET)
     crit = train.OUTPUTS.index("critic_rmse")
     for algo in ("baseline", "reinforce"):
@@ -242,8 +242,8 @@ def test_repacking_trains_only_running_runs_and_agrees_with_the_plain_program():
     """Runs that stop early leave the batch: later chunks train only the runs still running in
     smaller bucketed programs. Every run agrees with the plain program (all runs, all chunks) to
     float32 rounding, stops at the same episode, and stopped runs stay frozen."""
-    cfg = train.TrainConfig(**{**CFG.__dict__, "episodes": 60})
-    runs = sweep.grid(["baseline", "reinforce"], [1e-3, 1e-4], 2)
+    cfg = run.TrainConfig(**{**CFG.__dict__, "episodes": 60})
+    runs = grid.grid(["baseline", "reinforce"], [1e-3, 1e-4], 2)
     st, a, sa = sweep.run(cfg, runs, devices=2, host=QUIET)
     _, b, sb = sweep.run(cfg, runs, devices=2, host=PLAIN)
     stops = [s["stop_episode"] for s in sa]
@@ -254,9 +254,9 @@ def test_repacking_trains_only_running_runs_and_agrees_with_the_plain_program():
 
 def test_buckets_are_few_and_hold_the_runs():
     for n in range(1, 70):
-        for part, size in sweep.calls(list(range(n)), 2, 16):
+        for part, size in schedule.calls(list(range(n)), 2, 16):
             assert len(part) <= size <= 2 * 16 and size % 2 == 0 and 2 * size <= 3 * len(part) + 2 * 2
-    sizes = {sweep.bucket(n, 2, 16) for n in range(1, 33)}
+    sizes = {schedule.bucket(n, 2, 16) for n in range(1, 33)}
     assert sizes == {2, 4, 6, 8, 12, 16, 24, 32}
 
 
@@ -265,10 +265,9 @@ def test_one_evaluation_program_serves_every_set_of_running_runs():
     """The repacking scheduler evaluates in batches of one size whatever runs still train (one
     compiled evaluation program per training), and a run's evaluation is the same bit for bit
     whichever runs share its batch."""
-    from aerojax import schedule
 
-    cfg = train.TrainConfig(**{**CFG.__dict__, "eval_every": 10, "eval_runs": 2})
-    runs = sweep.grid(["baseline", "reinforce"], [1e-3, 1e-4, 1e-5], 2)  # 12 runs: 6 per device
+    cfg = run.TrainConfig(**{**CFG.__dict__, "eval_every": 10, "eval_runs": 2})
+    runs = grid.grid(["baseline", "reinforce"], [1e-3, 1e-4, 1e-5], 2)  # 12 runs: 6 per device
     packed = schedule.Packed(cfg, runs, 2, 16)
     state = schedule.init_host_state(cfg, runs, 2)
     state, _ = packed.chunk(state)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from aerojax import evaluate, transients
+from aerojax import compensators, evaluate, transients
 
 T = np.arange(6001) * 0.01  # the evaluation's fine grid: 60 s at 100 Hz, t = 0 included
 V = np.full(600, 3.0)
@@ -91,7 +91,7 @@ def test_zero_initial_error_gives_undefined_fractions():
 def test_fl_alone_transients_in_the_evaluation():
     """From alpha(0) in rho_0: no settling in a 2 % band (the steady error of the model mismatch is
     larger), the steady band is entered within the first seconds, peak_voltage is max_abs_voltage."""
-    r = evaluate.evaluate(evaluate.EvalConfig(runs=3), {"fl": (evaluate.zero_compensator, None)})["fl"]
+    r = evaluate.evaluate(evaluate.EvalConfig(runs=3), {"fl": (compensators.zero_compensator, None)})["fl"]
     for k in transients.NAMES:
         assert r[k].shape == (3,)
     np.testing.assert_array_equal(r["peak_voltage"], r["max_abs_voltage"])

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from aerojax import cli, distributed, env, evaluate, fields, networks, sensors, stopping, sweep, train
+from aerojax import run as run_mod
 
 run = importlib.import_module("aerojax.run")
 
@@ -23,10 +24,10 @@ def _message(build) -> str:
 
 
 def test_a_bad_value_raises_the_one_line_message():
-    assert _message(lambda: train.TrainConfig(gamma=1.5)) == "gamma: got 1.5; expected a finite float in [0, 1]"
-    assert _message(lambda: train.TrainConfig(episodes=-3)) == "episodes: got -3; expected an int >= 1"
-    assert _message(lambda: train.TrainConfig(chunk=0)) == "chunk: got 0; expected an int >= 1"
-    assert (_message(lambda: train.TrainConfig(stop_return="x"))
+    assert _message(lambda: run_mod.TrainConfig(gamma=1.5)) == "gamma: got 1.5; expected a finite float in [0, 1]"
+    assert _message(lambda: run_mod.TrainConfig(episodes=-3)) == "episodes: got -3; expected an int >= 1"
+    assert _message(lambda: run_mod.TrainConfig(chunk=0)) == "chunk: got 0; expected an int >= 1"
+    assert (_message(lambda: run_mod.TrainConfig(stop_return="x"))
             == "stop_return: got 'x'; expected one of discounted, undiscounted, eval")
 
 
@@ -39,19 +40,19 @@ def test_nested_configs_are_checked_when_built():
     assert _message(lambda: sweep.HostConfig(group=0)) == "group: got 0; expected an int >= 1"
     assert _message(lambda: distributed.ProcessConfig(process_id=-1)) == "process_id: got -1; expected an int >= 0"
     # through dataclasses.replace and the dotted-path setter too
-    assert _message(lambda: dataclasses.replace(train.TrainConfig(), gamma=2.0)).startswith("gamma: got 2.0;")
-    assert _message(lambda: fields.replace(train.TrainConfig(), "stop.patience", 0)).startswith("patience: got 0;")
+    assert _message(lambda: dataclasses.replace(run_mod.TrainConfig(), gamma=2.0)).startswith("gamma: got 2.0;")
+    assert _message(lambda: fields.replace(run_mod.TrainConfig(), "stop.patience", 0)).startswith("patience: got 0;")
 
 
 def test_non_finite_and_non_numbers_are_rejected():
-    assert _message(lambda: train.TrainConfig(gamma=float("nan"))) == "gamma: got nan; expected a finite float in [0, 1]"
-    assert _message(lambda: train.TrainConfig(lam=float("inf"))).startswith("lam: got inf;")
-    assert _message(lambda: train.TrainConfig(gamma="0.5")).startswith("gamma: got '0.5';")
-    assert _message(lambda: train.TrainConfig(gamma=None)).startswith("gamma: got None;")
-    assert _message(lambda: train.TrainConfig(gamma=np.array(0.5))).startswith("gamma: got array(0.5);")
-    assert _message(lambda: train.TrainConfig(episodes=10.0)) == "episodes: got 10.0; expected an int >= 1"
-    assert _message(lambda: train.TrainConfig(episodes=True)) == "episodes: got True; expected an int >= 1"
-    assert _message(lambda: train.TrainConfig(plant=1)) == "plant: got 1; expected one of paper, aero2"
+    assert _message(lambda: run_mod.TrainConfig(gamma=float("nan"))) == "gamma: got nan; expected a finite float in [0, 1]"
+    assert _message(lambda: run_mod.TrainConfig(lam=float("inf"))).startswith("lam: got inf;")
+    assert _message(lambda: run_mod.TrainConfig(gamma="0.5")).startswith("gamma: got '0.5';")
+    assert _message(lambda: run_mod.TrainConfig(gamma=None)).startswith("gamma: got None;")
+    assert _message(lambda: run_mod.TrainConfig(gamma=np.array(0.5))).startswith("gamma: got array(0.5);")
+    assert _message(lambda: run_mod.TrainConfig(episodes=10.0)) == "episodes: got 10.0; expected an int >= 1"
+    assert _message(lambda: run_mod.TrainConfig(episodes=True)) == "episodes: got True; expected an int >= 1"
+    assert _message(lambda: run_mod.TrainConfig(plant=1)) == "plant: got 1; expected one of paper, aero2"
 
 
 def test_tuple_and_bool_fields():
@@ -69,13 +70,13 @@ def test_tuple_and_bool_fields():
 
 
 def test_valid_configs_are_accepted():
-    for cls in (train.TrainConfig, stopping.StopRule, networks.NetConfig, env.EpisodeSpec, evaluate.EvalConfig,
+    for cls in (run_mod.TrainConfig, stopping.StopRule, networks.NetConfig, env.EpisodeSpec, evaluate.EvalConfig,
                 sensors.SensorModel, sweep.HostConfig, distributed.ProcessConfig):
         fields.check(cls())
-    cfg = train.TrainConfig(lam=3)  # an int where a float is expected
+    cfg = run_mod.TrainConfig(lam=3)  # an int where a float is expected
     assert cfg.lam == 3
-    train.TrainConfig(episodes=4, chunk=2, eval_every=0, stop_return="discounted")
-    train.TrainConfig(v_max=None, gamma=0, gae_beta=1)
+    run_mod.TrainConfig(episodes=4, chunk=2, eval_every=0, stop_return="discounted")
+    run_mod.TrainConfig(v_max=None, gamma=0, gae_beta=1)
     evaluate.EvalConfig(alpha0=None, omega0=0.5)
     sweep.HostConfig(devices=None, group=None, tensorboard=None)
     stopping.StopRule(1, 1)
@@ -83,40 +84,40 @@ def test_valid_configs_are_accepted():
 
 
 def test_numpy_scalars_count_by_value():
-    cfg = train.TrainConfig(gamma=np.float32(0.5), episodes=np.int64(10), lam=np.int32(3))
-    assert cfg == train.TrainConfig(gamma=0.5, episodes=10, lam=3)
+    cfg = run_mod.TrainConfig(gamma=np.float32(0.5), episodes=np.int64(10), lam=np.int32(3))
+    assert cfg == run_mod.TrainConfig(gamma=0.5, episodes=10, lam=3)
     assert type(cfg.episodes) is int and type(cfg.gamma) is float and type(cfg.lam) is int
     hash(cfg)
     assert _message(lambda: networks.NetConfig(hidden=np.array([32, 16]))).startswith("hidden: got array(")
     assert type(networks.NetConfig(hidden=(np.int64(8),)).hidden[0]) is int
     assert sensors.SensorModel(enabled=np.bool_(True)).enabled is True
-    assert _message(lambda: train.TrainConfig(gamma=np.float64(1.5))) == "gamma: got 1.5; expected a finite float in [0, 1]"
-    assert _message(lambda: train.TrainConfig(episodes=np.int64(0))) == "episodes: got 0; expected an int >= 1"
-    assert _message(lambda: train.TrainConfig(episodes=np.float64(3.0))) == "episodes: got 3.0; expected an int >= 1"
+    assert _message(lambda: run_mod.TrainConfig(gamma=np.float64(1.5))) == "gamma: got 1.5; expected a finite float in [0, 1]"
+    assert _message(lambda: run_mod.TrainConfig(episodes=np.int64(0))) == "episodes: got 0; expected an int >= 1"
+    assert _message(lambda: run_mod.TrainConfig(episodes=np.float64(3.0))) == "episodes: got 3.0; expected an int >= 1"
 
 
 def test_jax_arrays_are_not_numbers():
     """A static configuration never holds a tracer (a run's traced values travel in run.Hyper)."""
     with pytest.raises(ValueError, match="^gamma: got "):
-        train.TrainConfig(gamma=jnp.asarray(0.5))
+        run_mod.TrainConfig(gamma=jnp.asarray(0.5))
 
 
 def test_checks_across_fields_name_the_field():
     # not at construction: a config may be built in steps
-    cfg = train.TrainConfig(episodes=1000, chunk=100, eval_every=150)
+    cfg = run_mod.TrainConfig(episodes=1000, chunk=100, eval_every=150)
     assert _message(lambda: run.validate(cfg)) == "eval_every: got 150; expected a multiple of chunk (100), or 0"
-    cfg = train.TrainConfig(eval_every=0)
+    cfg = run_mod.TrainConfig(eval_every=0)
     assert (_message(lambda: run.validate(cfg))
             == "eval_every: got 0; expected a positive number of episodes with stop_return eval")
-    cfg = train.TrainConfig(eval_every=200, stop=stopping.StopRule(window=300, patience=400))
+    cfg = run_mod.TrainConfig(eval_every=200, stop=stopping.StopRule(window=300, patience=400))
     assert (_message(lambda: run.validate(cfg))
             == "window: got 300; expected a multiple of eval_every (200) with stop_return eval")
-    cfg = train.TrainConfig(eval_every=200, stop=stopping.StopRule(window=400, patience=500))
+    cfg = run_mod.TrainConfig(eval_every=200, stop=stopping.StopRule(window=400, patience=500))
     assert (_message(lambda: run.validate(cfg))
             == "patience: got 500; expected a multiple of eval_every (200) with stop_return eval")
-    for ok in (train.TrainConfig(), train.TrainConfig(episodes=4, chunk=2, eval_every=0, stop_return="discounted"),
-               train.TrainConfig(episodes=100, chunk=30, eval_every=100, stop_return="discounted"),
-               train.preset("paper")):
+    for ok in (run_mod.TrainConfig(), run_mod.TrainConfig(episodes=4, chunk=2, eval_every=0, stop_return="discounted"),
+               run_mod.TrainConfig(episodes=100, chunk=30, eval_every=100, stop_return="discounted"),
+               run_mod.preset("paper")):
         run.validate(ok)
 
 
@@ -136,7 +137,7 @@ def _checked_fields(cls):
             if f.metadata.get("domain") is not None and not isinstance(f.default, bool)]
 
 
-@pytest.mark.parametrize("path,f", [pytest.param(p, f, id=p) for p, f in _checked_fields(train.TrainConfig)])
+@pytest.mark.parametrize("path,f", [pytest.param(p, f, id=p) for p, f in _checked_fields(run_mod.TrainConfig)])
 def test_the_cli_and_the_library_say_the_same(path, f, capsys):
     domain = f.metadata["domain"]
     value, text = _bad(domain)
@@ -150,7 +151,7 @@ def test_the_cli_and_the_library_say_the_same(path, f, capsys):
     assert line.startswith(f"error: {flag}: got "), line
     cli_got, cli_expected = line.removeprefix(f"error: {flag}: got ").split("; expected ")
     stored = (value,) * count if isinstance(f.default, tuple) else value
-    lib = _message(lambda: fields.replace(train.TrainConfig(), path, stored))
+    lib = _message(lambda: fields.replace(run_mod.TrainConfig(), path, stored))
     name = path.rsplit(".", 1)[-1]
     assert lib.startswith(f"{name}: got "), lib
     lib_got, lib_expected = lib.removeprefix(f"{name}: got ").split("; expected ")

@@ -18,5 +18,5 @@ from aerojax.cli.evaluation import evaluate_main, export_main  # noqa: F401
 from aerojax.cli.online import online_main  # noqa: F401
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die,  # noqa: F401
                                explicit_dests, flag_error, setup_jax, value_type, writable_dir)
-from aerojax.cli.training import (ALGO_HELP, STATIC_FILE, check_training, merge_main, parse_training,  # noqa: F401
+from aerojax.cli.training import (ALGO_HELP, check_training, merge_main, parse_training,  # noqa: F401
                                   run_training, sweep_main, train_main, training_config, training_parser)

@@ -20,7 +20,7 @@ import uuid
 
 import jax
 
-from aerojax import distributed, evaluate, fields, sweep, train
+from aerojax import distributed, evaluate, fields, run, sweep
 
 
 class UsageError(Exception):
@@ -122,7 +122,7 @@ def group_of(path: str, cls) -> str:
     nested = {"stop": "stopping", "net": "network", "spec": "episode", "sensor": "episode"}
     if head in nested and "." in path:
         return nested[head]
-    return _GROUP_OF.get(path, "episode" if cls is train.TrainConfig else "multi-process")
+    return _GROUP_OF.get(path, "episode" if cls is run.TrainConfig else "multi-process")
 
 
 def grouped(p: argparse.ArgumentParser, groups: dict[str, str] = GROUPS) -> argparse.ArgumentParser:
@@ -191,7 +191,7 @@ def explicit_dests(p: argparse.ArgumentParser, argv: list[str] | None) -> set[st
 
 
 def _flags() -> dict[str, str]:
-    return {path.rsplit(".", 1)[-1]: _flag(path, f) for cls in (train.TrainConfig, sweep.HostConfig,
+    return {path.rsplit(".", 1)[-1]: _flag(path, f) for cls in (run.TrainConfig, sweep.HostConfig,
                                                                 distributed.ProcessConfig, evaluate.EvalConfig)
             for path, f in fields.documented(cls)}
 

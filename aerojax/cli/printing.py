@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from aerojax import grid, train
+from aerojax import grid, run
 
 
 def print_summaries(summaries: list[dict], index=None) -> None:
@@ -18,7 +18,7 @@ def print_summaries(summaries: list[dict], index=None) -> None:
 def print_settings(rows: list[dict], static: tuple[str, ...] = ()) -> None:
     """The ranked settings table (rundir.settings_table rows), the varied values as columns
     (`static`: a grid's compile-time values first)."""
-    varied = [*static, *(k for k in train.HYPER if len({r[k] for r in rows}) > 1)]
+    varied = [*static, *(k for k in run.HYPER if len({r[k] for r in rows}) > 1)]
 
     def cell(v):
         number = isinstance(v, (int, float)) and not isinstance(v, bool)

@@ -12,14 +12,15 @@ import os
 import pathlib
 import sys
 
-from aerojax import atomic, configio, distributed, fields, grid, processes, programs, rundir, run, session, sweep, train
+from aerojax import atomic, configio, distributed, fields, grid, processes, programs, rundir, run, session, sweep
 from aerojax.cli.printing import print_settings, print_summaries
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests, flag_error,
                                grouped, setup_jax, value_type, with_default, writable_dir)
+from aerojax.sweep import interrupt
+from aerojax.rundir import tables
 
 ALGO_HELP = ("baseline = REINFORCE-with-baseline, reinforce = vanilla REINFORCE, sac = soft actor-critic "
              "(aerojax/sac.py; with --preset sac for its budget)")
-STATIC_FILE = programs.STATIC_FILE
 
 
 def training_parser(prog: str, description: str, default_out: str) -> Parser:
@@ -45,11 +46,11 @@ def training_parser(prog: str, description: str, default_out: str) -> Parser:
     out.add_argument("--print-config", action="store_true",
                    help="print the resolved training configuration as JSON (usable with --config) and exit")
     tr.add_argument("--seed", type=value_type(fields.NONNEG_INT), default=0, metavar="N", help=with_default("first seed", 0))
-    tr.add_argument("--preset", choices=sorted(train.PRESETS), default=None,
+    tr.add_argument("--preset", choices=sorted(run.PRESETS), default=None,
                    help="start from a named set of training values, then apply the other flags: paper = the "
                         "stopping rule read literally (window 400, patience 400, absolute delta 500 on each "
                         "episode's G_0)")
-    add_config_flags(p, train.TrainConfig, "train")
+    add_config_flags(p, run.TrainConfig, "train")
     add_config_flags(p, sweep.HostConfig, "host")
     add_config_flags(p, distributed.ProcessConfig, "proc")
     return p
@@ -72,15 +73,15 @@ def parse_training(p: argparse.ArgumentParser, argv: list[str] | None, runs_of=N
         die(UsageError("--config", known.config, "either --config or --preset, not both (a configuration file "
                                                   "sets every field)"))
     if known.preset is not None:
-        base = train.preset(known.preset)
+        base = run.preset(known.preset)
     if known.config is not None:
         try:
-            base = configio.read_file(train.TrainConfig, known.config)
+            base = configio.read_file(run.TrainConfig, known.config)
         except ValueError as err:
             die(flag_error(err))
     if base is not None:
         p.set_defaults(**{"train__" + path.replace(".", "__"): fields.get(base, path)
-                          for path, _f in fields.documented(train.TrainConfig)})
+                          for path, _f in fields.documented(run.TrainConfig)})
     args = p.parse_args(argv)
     if args.resume is not None and args.overwrite:
         die(UsageError("--overwrite", "", f"either --resume (continue the run in {args.resume}) or --overwrite "
@@ -102,7 +103,7 @@ def _refuse_changes(p: argparse.ArgumentParser, argv: list[str] | None, resume: 
     changed = [f"--{d}" for d in ("config", "preset") if d in given]
     saved, saved_runs = None, None
     try:
-        if programs.is_programs_dir(resume):
+        if rundir.is_programs_dir(resume):
             saved_runs = rundir.read_programs(resume)[1]
         elif rundir.has_config(resume):
             saved, saved_runs = rundir.read_config(pathlib.Path(resume))[:2]
@@ -117,7 +118,7 @@ def _refuse_changes(p: argparse.ArgumentParser, argv: list[str] | None, resume: 
             same = False
         if not same:
             changed.append(" ".join(run_flags) + " (other runs than the saved ones)")
-    for path, f in fields.documented(train.TrainConfig):
+    for path, f in fields.documented(run.TrainConfig):
         dest = "train__" + path.replace(".", "__")
         if dest not in given:
             continue
@@ -132,9 +133,9 @@ def _refuse_changes(p: argparse.ArgumentParser, argv: list[str] | None, resume: 
                        + f"); start a new run from its configuration with --config {resume}"))
 
 
-def training_config(args: argparse.Namespace) -> train.TrainConfig:
+def training_config(args: argparse.Namespace) -> run.TrainConfig:
     """TrainConfig from validated flags (the chunk is at most the budget)."""
-    cfg = config_from_args(train.TrainConfig, args, "train")
+    cfg = config_from_args(run.TrainConfig, args, "train")
     return dataclasses.replace(cfg, chunk=min(cfg.chunk, cfg.episodes))
 
 
@@ -166,7 +167,7 @@ def check_training(host: sweep.HostConfig, outs=(), cfgs=(), lock: bool = True, 
             die(flag_error(err, names_in_text=True))
 
 
-def _resume_checks(path: str, lock: bool = True) -> tuple[train.TrainConfig, list[dict], int, int]:
+def _resume_checks(path: str, lock: bool = True) -> tuple[run.TrainConfig, list[dict], int, int]:
     """The description saved in --resume DIR, checked against this machine and writable."""
     try:
         cfg, runs, devices, every = session.resume_description(path)
@@ -220,7 +221,7 @@ def _train(cfg, runs, out: pathlib.Path, resume: bool, host: sweep.HostConfig, l
         print(f"[{label}] interrupted: state saved; continue with --resume {out}", file=sys.stderr)
         raise
     print_summaries(summaries)
-    rows = rundir.settings_table(summaries, cfg)
+    rows = tables.settings_table(summaries, cfg)
     if len(rows) >= 2:
         print_settings(rows)
     print(f"wrote {out}/config.json, metrics.csv{', eval.csv' if cfg.eval_every else ''}, returns.npy, history.npz, "
@@ -247,7 +248,7 @@ def run_training(args: argparse.Namespace, runs: list[dict], label: str, static:
     try:
         _train(cfg, runs, pathlib.Path(args.resume if resume else args.out), resume, host, label, args.overwrite)
     except KeyboardInterrupt as exc:
-        return sweep.exit_status(exc)
+        return interrupt.exit_status(exc)
     return 0
 
 
@@ -276,12 +277,12 @@ def run_process(args: argparse.Namespace, cfg, runs: list[dict], label: str, hos
     except KeyboardInterrupt as exc:
         print(f"[{label}] process {me} interrupted: state saved; continue every process with --resume {out}",
               file=sys.stderr)
-        return sweep.exit_status(exc)
+        return interrupt.exit_status(exc)
     return 0 if merged is None else _merged(out, merged)
 
 
 def _merged(out: pathlib.Path, summaries: list[dict]) -> int:
-    rows = rundir.settings_table(summaries, rundir.read_config(out)[0])
+    rows = tables.settings_table(summaries, rundir.read_config(out)[0])
     if len(rows) >= 2:
         print_settings(rows)
     print(f"wrote {out}/ the merged outputs: state.npz, metrics.csv, eval.csv, returns.npy, history.npz, runs.json, "
@@ -301,7 +302,7 @@ def merge_main(out: str) -> int:
 
 def run_programs(args: argparse.Namespace, runs: list[dict] | None, combos: list[dict] | None,
                  static: dict | None = None) -> int:
-    """A grid over train.STATIC (aerojax.programs): one program and sub-directory per combination
+    """A grid over run.STATIC (aerojax.programs): one program and sub-directory per combination
     of the static values, one after the other, then every setting ranked together; --resume on
     the top directory continues each in turn."""
     resume = args.resume is not None
@@ -309,7 +310,7 @@ def run_programs(args: argparse.Namespace, runs: list[dict] | None, combos: list
     host = config_from_args(sweep.HostConfig, args, "host")
     try:
         if distributed.resolve(config_from_args(distributed.ProcessConfig, args, "proc")).active:
-            raise UsageError("--grid", " ".join(args.grid or []), f"no static values ({', '.join(train.STATIC)}) "
+            raise UsageError("--grid", " ".join(args.grid or []), f"no static values ({', '.join(run.STATIC)}) "
                              "with several processes: run one sweep per value")
     except (UsageError, distributed.DistributedError) as err:
         die(err)
@@ -332,8 +333,8 @@ def run_programs(args: argparse.Namespace, runs: list[dict] | None, combos: list
         die(flag_error(err))
     except KeyboardInterrupt as exc:
         print(f"[sweep] interrupted: continue the whole grid with --resume {top}", file=sys.stderr)
-        return sweep.exit_status(exc)
-    print_settings(rows, tuple(k for k in rows[0] if k in train.STATIC))
+        return interrupt.exit_status(exc)
+    print_settings(rows, tuple(k for k in rows[0] if k in run.STATIC))
     return 0
 
 
@@ -350,7 +351,7 @@ def train_main(argv: list[str] | None = None) -> int:
     """`python -m aerojax.train --algo baseline --lr 1e-4 --seeds 1 --episodes 600 --out DIR`."""
     p = training_parser("python -m aerojax.train", "Train runs of one algorithm in parallel.", "runs/train")
     tr = p.sections["training"]
-    tr.add_argument("--algo", choices=sorted(train.ALGOS), default="baseline", help=with_default(ALGO_HELP, "baseline"))
+    tr.add_argument("--algo", choices=sorted(run.ALGOS), default="baseline", help=with_default(ALGO_HELP, "baseline"))
     tr.add_argument("--lr", type=value_type(fields.POSITIVE), nargs="+", default=[1e-4], metavar="X",
                     help=with_default("initial learning rate(s) kappa (default 1e-4; paper: 1e-3 1e-4 1e-5)"))
     tr.add_argument("--seeds", type=value_type(fields.POSITIVE_INT), default=1, metavar="N",
@@ -363,7 +364,7 @@ def sweep_main(argv: list[str] | None = None) -> int:
     """`python -m aerojax.sweep`: the paper's protocol (both algorithms x 3 learning rates x seeds)."""
     p = training_parser("python -m aerojax.sweep", "The paper's learning-rate sweep as one program.", "runs/sweep")
     tr = p.sections["training"]
-    tr.add_argument("--algos", choices=sorted(train.ALGOS), nargs="+", default=["baseline", "reinforce"],
+    tr.add_argument("--algos", choices=sorted(run.ALGOS), nargs="+", default=["baseline", "reinforce"],
                     help=with_default(f"{ALGO_HELP} (default baseline reinforce; paper: baseline reinforce)"))
     tr.add_argument("--lrs", type=value_type(fields.POSITIVE), nargs="+", default=list(sweep.PAPER_LRS), metavar="X",
                     help=with_default("initial learning rates (default 1e-3 1e-4 1e-5; paper: 1e-3 1e-4 1e-5)"))
@@ -372,8 +373,8 @@ def sweep_main(argv: list[str] | None = None) -> int:
     p.sections["multi-process"].add_argument("--merge", default=None, metavar="DIR",
                    help="merge the parts of a finished multi-process sweep in DIR into its outputs, and do nothing else")
     tr.add_argument("--grid", nargs="+", default=None, metavar="NAME=V1,V2",
-                   help=f"also vary these values, full factorial: {', '.join(train.HYPER)} in the same program "
-                        f"(delta is the stopping threshold); {', '.join(train.STATIC)} (widths written 64x64x64) "
+                   help=f"also vary these values, full factorial: {', '.join(run.HYPER)} in the same program "
+                        f"(delta is the stopping threshold); {', '.join(run.STATIC)} (widths written 64x64x64) "
                         "stay constants: one program and sub-directory per combination, one after the other")
     tr.add_argument("--sample", nargs="+", default=None, metavar="N NAME=lo:hi[:log]",
                    help="also vary these hyperparameters over N settings drawn at random (seeded by --seed), "
@@ -381,7 +382,7 @@ def sweep_main(argv: list[str] | None = None) -> int:
     args = parse_training(p, argv, lambda a: grid.grid(a.algos, a.lrs, a.seeds, a.seed, _settings(a)))
     if args.merge is not None:
         return merge_main(args.merge)
-    if args.resume is not None and programs.is_programs_dir(args.resume):
+    if args.resume is not None and rundir.is_programs_dir(args.resume):
         return run_programs(args, None, None)
     if args.grid and args.sample:
         die(UsageError("--sample", " ".join(args.sample), "either --grid or --sample, not both"))

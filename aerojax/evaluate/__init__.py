@@ -57,9 +57,6 @@ RUN_METRICS = (*metrics.METRIC_NAMES, *transients.NAMES, *stability.NAMES)
 """Every per-run metric `evaluate` collects: tracking and effort, transients, stability evidence."""
 
 
-zero_compensator = compensators.zero_compensator
-
-
 @validated
 @dataclasses.dataclass(frozen=True)
 class EvalConfig:

@@ -37,14 +37,13 @@ import time
 import jax
 import numpy as np
 
-from aerojax import atomic, checkpoint, configio, networks, plots, train
+from aerojax import atomic, checkpoint, configio, plots, run, train
 from aerojax.rundir import lock  # noqa: F401 (rundir.lock.held: one writer per run directory)
 from aerojax.rundir import fresh  # noqa: F401 (rundir.fresh.check: no silent overwrite; unique default directories)
-from aerojax.rundir.tables import (CSV_COLUMNS, EVAL_COLUMNS, SUMMARY_COLUMNS, append_metrics_csv,  # noqa: F401
-                                   rank_rows, read_eval_csv, read_metrics_csv, rewrite_metrics_csv, settings_table,
-                                   value_text, write_eval_csv, write_summary_csv)
+from aerojax.rundir.tables import append_metrics_csv, rewrite_metrics_csv, write_eval_csv
 
-def write_config(out: pathlib.Path, cfg: train.TrainConfig, runs: list[dict], devices: int,
+
+def write_config(out: pathlib.Path, cfg: run.TrainConfig, runs: list[dict], devices: int,
                  checkpoint_every: int, padded: int | None = None, processes: dict | None = None) -> None:
     """config.json: everything needed to resume or reproduce the training; `padded`: the run
     axis's size when it is not train.padded_size(runs, devices) (a process's part of a
@@ -58,11 +57,11 @@ def write_config(out: pathlib.Path, cfg: train.TrainConfig, runs: list[dict], de
     atomic.write_text(out / "config.json", json.dumps(doc, indent=2))
 
 
-def read_config(out: pathlib.Path) -> tuple[train.TrainConfig, list[dict], int, int]:
+def read_config(out: pathlib.Path) -> tuple[run.TrainConfig, list[dict], int, int]:
     """(cfg, runs, devices, checkpoint_every) from out/config.json; ValueError/KeyError/TypeError
     on an unreadable file."""
     doc = json.loads((pathlib.Path(out) / "config.json").read_text())
-    return configio.from_dict(train.TrainConfig, doc["train"]), doc["runs"], doc["devices"], doc["checkpoint_every"]
+    return configio.from_dict(run.TrainConfig, doc["train"]), doc["runs"], doc["devices"], doc["checkpoint_every"]
 
 
 def has_config(out) -> bool:
@@ -80,11 +79,11 @@ def is_finished(out) -> bool:
     return has_config(out) and (pathlib.Path(out) / "runs.json").is_file()
 
 
-def read_description(out: pathlib.Path) -> tuple[train.TrainConfig, list[train.Run]]:
+def read_description(out: pathlib.Path) -> tuple[run.TrainConfig, list[run.Run]]:
     """The run description written into out/config.json: (the static TrainConfig, the runs as
     run.Run); ValueError/KeyError/TypeError on an unreadable file."""
     cfg, runs, _, _ = read_config(out)
-    return cfg, [train.Run.from_dict(r) for r in runs]
+    return cfg, [run.Run.from_dict(r) for r in runs]
 
 
 def read_layout(out: pathlib.Path) -> dict | None:
@@ -145,7 +144,7 @@ def read_padded(out: pathlib.Path) -> int | None:
     return json.loads((pathlib.Path(out) / "config.json").read_text()).get("padded")
 
 
-def state_template(cfg: train.TrainConfig, runs: list[dict], devices: int, padded: int | None = None) -> dict:
+def state_template(cfg: run.TrainConfig, runs: list[dict], devices: int, padded: int | None = None) -> dict:
     """Shapes and dtypes of what `save_state` writes, from tracing alone (no compilation)."""
     seeds, hyper, _ = train.run_specs(runs, padded or train.padded_size(len(runs), devices), cfg)
     state = jax.eval_shape(jax.vmap(functools.partial(train.init_state, cfg, learner=train.run.learner(runs))),
@@ -163,7 +162,7 @@ def save_state(out: pathlib.Path, state: train.TrainState, history: np.ndarray, 
                                              "next_chunk": np.asarray(next_chunk)})
 
 
-def load_state(out: pathlib.Path, cfg: train.TrainConfig, runs: list[dict],
+def load_state(out: pathlib.Path, cfg: run.TrainConfig, runs: list[dict],
                devices: int) -> tuple[train.TrainState, np.ndarray, np.ndarray, int]:
     """(state as numpy arrays, history, evaluations, next chunk) from out/state.npz, checked leaf
     by leaf against the configuration (checkpoint.CheckpointError otherwise)."""
@@ -212,7 +211,7 @@ class Writer:
     interrupted, and at the end the state and every output file, figures included (write_outputs;
     `summaries` holds runs.json's records)."""
 
-    def __init__(self, out: pathlib.Path, cfg: train.TrainConfig, runs: list[dict], devices: int,
+    def __init__(self, out: pathlib.Path, cfg: run.TrainConfig, runs: list[dict], devices: int,
                  checkpoint_every: int, padded: int | None = None, processes: dict | None = None,
                  figures_every: float = 0.0, clock=time.monotonic):
         self.out, self.cfg, self.runs = pathlib.Path(out), cfg, runs
@@ -321,7 +320,7 @@ def read_history(out: pathlib.Path) -> dict[str, np.ndarray]:
         return dict(f)
 
 
-def load_params(out: pathlib.Path, cfg: train.TrainConfig, n_runs: int, learner: str = "pg") -> dict:
+def load_params(out: pathlib.Path, cfg: run.TrainConfig, n_runs: int, learner: str = "pg") -> dict:
     """params.npz: every run's final {'actor', 'critic'} parameters, leading axis n_runs (a SAC
     training's critic: its twin critics, train.init_params)."""
     one = jax.eval_shape(lambda key: train.init_params(cfg, key, learner), jax.random.PRNGKey(0))

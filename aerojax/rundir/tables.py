@@ -9,16 +9,16 @@ import pathlib
 
 import numpy as np
 
-from aerojax import atomic, metrics, train
+from aerojax import atomic, metrics, run, train
 
 CSV_COLUMNS = ("run", "algo", "lr", "seed", "episode") + train.OUTPUTS
 
 
-SUMMARY_COLUMNS = ("rank", "algo", "lr", *train.HYPER, "seeds", "final_mean_return", "return_ci95_lo",
+SUMMARY_COLUMNS = ("rank", "algo", "lr", *run.HYPER, "seeds", "final_mean_return", "return_ci95_lo",
                    "return_ci95_hi", "final_eval_steady_rmse", "eval_ci95_lo", "eval_ci95_hi", "eval_rank")
 
 
-def settings_table(summaries: list[dict], cfg: train.TrainConfig) -> list[dict]:
+def settings_table(summaries: list[dict], cfg: run.TrainConfig) -> list[dict]:
     """One row per setting (algo, lr and the HYPER values; seeds pooled): the mean over seeds of
     the final mean return and of the last deterministic evaluation's steady RMSE (rad), each with
     its 95 % percentile bootstrap interval over seeds (metrics.bootstrap_ci: what varies is the
@@ -28,11 +28,11 @@ def settings_table(summaries: list[dict], cfg: train.TrainConfig) -> list[dict]:
     (rank) and by the evaluation (eval_rank). Columns: SUMMARY_COLUMNS (*_ci95_lo/hi)."""
     groups: dict[tuple, list[dict]] = {}
     for s in summaries:
-        h = train.Run.from_dict(s).hyper(cfg)
-        groups.setdefault((s["algo"], s["lr"], *(h[k] for k in train.HYPER)), []).append(s)
+        h = run.Run.from_dict(s).hyper(cfg)
+        groups.setdefault((s["algo"], s["lr"], *(h[k] for k in run.HYPER)), []).append(s)
     rows = []
     for key, ss in groups.items():
-        row = {"algo": key[0], "lr": key[1], **dict(zip(train.HYPER, key[2:])), "seeds": len(ss)}
+        row = {"algo": key[0], "lr": key[1], **dict(zip(run.HYPER, key[2:])), "seeds": len(ss)}
         for name, lo, hi in (("final_mean_return", "return_ci95_lo", "return_ci95_hi"),
                              ("final_eval_steady_rmse", "eval_ci95_lo", "eval_ci95_hi")):
             v = np.array([s[name] for s in ss if s[name] is not None], np.float64)

@@ -28,13 +28,10 @@ import jax
 import numpy as np
 
 from aerojax import networks, rundir, run as run_mod, tblog, train
-from aerojax.grid import factorial, grid, sample  # noqa: F401 (the grid's one definition; re-exported)
-from aerojax.schedule import (LADDER, Packed, bucket, calls, chunk_program, eval_program, init_host_state,  # noqa: F401
-                              local, make_mesh, place, shard)
+from aerojax.schedule import Packed, chunk_program, eval_program, init_host_state, local, shard
 from aerojax.fields import NONNEG, NONNEG_INT, POSITIVE_INT, param, validated
 from aerojax.progress import Progress
-from aerojax.sweep.interrupt import (SIGNALS, TEST_SIGNAL_ENV, InterruptGuard, Interrupted,  # noqa: F401
-                                     SelfSignal, exit_status)
+from aerojax.sweep.interrupt import TEST_SIGNAL_ENV, InterruptGuard, Interrupted, SelfSignal
 
 PAPER_LRS = (1e-3, 1e-4, 1e-5)
 DEFAULT_GROUP = 16
@@ -66,7 +63,7 @@ class HostConfig:
                               POSITIVE_INT)
 
 
-def init_states(cfg: train.TrainConfig, runs: list[dict], devices: int) -> tuple[train.TrainState, int]:
+def init_states(cfg: run_mod.TrainConfig, runs: list[dict], devices: int) -> tuple[train.TrainState, int]:
     """Initial batched state (padded runs frozen), sharded over the mesh; returns (state, padded size)."""
     state = init_host_state(cfg, runs, devices)
     return shard(state, cfg, devices), int(state.reason.shape[0])
@@ -87,7 +84,7 @@ class Progressed:
     fl: np.ndarray | None = None
 
     @staticmethod
-    def empty(cfg: train.TrainConfig, n_runs: int) -> "Progressed":
+    def empty(cfg: run_mod.TrainConfig, n_runs: int) -> "Progressed":
         """Nothing trained yet."""
         return Progressed(history=np.full((n_runs, cfg.episodes, len(train.OUTPUTS)), np.nan, np.float32),
                           evals=np.full((n_runs, train.n_evals(cfg), len(train.EVAL_OUTPUTS)), np.nan, np.float32))
@@ -122,7 +119,7 @@ class Reporter:
     finish(state, prog); `run` calls every recorder it is given (this one, and rundir.Writer for a
     run directory)."""
 
-    def __init__(self, cfg: train.TrainConfig, runs: list[dict], host: HostConfig, label: str,
+    def __init__(self, cfg: run_mod.TrainConfig, runs: list[dict], host: HostConfig, label: str,
                  writer_factory: Callable | None = None, index: list[int] | None = None):
         self.cfg, self.runs = cfg, runs
         self.bar = Progress(cfg.episodes, len(runs), label=label, enabled=host.progress)
@@ -197,7 +194,7 @@ def fl_alone(evaluator: Callable, put: Callable, host_state: train.TrainState, n
     return np.asarray(ev)[:n_runs].astype(np.float32)
 
 
-def _evaluation(cfg: train.TrainConfig, evaluator, state, prog: Progressed, episodes: int,
+def _evaluation(cfg: run_mod.TrainConfig, evaluator, state, prog: Progressed, episodes: int,
                 active: np.ndarray, n_runs: int):
     """The periodic evaluation after `episodes` episodes of the runs that were `active` (a run
     that stopped inside the chunk is evaluated with its final parameters), when one is due. The
@@ -212,7 +209,7 @@ def _evaluation(cfg: train.TrainConfig, evaluator, state, prog: Progressed, epis
     return state
 
 
-def loop(cfg: train.TrainConfig, n_runs: int, state, prog: Progressed, step: Callable, evaluator: Callable,
+def loop(cfg: run_mod.TrainConfig, n_runs: int, state, prog: Progressed, step: Callable, evaluator: Callable,
          recorders: list, guard: "InterruptGuard", max_chunks: int | None = None):
     """The training loop, file-blind: call the jitted chunk `step` until every run has stopped, the
     budget is spent, max_chunks chunks were done or `guard` asks to stop; after each chunk the
@@ -236,7 +233,7 @@ def loop(cfg: train.TrainConfig, n_runs: int, state, prog: Progressed, step: Cal
     return state
 
 
-def programs(cfg: train.TrainConfig, devices: int, host: HostConfig, runs: list[dict],
+def programs(cfg: run_mod.TrainConfig, devices: int, host: HostConfig, runs: list[dict],
              processes: int = 1) -> tuple[Callable, Callable, Callable]:
     """(step, evaluator, put) of a training: the repacking scheduler (host.repack) or one program
     over every run; put places a host state where step expects it."""
@@ -262,7 +259,7 @@ def programs(cfg: train.TrainConfig, devices: int, host: HostConfig, runs: list[
     return step, evaluator_p, (lambda st: st)
 
 
-def run(cfg: train.TrainConfig, runs: list, devices: int, out_dir=None, *, resume: bool = False,
+def run(cfg: run_mod.TrainConfig, runs: list, devices: int, out_dir=None, *, resume: bool = False,
         host: HostConfig = HostConfig(), label: str = "train",
         max_chunks: int | None = None, pad_to: int | None = None, processes: int = 1,
         layout: dict | None = None, start: tuple | None = None,

@@ -38,7 +38,7 @@ from flax import struct
 
 from aerojax import env, losses, metrics, networks, plant, returns, rollout, run, sac, stopping
 from aerojax import reference as ref_mod
-from aerojax.run import ALGOS, HYPER, HYPER_PATHS, PRESETS, STATIC, Hyper, Run, TrainConfig, preset  # noqa: F401
+from aerojax.run import Hyper, TrainConfig
 
 RUNNING, EARLY_STOP, BUDGET, DIVERGED = 0, 1, 2, 3
 REASONS = {RUNNING: "running", EARLY_STOP: "early_stop", BUDGET: "budget", DIVERGED: "diverged"}
