@@ -57,7 +57,6 @@ def plan(cfg: run.TrainConfig | None, runs: list[dict] | None, out, pc: distribu
                              f"(it has {1 if layout is None else layout['num_processes']})")
         local = layout["local_devices"]
     else:
-        run.validate(cfg)
         every, local = host.checkpoint_every, host.devices or (os.cpu_count() or 1)
         if not overwrite or pc.process_id == 0:
             rundir.fresh.check(out, overwrite)
@@ -67,7 +66,8 @@ def plan(cfg: run.TrainConfig | None, runs: list[dict] | None, out, pc: distribu
 
 
 def train_part(p: Plan, pc: distributed.ProcessConfig, *, host: sweep.HostConfig = sweep.HostConfig(),
-               label: str = "sweep", log: Callable[[str], None] = session.print_to_stderr) -> list[dict] | None:
+               label: str = "sweep", log: Callable[[str], None] = session.print_to_stderr,
+               callbacks: tuple = ()) -> list[dict] | None:
     """Meet the other processes (they must agree on the plan), then train this process's part
     into out/process-I; returns its summaries (run indices p.parts[I]), None when it had finished
     before. Raises KeyboardInterrupt after saving when interrupted."""
@@ -93,7 +93,7 @@ def train_part(p: Plan, pc: distributed.ProcessConfig, *, host: sweep.HostConfig
     try:  # a part killed before its first checkpoint starts again
         _, _, summaries = sweep.run(cfg, mine, p.local, part, resume=rundir.has_state(part), host=host,
                                     label=f"{label} {me}", pad_to=p.size, processes=n_proc,
-                                    layout={**layout, "process_id": me})
+                                    layout={**layout, "process_id": me}, callbacks=callbacks)
     except checkpoint.CheckpointError as err:
         given = p.given if p.resume else None
         raise ValueError(f"resume: got {given!r}; expected a valid checkpoint ({err})") from None

@@ -46,8 +46,7 @@ def run_programs(cfg: run.TrainConfig | None, runs: list[dict] | None, programs:
     """Train `runs` once per combination of static values in `programs` (dicts name -> value,
     grid.expand), each with cfg and those values, into top/grid.program_dir(values); returns the
     rows of every setting of every program ranked together (the static values first), also
-    written to top/summary.csv. Every program's configuration is checked (run.validate) before
-    the first compilation. resume: continue the grid saved in `top` (cfg, runs and programs are
+    written to top/summary.csv (every program's configuration checked before: aerojax.api.train). resume: continue the grid saved in `top` (cfg, runs and programs are
     read from it; pass None): each program with a config.json resumes, the others start. A new
     grid into a directory that holds a run raises ValueError unless `overwrite`, which removes the
     old run's files (every program's) first (rundir.fresh).
@@ -63,8 +62,6 @@ def run_programs(cfg: run.TrainConfig | None, runs: list[dict] | None, programs:
         cfg = _saved_base(top, programs, cfg)
     cfgs = [grid.with_static(cfg, st) for st in programs]
     if not resume:
-        for c in cfgs:  # every program's values are checked before the first compilation
-            run.validate(c)
         removed = rundir.fresh.check(top, overwrite)
         if removed:
             log(f"[{label}] overwrite: removed {removed} file(s) of the earlier run in {top}")

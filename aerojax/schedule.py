@@ -139,6 +139,8 @@ class Packed:
         self.by_algo = {a: [i for i, r in enumerate(runs) if r.algo == a] for a in run.ALGOS}
         self.mesh = make_mesh(devices * processes)
         self._reused: dict[str, reuse.Reused] = {}
+        self.last_calls: list[tuple[int, int]] = []
+        """(runs, batch size) of every program call of the last chunk."""
 
     def _program(self, algo: str):
         """The algorithm's chunk program, exported and reused across processes (aerojax.reuse) in a
@@ -174,6 +176,7 @@ class Packed:
             self._scatter(state, new, part)
             outs[part] = local(o)[: len(part)]
 
+        self.last_calls = [(len(part), size) for _, part, size in work]
         self._pipeline(work, state, read, ())
         return state, outs
 

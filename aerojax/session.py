@@ -4,8 +4,8 @@ run it, callable without argparse (experiments, notebooks):
     summaries = session.train(cfg, grid.grid(["baseline"], [1e-3, 1e-4], 3), "runs/x")
     summaries = session.train(None, None, "runs/x", resume=True)  # continue with the saved configuration
 
-`train` checks the configuration across its fields (run.validate) or, resuming, the whole saved
-checkpoint before anything compiles; measures the group size when it matters (aerojax.calibrate);
+`train` checks, resuming, the whole saved checkpoint before anything compiles (a new
+configuration is checked once at the front door, aerojax.api.train: run.validate); measures the group size when it matters (aerojax.calibrate);
 trains (sweep.run) and writes summary.csv beside the run directory's other outputs. Progress goes
 to `log`, one line at a time. Bad input raises ValueError with one line `NAME: got VALUE;
 expected WHAT` (NAME a TrainConfig field, or `resume` for the directory). The JAX set-up (CPU
@@ -66,11 +66,12 @@ def write_settings(out, cfg: run.TrainConfig, summaries: list[dict]) -> list[dic
 
 def train(cfg: run.TrainConfig | None, runs: list[dict] | None, out, *, resume: bool = False,
           overwrite: bool = False, host: sweep.HostConfig = sweep.HostConfig(), label: str = "train",
-          log: Callable[[str], None] = print_to_stderr) -> list[dict]:
+          log: Callable[[str], None] = print_to_stderr, callbacks: tuple = ()) -> list[dict]:
     """Train `runs` with `cfg` into the run directory `out`; returns the run summaries (runs.json).
 
     resume: continue the training saved in `out` with its saved configuration, runs, devices and
     checkpoint interval (cfg and runs are not used; pass None). host.devices None: devices_for.
+    callbacks: aerojax.callbacks.Callback, after the progress line and the run directory's writer.
     A new training into a directory that holds a run raises ValueError `out: got 'DIR'; expected
     a directory without a run (...)` unless `overwrite`, which removes the old run's files first
     (rundir.fresh.clear: no stale figure or table survives). Raises ValueError (a bad
@@ -84,7 +85,6 @@ def train(cfg: run.TrainConfig | None, runs: list[dict] | None, out, *, resume: 
         start = load_checkpoint(given, cfg, runs, devices)  # read once: sweep.run continues from it
         host = dataclasses.replace(host, devices=devices, checkpoint_every=every)
     else:
-        run.validate(cfg)
         host = dataclasses.replace(host, devices=devices_for(host, runs))
         rundir.lock.probe(out)  # a second writer: LockedError before anything is removed
         removed = rundir.fresh.check(out, overwrite)
@@ -100,7 +100,8 @@ def train(cfg: run.TrainConfig | None, runs: list[dict] | None, out, *, resume: 
         log(f"[{label}] early stopping cannot fire: the budget of {cfg.episodes} episodes is shorter than "
             f"window + patience = {cfg.stop.window + cfg.stop.patience}; every run trains the whole budget")
     try:
-        _, _, summaries = sweep.run(cfg, runs, devices, out, resume=resume, host=host, label=label, start=start)
+        _, _, summaries = sweep.run(cfg, runs, devices, out, resume=resume, host=host, label=label, start=start,
+                                    callbacks=callbacks)
     except checkpoint.CheckpointError as err:
         raise ValueError(f"resume: got {given if resume else None!r}; expected a valid checkpoint ({err})") from None
     write_settings(out, cfg, summaries)

@@ -22,9 +22,9 @@ import numpy as np
 
 
 def measure(runs_list: list[int], rounds: int, chunk: int) -> list[dict]:
-    from aerojax import cli, grid, run
+    from aerojax import api, grid, run
 
-    cli.setup_jax(devices=2, cache_dir="")
+    api.setup(devices=2, cache_dir="")
     import jax
 
     from aerojax import reuse, schedule, stopping

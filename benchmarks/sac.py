@@ -115,9 +115,9 @@ def main(argv=None) -> int:
     p.add_argument("--quick", action="store_true", help="2 seeds, 6 SAC and 300 REINFORCE episodes, 1 and 5 runs "
                                                         "(checks this script; default: off)")
     a = p.parse_args(argv)
-    from aerojax import cli
+    from aerojax import api
 
-    cli.setup_jax(devices=2, cache_dir="")
+    api.setup(devices=2, cache_dir="")
     import jax
 
     if a.quick:

@@ -47,7 +47,7 @@ def child(sweep_args: list[str]) -> dict:
     """Run the sweep in this process with timers around its parts; the breakdown as a dict."""
     from aerojax import cli
 
-    cli.setup_jax()
+    api.setup()
     import jax
     import numpy as np
 

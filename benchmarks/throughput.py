@@ -37,10 +37,10 @@ run.HYPER is a traced value."""
 
 def point(runs: int, devices: int, chunk: int, calls: int, group: int, plain: bool, mixed: str | None = None) -> dict:
     """Measure one (runs, devices) point in this process."""
-    from aerojax import cli, run, schedule
+    from aerojax import api, run, schedule
     from aerojax import grid as grid_mod
 
-    cli.setup_jax(devices=max(devices, 2), cache_dir="")
+    api.setup(devices=max(devices, 2), cache_dir="")
     import jax
     import numpy as np
 

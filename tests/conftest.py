@@ -35,7 +35,7 @@ jax.config.update("jax_compilation_cache_dir", os.environ["AEROJAX_CACHE"])
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 # the backend started now, with its two devices: an entry point called in-process later (evaluate's
-# cli.setup_jax(devices=1)) cannot change the device count for the tests after it, whatever the order
+# api.setup(devices=1)) cannot change the device count for the tests after it, whatever the order
 jax.devices()
 
 

@@ -5,8 +5,8 @@
 `train_main`, `sweep_main`, `evaluate_main` or `export_main` here; `python -m aerojax` lists them.
 Library modules never import this package.
 
-    flags       the flags derived from the config dataclasses, one-line errors, the JAX set-up
-    training    train and sweep (aerojax.session, aerojax.grid, aerojax.programs, aerojax.processes)
+    flags       the flags derived from the config dataclasses, one-line errors
+    training    train and sweep, every layout through aerojax.api.train
     evaluation  evaluate and export (aerojax.evaluate, aerojax.compensators, aerojax.export)
     online      learning online in the real-time loop (aerojax.online)
 
@@ -17,6 +17,6 @@ stderr: `error: --FLAG: got VALUE; expected WHAT`.
 from aerojax.cli.evaluation import evaluate_main, export_main  # noqa: F401
 from aerojax.cli.online import online_main  # noqa: F401
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die,  # noqa: F401
-                               explicit_dests, flag_error, setup_jax, value_type, writable_dir)
-from aerojax.cli.training import (ALGO_HELP, check_training, merge_main, parse_training,  # noqa: F401
+                               explicit_dests, flag_error, value_type, writable_dir)
+from aerojax.cli.training import (ALGO_HELP, check_training, library_error, merge_main, parse_training,  # noqa: F401
                                   run_training, sweep_main, train_main, training_config, training_parser)

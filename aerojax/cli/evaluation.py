@@ -9,8 +9,9 @@ import sys
 
 from aerojax import atomic, checkpoint, compensators, configio, evaluate, export, fields, rundir
 from aerojax.sweep import interrupt
-from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests, setup_jax,
+from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests,
                                value_type, writable_dir)
+from aerojax.api import setup
 from aerojax.rundir import tables
 
 
@@ -55,7 +56,7 @@ def evaluate_main(argv: list[str] | None = None) -> int:
                   file=sys.stderr)
     except (UsageError, ValueError, OSError) as err:
         die(err if isinstance(err, ValueError) else UsageError("--out", args.out, f"a writable directory ({err})"))
-    setup_jax(devices=1)
+    setup(devices=1)
     explicit = {pth for pth in evaluate.ENV_PATHS if "eval__" + pth.replace(".", "__") in given}
     try:
         with interrupt.RaiseOnSignal():  # Ctrl-C, SIGTERM, SIGHUP: stop at once, nothing written
@@ -129,7 +130,7 @@ def export_main(argv: list[str] | None = None) -> int:
         writable_dir(str(pathlib.Path(args.out).parent or "."), "--out")
     except UsageError as err:
         die(err)
-    setup_jax(devices=1, cache_dir="")
+    setup(devices=1, cache_dir="")
     try:
         path, meta = export.from_checkpoint(args.checkpoint, args.out, args.run, args.v_max)
     except (checkpoint.CheckpointError, ValueError, KeyError, TypeError) as err:

@@ -1,5 +1,5 @@
-"""The flags of every command line, derived from the config dataclasses; one-line errors; the JAX
-set-up that only entry points may do.
+"""The flags of every command line, derived from the config dataclasses; one-line errors (the JAX
+set-up is aerojax.api.setup).
 
 One source for every default: a flag's default, help text and valid domain are those of its
 config field (aerojax.fields.param). Nested fields are flattened by their own name
@@ -18,7 +18,6 @@ import re
 import sys
 import uuid
 
-import jax
 
 from aerojax import distributed, evaluate, fields, run, sweep
 
@@ -222,20 +221,3 @@ def writable_dir(path: str | os.PathLike, field: str = "--out") -> pathlib.Path:
     except OSError as exc:
         raise UsageError(field, str(path), f"a writable directory ({exc.strerror})") from None
     return p
-
-
-def setup_jax(devices: int | None = None, cache_dir: str | None = None) -> None:
-    """Entry-point-only JAX set-up: expose `devices` CPU devices (default: the number of cores)
-    and turn on the persistent compilation cache in `cache_dir` (default
-    $AEROJAX_CACHE or ~/.cache/aerojax/jax; "" disables it). Must run before any JAX work."""
-    n = devices or os.cpu_count() or 1
-    try:
-        jax.config.update("jax_num_cpu_devices", n)
-    except RuntimeError:  # JAX already running in this process (a notebook, a test): keep its devices
-        pass
-    if cache_dir is None:
-        cache_dir = os.environ.get("AEROJAX_CACHE", str(pathlib.Path.home() / ".cache" / "aerojax" / "jax"))
-    if cache_dir:
-        jax.config.update("jax_compilation_cache_dir", cache_dir)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-        jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)

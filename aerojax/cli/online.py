@@ -7,7 +7,8 @@ import pathlib
 import sys
 
 from aerojax import checkpoint, online, rundir
-from aerojax.cli.flags import Parser, UsageError, die, setup_jax
+from aerojax.cli.flags import Parser, UsageError, die
+from aerojax.api import setup
 
 
 def online_main(argv: list[str] | None = None) -> int:
@@ -42,7 +43,7 @@ def online_main(argv: list[str] | None = None) -> int:
                                   ("--pitch-limit", a.pitch_limit, a.pitch_limit > 0, "a positive angle, rad")):
         if not ok:
             die(UsageError(flag, value, want))
-    setup_jax()
+    setup()
     try:
         if a.resume is not None:
             ol, previous = online.resume(a.resume)

@@ -10,12 +10,12 @@ import dataclasses
 import json
 import os
 import pathlib
-import sys
 
-from aerojax import atomic, configio, distributed, fields, grid, processes, programs, rundir, run, session, sweep
+from aerojax import api, atomic, configio, distributed, fields, grid, processes, rundir, run, session, sweep
 from aerojax.cli.printing import print_settings, print_summaries
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests, flag_error,
-                               grouped, setup_jax, value_type, with_default, writable_dir)
+                               grouped, value_type, with_default, writable_dir)
+from aerojax.api import setup
 from aerojax.sweep import interrupt
 from aerojax.rundir import tables
 
@@ -139,13 +139,13 @@ def training_config(args: argparse.Namespace) -> run.TrainConfig:
     return dataclasses.replace(cfg, chunk=min(cfg.chunk, cfg.episodes))
 
 
-def check_training(host: sweep.HostConfig, outs=(), cfgs=(), lock: bool = True, overwrite: bool = False) -> None:
+def check_training(host: sweep.HostConfig, outs=(), lock: bool = True, overwrite: bool = False) -> None:
     """The checks argparse cannot do, each ending the program with its one-line error: the
     devices of this machine, writable output directories that no other training is writing and
-    that hold no run (unless `overwrite`: rundir.fresh), the checks across fields (run.validate,
-    printed with the flags' names). `lock`: probe the directories' locks (not for a process of a
-    multi-process sweep: its processes check the top directory at once, and each part is locked
-    by the process that trains it)."""
+    that hold no run (unless `overwrite`: rundir.fresh). `lock`: probe the directories' locks
+    (not for a process of a multi-process sweep: its processes check the top directory at once,
+    and each part is locked by the process that trains it). The configuration itself is checked
+    once, by aerojax.api.train."""
     cores = os.cpu_count() or 1
     try:
         if host.devices is not None and host.devices > cores:
@@ -160,125 +160,39 @@ def check_training(host: sweep.HostConfig, outs=(), cfgs=(), lock: bool = True, 
             writable_dir(host.tensorboard, "--tensorboard")
     except (UsageError, ValueError) as err:
         die(err)
-    for cfg in cfgs:
-        try:
-            run.validate(cfg)
-        except ValueError as err:
-            die(flag_error(err, names_in_text=True))
 
 
-def _resume_checks(path: str, lock: bool = True) -> tuple[run.TrainConfig, list[dict], int, int]:
+def library_error(err: Exception) -> str:
+    """The library's one-line error with flags for field names (those in the text too when it is a
+    check across a configuration's fields)."""
+    name = str(err).partition(": got ")[0]
+    fields_ = {path.rsplit(".", 1)[-1] for path, _ in fields.documented(run.TrainConfig)}
+    return flag_error(err, names_in_text=name in fields_)
+
+
+def _resume_checks(path: str, lock: bool = True) -> None:
     """The description saved in --resume DIR, checked against this machine and writable."""
     try:
-        cfg, runs, devices, every = session.resume_description(path)
-        if devices > (os.cpu_count() or 1):
-            raise UsageError("--resume", str(path), f"a run saved with at most {os.cpu_count()} devices")
+        if not rundir.is_programs_dir(path):
+            devices = session.resume_description(path)[2]
+            if devices > (os.cpu_count() or 1):
+                raise UsageError("--resume", str(path), f"a run saved with at most {os.cpu_count()} devices")
         writable_dir(path, "--resume")
         if lock:
             rundir.lock.probe(path, "--resume")
     except (UsageError, ValueError) as err:
         die(flag_error(err))
-    return cfg, runs, devices, every
 
 
-def default_out(args: argparse.Namespace, kind: str, shared: bool = False) -> str:
-    """--out, or (not given) a new unique runs/KIND/DATE-TIME with runs/KIND/latest pointing at it
-    (rundir.fresh.unique), said on stderr; `shared`: several processes write one directory, which
-    they cannot name apart (one line: give --out)."""
-    if args.out is not None:
-        return args.out
-    if shared:
-        die(UsageError("--out", "", "an output directory every process of the multi-process sweep names alike "
-                       "(--out DIR; aerojax.launch chooses one)"))
-    try:
-        out = rundir.fresh.unique(pathlib.Path("runs") / kind)
-    except (OSError, ValueError) as err:
-        die(UsageError("--out", f"runs/{kind}", f"a writable directory for a new run ({err})"))
-    print(f"[{kind}] output directory {out} (runs/{kind}/latest points at the newest)", file=sys.stderr)
-    return str(out)
-
-
-def _train(cfg, runs, out: pathlib.Path, resume: bool, host: sweep.HostConfig, label: str,
-           overwrite: bool = False) -> list[dict]:
-    """One training (session.train) with its printing; KeyboardInterrupt after saving."""
-    if resume:
-        cfg, runs, devices, _ = _resume_checks(str(out))
-    else:
-        try:
-            run.learner(runs)  # SAC runs train apart from the policy-gradient ones
-        except ValueError as err:
-            die(flag_error(err))
-        devices = session.devices_for(host, runs)
-    setup_jax(devices=max(devices, os.cpu_count() or 1))
-    try:
-        summaries = session.train(None if resume else cfg, None if resume else runs, out, resume=resume, host=host,
-                                  label=label, overwrite=overwrite)
-    except ValueError as err:
-        die(flag_error(err))
-    except atomic.WriteError as err:  # a full disk: the last checkpoint is intact
-        die(err, status=1)
-    except KeyboardInterrupt:
-        print(f"[{label}] interrupted: state saved; continue with --resume {out}", file=sys.stderr)
-        raise
+def _print_program(out: pathlib.Path, summaries: list[dict]) -> None:
+    """What a finished training of one program prints: its runs, its settings, its files."""
+    cfg = rundir.read_config(out)[0]
     print_summaries(summaries)
     rows = tables.settings_table(summaries, cfg)
     if len(rows) >= 2:
         print_settings(rows)
     print(f"wrote {out}/config.json, metrics.csv{', eval.csv' if cfg.eval_every else ''}, returns.npy, history.npz, "
           f"runs.json, params.npz, state.npz, returns.png{', eval.png' if cfg.eval_every else ''}")
-    return summaries
-
-
-def run_training(args: argparse.Namespace, runs: list[dict], label: str, static: dict | None = None) -> int:
-    """Shared body of `aerojax.train` and `aerojax.sweep` after parsing (`static`: the grid's
-    compile-time values with one value, as their flags)."""
-    host = config_from_args(sweep.HostConfig, args, "host")
-    try:
-        pc = distributed.resolve(config_from_args(distributed.ProcessConfig, args, "proc"))
-    except distributed.DistributedError as err:
-        die(str(err))
-    resume = args.resume is not None
-    cfg = None if resume else grid.with_static(training_config(args), static or {})
-    if not resume:
-        check_training(host, (), (cfg,))
-        args.out = default_out(args, label, shared=pc.active)
-    if pc.active:
-        return run_process(args, cfg, runs, label, host, pc)
-    check_training(host, () if resume else (args.out,), overwrite=args.overwrite)
-    try:
-        _train(cfg, runs, pathlib.Path(args.resume if resume else args.out), resume, host, label, args.overwrite)
-    except KeyboardInterrupt as exc:
-        return interrupt.exit_status(exc)
-    return 0
-
-
-def run_process(args: argparse.Namespace, cfg, runs: list[dict], label: str, host: sweep.HostConfig,
-                pc: distributed.ProcessConfig) -> int:
-    """One process of a multi-process sweep (aerojax.processes): meet the others, train this
-    process's part of the grid, wait for everyone, and (process 0) merge the outputs."""
-    resume, me = args.resume is not None, pc.process_id
-    out = pathlib.Path(args.resume if resume else args.out)
-    if resume:
-        _resume_checks(args.resume, lock=False)
-    else:
-        check_training(host, (args.out,), (cfg,), lock=False, overwrite=args.overwrite)
-    try:
-        plan = processes.plan(cfg, runs, args.resume if resume else args.out, pc, resume=resume,
-                              overwrite=args.overwrite, host=host)
-        setup_jax(devices=plan.local)
-        summaries = processes.train_part(plan, pc, host=host, label=label)
-        if summaries is not None:
-            print_summaries(summaries, plan.parts[me])
-        merged = processes.gather(plan, pc, label=label)
-    except distributed.DistributedError as err:
-        die(str(err))
-    except ValueError as err:
-        die(flag_error(err))
-    except KeyboardInterrupt as exc:
-        print(f"[{label}] process {me} interrupted: state saved; continue every process with --resume {out}",
-              file=sys.stderr)
-        return interrupt.exit_status(exc)
-    return 0 if merged is None else _merged(out, merged)
 
 
 def _merged(out: pathlib.Path, summaries: list[dict]) -> int:
@@ -290,52 +204,67 @@ def _merged(out: pathlib.Path, summaries: list[dict]) -> int:
     return 0
 
 
+def run_training(args: argparse.Namespace, runs: list[dict] | None, label: str, static: dict | None = None,
+                 combos: list[dict] | None = None) -> int:
+    """Shared body of `aerojax.train` and `aerojax.sweep` after parsing, for every layout
+    (aerojax.api.train chooses it): `static` the grid's compile-time values with one value (as
+    their flags), `combos` those with several (one program each), several processes
+    (--num-processes), or --resume DIR of any of them."""
+    host = config_from_args(sweep.HostConfig, args, "host")
+    try:
+        pc = distributed.resolve(config_from_args(distributed.ProcessConfig, args, "proc"))
+        if pc.active and combos:
+            raise UsageError("--grid", " ".join(args.grid or []), f"no static values ({', '.join(run.STATIC)}) "
+                             "with several processes: run one sweep per value")
+        if pc.active and args.resume is None and args.out is None:
+            raise UsageError("--out", "", "an output directory every process of the multi-process sweep names "
+                             "alike (--out DIR; aerojax.launch chooses one)")
+    except (UsageError, distributed.DistributedError) as err:
+        die(err)
+    resume = args.resume is not None
+    out = args.resume if resume else args.out
+    cfg = None if resume else grid.with_static(training_config(args), static or {})
+    if resume:
+        _resume_checks(out, lock=not pc.active)
+    else:
+        tops = [] if out is None else [pathlib.Path(out)]
+        subs = [pathlib.Path(out) / grid.program_dir(st) for st in combos] if combos and out is not None else []
+        check_training(host, subs + tops, lock=not pc.active, overwrite=args.overwrite)
+    if not pc.active:
+        setup(devices=os.cpu_count() or 1)
+    try:
+        done = api.train(cfg, runs, out, static=None if resume else combos, processes_=pc if pc.active else None,
+                         resume=resume, overwrite=args.overwrite, host=host, label=label,
+                         under=None if out is not None else pathlib.Path("runs") / label)
+    except distributed.DistributedError as err:
+        die(str(err))
+    except ValueError as err:
+        die(library_error(err))
+    except atomic.WriteError as err:  # a full disk: the last checkpoint is intact
+        die(err, status=1)
+    except KeyboardInterrupt as exc:
+        return interrupt.exit_status(exc)
+    if pc.active:
+        if done.summaries is not None:
+            print_summaries(done.summaries, done.indices)
+        return 0 if done.merged is None else _merged(done.out, done.merged)
+    for name, summaries in done.programs.items():
+        _print_program(done.out / name, summaries)
+    if done.programs:
+        print_settings(done.rows, tuple(k for k in done.rows[0] if k in run.STATIC))
+    else:
+        _print_program(done.out, done.summaries)
+    return 0
+
+
 def merge_main(out: str) -> int:
     """`python -m aerojax.sweep --merge DIR`: merge a finished multi-process sweep."""
-    setup_jax(devices=1, cache_dir="")
+    setup(devices=1, cache_dir="")
     try:
         summaries = processes.merge(out)
     except ValueError as err:
         die(flag_error(err))
     return _merged(pathlib.Path(out), summaries)
-
-
-def run_programs(args: argparse.Namespace, runs: list[dict] | None, combos: list[dict] | None,
-                 static: dict | None = None) -> int:
-    """A grid over run.STATIC (aerojax.programs): one program and sub-directory per combination
-    of the static values, one after the other, then every setting ranked together; --resume on
-    the top directory continues each in turn."""
-    resume = args.resume is not None
-    top = pathlib.Path(args.resume) if resume else None
-    host = config_from_args(sweep.HostConfig, args, "host")
-    try:
-        if distributed.resolve(config_from_args(distributed.ProcessConfig, args, "proc")).active:
-            raise UsageError("--grid", " ".join(args.grid or []), f"no static values ({', '.join(run.STATIC)}) "
-                             "with several processes: run one sweep per value")
-    except (UsageError, distributed.DistributedError) as err:
-        die(err)
-    cfg = None
-    if not resume:  # every program's flags are checked before the first compilation
-        cfg = grid.with_static(training_config(args), static or {})
-        check_training(host, (), [grid.with_static(cfg, st) for st in combos])
-        top = pathlib.Path(default_out(args, "sweep"))
-        check_training(host, [top / grid.program_dir(st) for st in combos] + [top], overwrite=args.overwrite)
-
-    def train_one(c, r, out, again):
-        if not again:
-            check_training(host, (out,), (c,))
-        return _train(c, r, out, again, host, "sweep")
-
-    try:
-        rows = programs.run_programs(cfg, runs, combos, top, resume=resume,
-                                     overwrite=args.overwrite, train_one=train_one, host=host)
-    except ValueError as err:
-        die(flag_error(err))
-    except KeyboardInterrupt as exc:
-        print(f"[sweep] interrupted: continue the whole grid with --resume {top}", file=sys.stderr)
-        return interrupt.exit_status(exc)
-    print_settings(rows, tuple(k for k in rows[0] if k in run.STATIC))
-    return 0
 
 
 def _settings(args: argparse.Namespace) -> list[dict] | None:
@@ -382,8 +311,8 @@ def sweep_main(argv: list[str] | None = None) -> int:
     args = parse_training(p, argv, lambda a: grid.grid(a.algos, a.lrs, a.seeds, a.seed, _settings(a)))
     if args.merge is not None:
         return merge_main(args.merge)
-    if args.resume is not None and rundir.is_programs_dir(args.resume):
-        return run_programs(args, None, None)
+    if args.resume is not None:
+        return run_training(args, None, "sweep")
     if args.grid and args.sample:
         die(UsageError("--sample", " ".join(args.sample), "either --grid or --sample, not both"))
     settings, fixed, combos = None, {}, [{}]
@@ -395,6 +324,4 @@ def sweep_main(argv: list[str] | None = None) -> int:
     except ValueError as err:
         die(flag_error(err))
     runs = grid.grid(args.algos, args.lrs, args.seeds, args.seed, settings)
-    if len(combos) > 1:
-        return run_programs(args, runs, combos, fixed)
-    return run_training(args, runs, "sweep", fixed)
+    return run_training(args, runs, "sweep", fixed, combos if len(combos) > 1 else None)

@@ -37,7 +37,7 @@ import time
 import jax
 import numpy as np
 
-from aerojax import atomic, checkpoint, configio, plots, run, train
+from aerojax import atomic, callbacks, checkpoint, configio, plots, run, train
 from aerojax.rundir import lock  # noqa: F401 (rundir.lock.held: one writer per run directory)
 from aerojax.rundir import fresh  # noqa: F401 (rundir.fresh.check: no silent overwrite; unique default directories)
 from aerojax.rundir.tables import append_metrics_csv, rewrite_metrics_csv, write_eval_csv
@@ -200,7 +200,7 @@ def summaries(runs: list[dict], state: train.TrainState, history: np.ndarray,
     return out
 
 
-class Writer:
+class Writer(callbacks.Callback):
     """The recorder of a run directory (aerojax.sweep.run calls it; the loop knows no file):
     config.json at the start (metrics.csv emptied, or on resume rewritten to the checkpoint's
     episodes), metrics.csv after every chunk, eval.csv after every periodic evaluation (and at the
@@ -209,17 +209,24 @@ class Writer:
     seconds of `clock` have passed since they were last drawn (0: at every checkpoint; drawing
     both takes 0.3-0.6 s here, more than a chunk of a small training), the state when
     interrupted, and at the end the state and every output file, figures included (write_outputs;
-    `summaries` holds runs.json's records)."""
+    `summaries` holds runs.json's records). `saved(episode, path)` hears of every state saved
+    (the training's callbacks' checkpoint)."""
 
     def __init__(self, out: pathlib.Path, cfg: run.TrainConfig, runs: list[dict], devices: int,
                  checkpoint_every: int, padded: int | None = None, processes: dict | None = None,
-                 figures_every: float = 0.0, clock=time.monotonic):
+                 figures_every: float = 0.0, clock=time.monotonic, saved=None):
         self.out, self.cfg, self.runs = pathlib.Path(out), cfg, runs
         self.devices, self.every, self.padded, self.processes = devices, checkpoint_every, padded, processes
         self.ckpt_chunks = max(1, math.ceil(checkpoint_every / cfg.chunk)) if checkpoint_every else 0
         self.summaries: list[dict] = []
         self.eval_at = train.eval_episodes(cfg)
         self.figures_every, self.clock, self.drawn = figures_every, clock, None
+        self.saved = saved
+
+    def _save(self, state, prog) -> None:
+        save_state(self.out, state, prog.history, prog.evals, prog.next_chunk)
+        if self.saved is not None:
+            self.saved(min(prog.next_chunk * self.cfg.chunk, self.cfg.episodes), self.out / "state.npz")
 
     def start(self, state, prog, resume: bool = False) -> None:
         """A fresh training: config.json, no metrics.csv; a resumed one: metrics.csv as the
@@ -242,7 +249,7 @@ class Writer:
             write_eval_csv(self.out, self.runs, prog.evals, self.eval_at, prog.fl)
         running = int((np.asarray(state.reason)[: len(self.runs)] == train.RUNNING).sum())
         if self.ckpt_chunks and prog.next_chunk % self.ckpt_chunks == 0 and running:
-            save_state(self.out, state, prog.history, prog.evals, prog.next_chunk)
+            self._save(state, prog)
             now = self.clock()
             if self.drawn is None or now - self.drawn >= self.figures_every:
                 write_figures(self.out, self.runs, prog.history, prog.evals, self.eval_at, prog.fl)
@@ -250,11 +257,11 @@ class Writer:
 
     def interrupted(self, state, prog) -> None:
         """Save the state (the training continues with --resume)."""
-        save_state(self.out, state, prog.history, prog.evals, prog.next_chunk)
+        self._save(state, prog)
 
     def finish(self, state, prog) -> None:
         """The state and every output file."""
-        save_state(self.out, state, prog.history, prog.evals, prog.next_chunk)
+        self._save(state, prog)
         self.summaries = write_outputs(self.out, self.runs, state, prog.history, prog.evals, self.eval_at, prog.fl)
 
 

@@ -10,9 +10,10 @@ comparison.
 The host loop (`run`) is three pieces, brax style: `loop` calls the jitted chunk (aerojax.schedule)
 until every run has stopped, with the periodic evaluation (whose stopping decision is made in the
 jitted program, train.eval_decide) when one is due; `InterruptGuard` (aerojax/sweep/interrupt.py) turns the first Ctrl-C, SIGTERM
-or SIGHUP into "finish this chunk, save, stop" (a second one aborts); recorders get every chunk's outputs: the
-`Reporter` (progress line, TensorBoard) and, with an output directory, `rundir.Writer` (config.json,
-metrics.csv, checkpoints, the final outputs). The loop knows nothing of files. `python -m aerojax.sweep` is the paper's protocol
+or SIGHUP into "finish this chunk, save, stop" (a second one aborts); callbacks (aerojax.callbacks)
+get every chunk, evaluation, checkpoint and timing event: the `Reporter` (progress line,
+TensorBoard), with an output directory `rundir.Writer` (config.json, metrics.csv, checkpoints, the
+final outputs), and the caller's own. The loop knows nothing of files. `python -m aerojax.sweep` is the paper's protocol
 (aerojax/sweep/__main__.py).
 """
 
@@ -27,6 +28,7 @@ from typing import Callable
 import jax
 import numpy as np
 
+from aerojax import callbacks as cb_mod
 from aerojax import networks, rundir, run as run_mod, tblog, train
 from aerojax.schedule import Packed, chunk_program, eval_program, init_host_state, local, shard
 from aerojax.fields import NONNEG, NONNEG_INT, POSITIVE_INT, param, validated
@@ -111,13 +113,10 @@ def _last_finite(x: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate([np.full(n - v.size, np.nan, x.dtype), v])
 
 
-class Reporter:
-    """Per-chunk host work that writes no file of the run directory and decides nothing: the
-    progress line and, with host.tensorboard, TensorBoard scalars (aerojax.tblog: one log
-    directory per run, `index` the runs' numbers in the whole grid). A recorder is anything with
-    start(state, prog, resume), chunk(e0, outs, state, prog), interrupted(state, prog) and
-    finish(state, prog); `run` calls every recorder it is given (this one, and rundir.Writer for a
-    run directory)."""
+class Reporter(cb_mod.Callback):
+    """The callback of per-chunk host work that writes no file of the run directory and decides
+    nothing: the progress line and, with host.tensorboard, TensorBoard scalars (aerojax.tblog: one
+    log directory per run, `index` the runs' numbers in the whole grid)."""
 
     def __init__(self, cfg: run_mod.TrainConfig, runs: list[dict], host: HostConfig, label: str,
                  writer_factory: Callable | None = None, index: list[int] | None = None):
@@ -151,9 +150,6 @@ class Reporter:
             if e1 in self.eval_at:
                 self.tb.evaluation(e1, prog.evals[:, self.eval_at.index(e1)], prog.fl)
             self.tb.flush()
-
-    def interrupted(self, state, prog: Progressed) -> None:  # noqa: D102
-        pass
 
     def finish(self, state, prog: Progressed) -> None:
         """The final progress line; closes the TensorBoard writers."""
@@ -195,41 +191,53 @@ def fl_alone(evaluator: Callable, put: Callable, host_state: train.TrainState, n
 
 
 def _evaluation(cfg: run_mod.TrainConfig, evaluator, state, prog: Progressed, episodes: int,
-                active: np.ndarray, n_runs: int):
+                active: np.ndarray, n_runs: int, calls: cb_mod.Callback, clock: cb_mod.Clock, chunk: int | None = None):
     """The periodic evaluation after `episodes` episodes of the runs that were `active` (a run
     that stopped inside the chunk is evaluated with its final parameters), when one is due. The
     stopping decision is made in the jitted evaluation program (train.eval_decide) when
-    episodes > 0; prog.evals records the evaluations."""
+    episodes > 0; prog.evals records the evaluations, and `calls` hears of it (timed by `clock`)."""
     index = {e: j for j, e in enumerate(train.eval_episodes(cfg))}
     if not cfg.eval_every or episodes not in index:
         return state
     pad = np.zeros(np.asarray(state.reason).shape[0] - n_runs, bool)
-    state, ev = evaluator(state, np.concatenate([active, pad]), episodes > 0)
-    prog.evals[:, index[episodes]] = np.where(active[:, None], np.asarray(ev)[:n_runs], np.nan)
+    with clock.execute("evaluation", chunk):
+        state, ev = evaluator(state, np.concatenate([active, pad]), episodes > 0)
+        ev = np.asarray(ev)
+    prog.evals[:, index[episodes]] = np.where(active[:, None], ev[:n_runs], np.nan)
+    calls.evaluation(episodes, prog.evals[:, index[episodes]], prog)
     return state
 
 
 def loop(cfg: run_mod.TrainConfig, n_runs: int, state, prog: Progressed, step: Callable, evaluator: Callable,
-         recorders: list, guard: "InterruptGuard", max_chunks: int | None = None):
+         calls: cb_mod.Callback, guard: "InterruptGuard", max_chunks: int | None = None,
+         clock: cb_mod.Clock | None = None):
     """The training loop, file-blind: call the jitted chunk `step` until every run has stopped, the
     budget is spent, max_chunks chunks were done or `guard` asks to stop; after each chunk the
-    periodic evaluation when due (stop decisions in the jitted programs), then every recorder's
-    chunk(e0, outputs, state, prog). Returns the state."""
+    periodic evaluation when due (stop decisions in the jitted programs), then the callbacks'
+    chunk(e0, outputs, state, prog), each call timed by `clock` (the scheduler's program calls of
+    the chunk in the timing's detail). Returns the state."""
+    clock = cb_mod.Clock(calls) if clock is None else clock
+    scheduler = getattr(step, "__self__", None)
     n_chunks = math.ceil(cfg.episodes / cfg.chunk)
     done = 0
     while prog.next_chunk < n_chunks and not guard.requested and active_runs(state, n_runs):
         if max_chunks is not None and done >= max_chunks:
             break
-        state, outs = step(state)
-        e0 = prog.next_chunk * cfg.chunk
+        k = prog.next_chunk
+        with clock.execute("chunk", k) as detail:
+            detail["active"] = active_runs(state, n_runs)
+            state, outs = step(state)
+            outs = np.asarray(outs)
+            detail["calls"] = tuple(getattr(scheduler, "last_calls", ()))
+        e0 = k * cfg.chunk
         e1 = min(e0 + cfg.chunk, cfg.episodes)
-        outs = np.asarray(outs)[:n_runs, : e1 - e0]
+        outs = outs[:n_runs, : e1 - e0]
+        detail["episodes"] = int(np.isfinite(outs[:, :, 0]).sum())
         prog.history[:, e0:e1] = outs
-        state = _evaluation(cfg, evaluator, state, prog, e1, np.isfinite(outs[:, 0, 0]), n_runs)
+        state = _evaluation(cfg, evaluator, state, prog, e1, np.isfinite(outs[:, 0, 0]), n_runs, calls, clock, k)
         prog.next_chunk += 1
         done += 1
-        for rec in recorders:
-            rec.chunk(e0, outs, state, prog)
+        calls.chunk(e0, outs, state, prog)
     return state
 
 
@@ -263,9 +271,10 @@ def run(cfg: run_mod.TrainConfig, runs: list, devices: int, out_dir=None, *, res
         host: HostConfig = HostConfig(), label: str = "train",
         max_chunks: int | None = None, pad_to: int | None = None, processes: int = 1,
         layout: dict | None = None, start: tuple | None = None,
-        recorders: list | None = None) -> tuple[train.TrainState, Progressed, list[dict]]:
+        callbacks: tuple = ()) -> tuple[train.TrainState, Progressed, list[dict]]:
     """Train `runs` (run.Run, or their dicts) together until every run has stopped; write the run directory out_dir if given
-    (through rundir.Writer, a recorder: the loop itself knows no file).
+    (through rundir.Writer, a callback: the loop itself knows no file). The engine below the
+    front door: the configuration is the caller's to check (run.validate: aerojax.api.train does).
 
     resume: continue from out_dir's checkpoint, or from `start` = (state, history, evaluations,
     next chunk) when the caller has already read and checked it (rundir.load_state; it is then
@@ -275,52 +284,58 @@ def run(cfg: run_mod.TrainConfig, runs: list, devices: int, out_dir=None, *, res
     devices, `processes` how many take part (the programs span all their devices), pad_to this
     part's run axis and `layout` what config.json records of the layout. The run directory is
     locked while it trains (rundir.lock: a second writer gets LockedError, a ValueError naming the
-    holder's process id). `recorders` replace the
-    default Reporter (progress line, TensorBoard). Raises Interrupted (a KeyboardInterrupt) after
+    holder's process id). `callbacks` (aerojax.callbacks.Callback) hear of every chunk,
+    evaluation, checkpoint and timing after the Reporter (progress line, TensorBoard) and the
+    run directory's writer. Raises Interrupted (a KeyboardInterrupt) after
     saving when interrupted by Ctrl-C, SIGTERM or SIGHUP.
     """
-    run_mod.validate(cfg)
     run_mod.learner(runs)  # one learner family per training (ValueError in one line)
     if out_dir is not None:  # one writer per run directory (rundir.lock)
         with rundir.lock.held(out_dir):
             return _run(cfg, runs, devices, pathlib.Path(out_dir), resume=resume, host=host, label=label,
                         max_chunks=max_chunks, pad_to=pad_to, processes=processes, layout=layout, start=start,
-                        recorders=recorders)
+                        callbacks=callbacks)
     return _run(cfg, runs, devices, None, resume=resume, host=host, label=label, max_chunks=max_chunks,
-                pad_to=pad_to, processes=processes, layout=layout, start=start, recorders=recorders)
+                pad_to=pad_to, processes=processes, layout=layout, start=start, callbacks=callbacks)
 
 
-def _run(cfg, runs, devices, out, *, resume, host, label, max_chunks, pad_to, processes, layout, start, recorders):
+def _run(cfg, runs, devices, out, *, resume, host, label, max_chunks, pad_to, processes, layout, start, callbacks):
     """The body of `run`; `out` the (locked) run directory or None."""
     runs = run_mod.as_runs(runs)
-    step, evaluator, put = programs(cfg, devices, host, runs, processes)
-    writer = None if out is None else rundir.Writer(out, cfg, runs, devices, host.checkpoint_every, pad_to, layout,
-                                                      figures_every=host.figures_every)
-    if resume:
-        st, history, evals, next_chunk = start if start is not None else rundir.load_state(out, cfg, runs, devices)
-        prog = Progressed(history=history, evals=evals, next_chunk=next_chunk)
-    else:
-        st, prog = init_host_state(cfg, runs, devices, pad_to), Progressed.empty(cfg, len(runs))
-    if cfg.eval_every:
-        prog.fl = fl_alone(evaluator, put, st, len(runs))
-    state = put(st)
-    if not resume:
-        # the untrained policy: FL with d_hat ~ 0
-        state = _evaluation(cfg, evaluator, state, prog, 0, np.ones(len(runs), bool), len(runs))
     index = layout["parts"][layout["process_id"]] if layout and "process_id" in layout else None
-    recorders = [Reporter(cfg, runs, host, label, index=index)] if recorders is None else list(recorders)
-    recorders += [writer] if writer is not None else []
+    calls = cb_mod.Callbacks([Reporter(cfg, runs, host, label, index=index)])
+    writer = None if out is None else rundir.Writer(out, cfg, runs, devices, host.checkpoint_every, pad_to, layout,
+                                                      figures_every=host.figures_every, saved=calls.checkpoint)
+    calls.callbacks += [writer] if writer is not None else []
+    calls.callbacks += list(callbacks)
     self_signal = SelfSignal.from_env(os.environ.get(TEST_SIGNAL_ENV))
-    recorders += [self_signal] if self_signal is not None else []  # last: after the checkpoint of its chunk
-    for rec in recorders:
-        rec.start(state, prog, resume)
-    with InterruptGuard(label) as guard:
-        state = loop(cfg, len(runs), state, prog, step, evaluator, recorders, guard, max_chunks)
-        if guard.requested:
-            for rec in recorders:
-                rec.interrupted(state, prog)
-    for rec in recorders:
-        rec.finish(state, prog)
+    calls.callbacks += [self_signal] if self_signal is not None else []  # last: after the checkpoint of its chunk
+    clock = cb_mod.Clock(calls)
+    with clock.compiling():
+        step, evaluator, put = programs(cfg, devices, host, runs, processes)
+        if resume:
+            st, history, evals, next_chunk = start if start is not None else rundir.load_state(out, cfg, runs, devices)
+            prog = Progressed(history=history, evals=evals, next_chunk=next_chunk)
+        else:
+            with clock.execute("initial_state"):
+                st = init_host_state(cfg, runs, devices, pad_to)
+            prog = Progressed.empty(cfg, len(runs))
+        if cfg.eval_every:
+            with clock.execute("fl_alone"):
+                prog.fl = fl_alone(evaluator, put, st, len(runs))
+        state = put(st)
+        if not resume:  # the untrained policy: FL with d_hat ~ 0 (its event after start)
+            state = _evaluation(cfg, evaluator, state, prog, 0, np.ones(len(runs), bool), len(runs),
+                                cb_mod.Callback(), clock)
+        calls.start(state, prog, resume)
+        if not resume and cfg.eval_every:
+            calls.evaluation(0, prog.evals[:, 0], prog)
+        with InterruptGuard(label) as guard:
+            state = loop(cfg, len(runs), state, prog, step, evaluator, calls, guard, max_chunks, clock)
+            if guard.requested:
+                calls.interrupted(state, prog)
+        calls.finish(state, prog)
+        clock.host("finish")
     summaries = writer.summaries if writer is not None else rundir.summaries(runs, state, prog.history, prog.evals,
                                                                                     prog.fl)
     if guard.requested:

@@ -8,6 +8,7 @@ import os
 import signal
 import sys
 
+from aerojax import callbacks
 
 SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
 """The signals a training saves on: Ctrl-C, and what Slurm, systemd, Kubernetes and `timeout` send first."""
@@ -80,7 +81,7 @@ right after chunk K's recorders ran (its checkpoint, when one is due, written), 
 interrupts it at a chunk of its choosing instead of polling for one."""
 
 
-class SelfSignal:
+class SelfSignal(callbacks.Callback):
     """The recorder of $AEROJAX_TEST_SIGNAL (TEST_SIGNAL_ENV): after chunk `at` (1-based, counted
     over the whole training) it sends this process `signum`."""
 
@@ -97,16 +98,7 @@ class SelfSignal:
             raise ValueError(f"${TEST_SIGNAL_ENV}: got {value!r}; expected CHUNK:SIGNAL, e.g. 15:SIGKILL")
         return SelfSignal(int(chunk), int(getattr(signal, name)))
 
-    def start(self, state, prog, resume: bool = False) -> None:  # noqa: D102
-        pass
-
     def chunk(self, e0, outs, state, prog) -> None:
         """Send the signal after chunk `at`."""
         if prog.next_chunk == self.at:
             os.kill(os.getpid(), self.signum)
-
-    def interrupted(self, state, prog) -> None:  # noqa: D102
-        pass
-
-    def finish(self, state, prog) -> None:  # noqa: D102
-        pass
