@@ -49,11 +49,13 @@ sweep: $(STAMP)
 	$(PY) -m $(if $(PROCESSES),aerojax.launch --processes $(PROCESSES) --,aerojax.sweep) $(if $(PRESET),--preset $(PRESET)) $(if $(SEEDS),--seeds $(SEEDS)) $(if $(OUT),--out $(OUT)/sweep) $(if $(OVERWRITE),--overwrite)
 
 reproduce: $(STAMP)
-	$(PY) experiments/reproduce.py $(if $(REUSE),--reuse)
+	$(PY) -m experiments.reproduce $(if $(REUSE),--reuse)
 
-# gamma x beta x lr for REINFORCE-with-baseline, 5 seeds, one program (issue 14; not part of reproduce)
+# gamma x beta x lr for REINFORCE-with-baseline, 5 seeds, one program (issue 14; not part of reproduce),
+# then REPORT.md rendered again with its section 7
 sensitivity: $(STAMP)
-	$(PY) experiments/sensitivity.py $(if $(REUSE),--reuse)
+	$(PY) -m experiments.sensitivity $(if $(REUSE),--reuse)
+	$(PY) -m experiments.report
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet -c constraints.txt -e '.[bench]'

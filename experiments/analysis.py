@@ -1,5 +1,6 @@
-"""The analysis behind REPORT.md: from the training directories of experiments/reproduce.py to the
-JSON that experiments/report.py renders. Every number is computed here from the runs; nothing is
+"""The analysis behind REPORT.md: from the training directories of the paper study
+(experiments/studies.py PAPER, with the control study's 20-seed collapse trainings) to the JSON
+that experiments/report/ renders. Every number is computed here from the runs; nothing is
 typed in.
 
 Definitions used throughout (also stated in REPORT.md):
@@ -20,13 +21,14 @@ Definitions used throughout (also stated in REPORT.md):
 - cut: 1 - steady RMSE / FL's steady RMSE of the deterministic evaluation (FL's = the evaluation
   before training, d_hat ~ 0); the episode to a 90 % cut is the first evaluation with a cut >= 0.9
   (censored at the budget).
-- collapse: the last evaluation's steady RMSE is above FL's (collapse.collapsed): the compensator
-  ends worse than none; counts of collapsed seeds come with exact Clopper-Pearson intervals and
-  two counts are compared by Fisher's exact test (collapse.collapse_counts).
+- collapse: the last evaluation's steady RMSE is above FL's (stats.collapse.collapsed): the
+  compensator ends worse than none; counts of collapsed seeds come with exact Clopper-Pearson
+  intervals and two counts are compared by Fisher's exact test (stats.collapse.collapse_counts).
 - intervals: percentile bootstrap (aerojax.metrics.bootstrap_ci, 10,000 resamples, seed 0), over
   the seeds of a setting or over the evaluation runs (initial conditions, disturbances, plants) of
   one controller, as each key says; two settings that share seeds are compared by the paired
-  interval of their per-seed differences (metrics.paired_diff_ci). No Student-t intervals.
+  interval of their per-seed differences (metrics.paired_diff_ci). No Student-t intervals. The
+  statistics are experiments/stats/'s.
 """
 
 from __future__ import annotations
@@ -40,10 +42,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-import collapse  # noqa: E402  (experiments/collapse.py)
-import controllers  # noqa: E402
-import robustness  # noqa: E402
 from aerojax import compensators, curves, evaluate, metrics, plots, run, rundir, stopping, train  # noqa: E402
+from experiments import collapse, controllers, robustness  # noqa: E402
+from experiments.stats import intervals  # noqa: E402
+from experiments.stats.collapse import collapse_counts, collapsed, onset  # noqa: E402
 
 LRS = (1e-3, 1e-4, 1e-5)
 ALGOS = ("baseline", "reinforce")
@@ -54,8 +56,9 @@ PLATEAU_FINAL = 10  # the final level: mean of the last 10 evaluations (the last
 PLATEAU_MIN_LR = 0.25  # a plateau must start while the lr is above 25 % of kappa (before 15,000 of 20,000)
 INTERVALS = {"method": "percentile bootstrap", "function": "aerojax.metrics.bootstrap_ci", "n_boot": 10_000,
              "seed": 0, "level": 0.95, "paired": "aerojax.metrics.paired_diff_ci",
-             "counts": "Clopper-Pearson (collapse.clopper_pearson), Fisher exact (collapse.fisher_exact)"}
-"""How every interval in results.json is computed (report.py reads this key to know that the
+             "counts": "Clopper-Pearson (experiments.stats.exact.clopper_pearson), Fisher exact "
+                       "(experiments.stats.exact.fisher_exact)"}
+"""How every interval in results.json is computed (experiments/report/ reads this key to know that the
 intervals over runs are bootstrap ones; a results.json without it predates the change)."""
 DEFAULT = stopping.StopRule()  # aerojax's default rule, applied to evaluations every 200 episodes
 DEFAULT_EVAL_EVERY = run.TrainConfig().eval_every
@@ -147,19 +150,8 @@ def last_evals_scatter(t) -> dict:
     """The scatter the plateau band has to tolerate: per run that does not collapse, the standard
     deviation of the cut over its last PLATEAU_FINAL evaluations; their median and largest value."""
     sds = [float(np.nanstd(cut(t, i)[-PLATEAU_FINAL:], ddof=1)) for i in range(len(t["runs"]))
-           if not collapse.collapsed(t["h"]["eval_steady_rmse"][i])]
+           if not collapsed(t["h"]["eval_steady_rmse"][i])]
     return {"median": float(np.median(sds)), "max": float(np.max(sds)), "runs": len(sds)}
-
-
-def seed_ci(values) -> list[float]:
-    """[mean, lo, hi]: the mean over seeds and its 95 % percentile bootstrap interval."""
-    return list(metrics.bootstrap_ci(np.asarray(values, np.float64)))
-
-
-def median_range(values) -> list[float]:
-    """[median, min, max] over seeds."""
-    v = np.asarray(values, np.float64)
-    return [float(np.median(v)), float(np.min(v)), float(np.max(v))]
 
 
 def settings(t, with_conv: bool) -> list[dict]:
@@ -171,9 +163,9 @@ def settings(t, with_conv: bool) -> list[dict]:
             finals = [float(r[np.isfinite(r)][-100:].mean()) for r in ret]
             row = {"algo": a, "lr": lr, "seeds": [t["runs"][i]["seed"] for i in idx],
                    "episodes": [t["summ"][i]["episodes"] for i in idx],
-                   "final_return": finals, "final_return_ci": seed_ci(finals),
+                   "final_return": finals, "final_return_ci": intervals.mean_ci(finals),
                    "final_eval_cut": [float(cut(t, i)[np.isfinite(cut(t, i))][-1]) for i in idx]}
-            row["final_eval_cut_median_range"] = median_range(row["final_eval_cut"])
+            row["final_eval_cut_median_range"] = intervals.median_range(row["final_eval_cut"])
             if with_conv:
                 tt, ok = curves.convergence_times(ret, BUDGET)
                 row["conv_train"] = [int(x) if k else None for x, k in zip(tt, ok)]
@@ -210,7 +202,7 @@ def study(studies: dict[str, dict], lrs_of: dict[str, tuple]) -> list[dict]:
                 hit = np.nonzero(c >= 0.9)[0]
                 c90.append(int(t["h"]["eval_episode"][hit[0]]) if hit.size else None)
                 fin.append(float(c[-1]))
-                col.append(collapse.collapsed(t["h"]["eval_steady_rmse"][i]))
+                col.append(collapsed(t["h"]["eval_steady_rmse"][i]))
             times = [BUDGET if x is None else x for x in c90]
             rows.append({"variant": name, "lr": lr, "seeds": [t["runs"][i]["seed"] for i in idx], "cut90_episode": c90,
                          "cut90_rmst": curves.restricted_mean_time(times, BUDGET), "final_cut": fin,
@@ -257,7 +249,7 @@ def evaluate_seeds(t, disturbance: bool, figure: pathlib.Path | None) -> dict:
         if figure is not None and seed == 0:
             what = "with injected disturbance" if disturbance else "random initial conditions"
             plots.response(res, figure, title=f"100 runs, seed 0, {what}")
-    across = {m: seed_ci([s["fl_rl"][m] for s in per_seed]) for m in metrics.METRIC_NAMES}
+    across = {m: intervals.mean_ci([s["fl_rl"][m] for s in per_seed]) for m in metrics.METRIC_NAMES}
     return {"varies_over": "per seed: the 100 runs (initial conditions, and disturbances when drawn); across "
                            "seeds: the seeds' 100-run means", "runs": cfg.runs,
             "per_seed": per_seed, "fl_rl_across_seeds": across, "fl": per_seed[0]["fl"]}
@@ -265,11 +257,10 @@ def evaluate_seeds(t, disturbance: bool, figure: pathlib.Path | None) -> dict:
 
 def collapse_seeds(dir_vs: pathlib.Path, dir_vst: pathlib.Path, algo: str = "baseline", lr: float = 1e-3) -> dict | None:
     """The collapse re-measured on many seeds with the critic V(s) (dir_vs) and V(s, t) (dir_vst,
-    `--critic-time`): per variant the seeds of (algo, lr) that collapsed (collapse.collapsed, the
-    definition of experiments/collapse.py), their onsets (collapse.onset), the count with its exact
-    Clopper-Pearson 95 % interval and, with both variants present, the two-sided Fisher exact p
-    (collapse.collapse_counts). A directory without a finished training is listed in `missing`;
-    None when neither is there."""
+    `--critic-time`): per variant the seeds of (algo, lr) that collapsed (stats.collapse.collapsed),
+    their onsets (stats.collapse.onset), the count with its exact Clopper-Pearson 95 % interval
+    and, with both variants present, the two-sided Fisher exact p (stats.collapse.collapse_counts).
+    A directory without a finished training is listed in `missing`; None when neither is there."""
     flags, per = {}, {}
     missing = []
     for name, d in (("V(s)", pathlib.Path(dir_vs)), ("V(s, t)", pathlib.Path(dir_vst))):
@@ -280,17 +271,17 @@ def collapse_seeds(dir_vs: pathlib.Path, dir_vst: pathlib.Path, algo: str = "bas
         h = rundir.read_history(d)
         idx = [i for i, r in enumerate(runs) if r["algo"] == algo and r["lr"] == lr]
         ev = h["eval_steady_rmse"]
-        flags[name] = [collapse.collapsed(ev[i]) for i in idx]
+        flags[name] = [collapsed(ev[i]) for i in idx]
         per[name] = {"dir": str(d), "critic_time": bool(cfg.net.critic_time),
                      "budget": cfg.episodes, "eval_every": cfg.eval_every,
                      "per_seed": [{"seed": runs[i]["seed"], "collapsed": c,
-                                   "onset_episode": collapse.onset(ev[i], h["eval_episode"]) if c else None,
+                                   "onset_episode": onset(ev[i], h["eval_episode"]) if c else None,
                                    "fl_eval_rmse": float(ev[i][0]),
                                    "final_eval_rmse": float(ev[i][np.isfinite(ev[i])][-1])}
                                   for i, c in zip(idx, flags[name])]}
     if not flags:
         return None
-    out = collapse.collapse_counts(flags)
+    out = collapse_counts(flags)
     for name, v in out["variants"].items():
         v.update(per[name])
     out.update({"algo": algo, "lr": lr, "missing": missing})
@@ -313,7 +304,7 @@ def analyse(runs_dir: pathlib.Path, results: pathlib.Path, seeds: int) -> dict:
     study_figure(studies, results / "collapse_study.png")
     control = runs_dir / "control"
     seeds20 = collapse_seeds(control / "collapse_vs", control / "collapse_vst")
-    counts = {f"{a} {lr:g}": [collapse.collapsed(full["h"]["eval_steady_rmse"][i]) for i in _idx(full, a, lr)]
+    counts = {f"{a} {lr:g}": [collapsed(full["h"]["eval_steady_rmse"][i]) for i in _idx(full, a, lr)]
               for a in ALGOS for lr in LRS}
     doc = {"seeds": seeds, "budget": BUDGET, "intervals": INTERVALS,
            "plateau": {"band_fraction_of_fl": PLATEAU_BAND, "final_evaluations": PLATEAU_FINAL,
@@ -324,7 +315,7 @@ def analyse(runs_dir: pathlib.Path, results: pathlib.Path, seeds: int) -> dict:
                                    "settings": settings(t["paper"], False)},
                          "full": {"settings": settings(full, True)}},
            "collapse": {"diagnosis": collapse.diagnose(full["dir"], "baseline", 1e-3),
-                        "contrast": counts,  # report.py gives the counts exact intervals and Fisher p
+                        "contrast": counts,  # the report gives the counts exact intervals and Fisher p
                         "min_grad_norm_actor": float(np.nanmin(full["h"]["grad_norm_actor"])),
                         "max_grad_norm": full["cfg"].max_grad_norm,
                         **({"seeds20": seeds20} if seeds20 is not None else {})},

@@ -1,6 +1,6 @@
 """The late collapse of REINFORCE-with-baseline at lr 1e-3 (issue 10, section 3): diagnosis.
 
-`python experiments/collapse.py DIR [--algo baseline --lr 1e-3]` reads a training directory
+`python -m experiments.collapse DIR [--algo baseline --lr 1e-3]` reads a training directory
 trained with periodic evaluations (`--eval-every`) and prints, per seed of that setting:
 - whether it collapsed: its last deterministic evaluation leaves a larger steady RMSE than the
   evaluation before training (FL with d_hat ~ 0), i.e. the compensator ends worse than none;
@@ -20,121 +20,25 @@ trained with periodic evaluations (`--eval-every`) and prints, per seed of that 
   episode): the spread (std) of the raw GAE advantages before normalisation, the fraction of steps
   whose mean sits in the saturated part of the bound (|mu| > 0.99 bound: d mu / d raw < 0.02), and
   the median |raw pre-tanh output| in units of the bound.
-`diagnose` returns the same as a list of dicts (experiments/reproduce.py puts it in REPORT.md).
-
-Counts of collapsed seeds are small (5 or 20 seeds per setting), so they come with exact
-intervals and tests (pure Python, math.comb): `clopper_pearson` (the exact binomial interval of a
-proportion), `fisher_exact` (two-sided p of Fisher's exact test comparing two counts) and
-`collapse_counts` (both, for the seeds of several variants).
+`diagnose` returns the same as a list of dicts (experiments/analysis.py puts it in results.json,
+REPORT.md section 3). What a collapse is, its onset and the exact statistics of the counts of
+collapsed seeds are in experiments/stats/collapse.py and experiments/stats/exact.py.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import pathlib
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aerojax import cli, curves, networks, returns, rollout, run, rundir, train
+from aerojax import api, curves, networks, returns, rollout, run, rundir, train
+from experiments.stats.collapse import collapsed, onset
 
 PHASE = 1000
-
-
-def collapsed(eval_rmse: np.ndarray) -> bool:
-    """The last finite evaluation's steady RMSE is above the first's (before training)."""
-    v = eval_rmse[np.isfinite(eval_rmse)]
-    return bool(v[-1] > v[0])
-
-
-def _binom_cdf(k: int, n: int, p: float) -> float:
-    """P(X <= k) for X ~ Binomial(n, p)."""
-    if k < 0:
-        return 0.0
-    if k >= n:
-        return 1.0
-    return min(1.0, sum(math.comb(n, i) * p ** i * (1.0 - p) ** (n - i) for i in range(k + 1)))
-
-
-def _count(k, n) -> tuple[int, int]:
-    """(k, n) as ints; ValueError unless they are integers with 0 <= k <= n and n >= 1."""
-    try:
-        ok = int(k) == k and int(n) == n and 0 <= k <= n and n >= 1
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise ValueError(f"k, n: got {k!r}, {n!r}; expected integers 0 <= k <= n, n >= 1")
-    return int(k), int(n)
-
-
-def _bisect(f, lo: float = 0.0, hi: float = 1.0, iters: int = 200) -> float:
-    """The root of f on [lo, hi] by bisection, for f(lo) > 0 > f(hi) (decreasing)."""
-    for _ in range(iters):
-        mid = 0.5 * (lo + hi)
-        if f(mid) > 0:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
-
-
-def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
-    """Exact (Clopper-Pearson) interval at `level` of a binomial proportion, k successes of n: lo
-    solves P(X >= k | lo) = (1 - level) / 2 (lo = 0 for k = 0), hi solves P(X <= k | hi) =
-    (1 - level) / 2 (hi = 1 for k = n). Its coverage is at least `level` for every true p. E.g.
-    0 of 5: [0, 0.522]; 3 of 5: [0.147, 0.947]."""
-    k, n = _count(k, n)
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"level: got {level!r}; expected a probability in (0, 1)")
-    a = (1.0 - level) / 2
-    lo = 0.0 if k == 0 else _bisect(lambda p: a - (1.0 - _binom_cdf(k - 1, n, p)))
-    hi = 1.0 if k == n else _bisect(lambda p: _binom_cdf(k, n, p) - a)
-    return lo, hi
-
-
-def fisher_exact(k1: int, n1: int, k2: int, n2: int) -> float:
-    """Two-sided p of Fisher's exact test that k1 of n1 and k2 of n2 come from the same proportion:
-    conditional on the margins, the number of successes in the first group is hypergeometric; p
-    is the total probability of the tables no more likely than the observed one (relative
-    tolerance 1e-7, as R's fisher.test). E.g. 3 of 5 against 0 of 5: p = 42 / 252 = 0.167."""
-    (k1, n1), (k2, n2) = _count(k1, n1), _count(k2, n2)
-    total, succ = n1 + n2, k1 + k2
-    denom = math.comb(total, n1)
-    lo, hi = max(0, succ - n2), min(succ, n1)
-    prob = {x: math.comb(succ, x) * math.comb(total - succ, n1 - x) / denom for x in range(lo, hi + 1)}
-    p_obs = prob[k1]
-    return min(1.0, sum(q for q in prob.values() if q <= p_obs * (1.0 + 1e-7)))
-
-
-COLLAPSE_DEFINITION = ("a seed has collapsed when its last deterministic evaluation leaves a larger steady RMSE "
-                       "than its first (the evaluation before training: FL with d_hat ~ 0)")
-"""The definition of `collapsed`, in words for the report."""
-
-
-def collapse_counts(flags: dict[str, list[bool]], level: float = 0.95) -> dict:
-    """Per variant (name -> one `collapsed` flag per seed): seeds, collapsed, the fraction and its
-    exact interval [lo, hi] (clopper_pearson); with exactly two variants also `fisher_p`, the
-    two-sided Fisher exact p of their counts (None otherwise)."""
-    out = {"definition": COLLAPSE_DEFINITION, "level": level, "variants": {}}
-    for name, fl in flags.items():
-        n, k = len(fl), int(sum(bool(x) for x in fl))
-        out["variants"][name] = {"seeds": n, "collapsed": k, "fraction": k / n if n else None,
-                                 "ci": list(clopper_pearson(k, n, level)) if n else None}
-    vs = list(out["variants"].values())
-    out["fisher_p"] = (fisher_exact(vs[0]["collapsed"], vs[0]["seeds"], vs[1]["collapsed"], vs[1]["seeds"])
-                       if len(vs) == 2 and all(v["seeds"] for v in vs) else None)
-    return out
-
-
-def onset(eval_rmse: np.ndarray, eval_episode: np.ndarray) -> int | None:
-    """Episode of the first evaluation after the best one whose steady RMSE exceeds the first
-    evaluation's (FL's level); None when there is none."""
-    best = int(np.nanargmin(eval_rmse))
-    later = np.nonzero(eval_rmse[best:] > eval_rmse[0])[0]
-    return int(eval_episode[best + later[0]]) if later.size else None
 
 
 def final_episode_stats(cfg: run.TrainConfig, params: dict, key: jax.Array, episode: int) -> dict:
@@ -215,7 +119,7 @@ def main(argv=None) -> int:
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--json", action="store_true", help="print the dicts as JSON")
     args = p.parse_args(argv)
-    cli.setup_jax(devices=1)
+    api.setup(devices=1)
     rows = diagnose(args.train_dir, args.algo, args.lr)
     if args.json:
         print(json.dumps(rows, indent=1))

@@ -1,20 +1,12 @@
-"""The control engineer's questions, measured: part of `make reproduce` (alone: `python
-experiments/control_study.py [--reuse]`), results in experiments/results/control.json, rendered
-into REPORT.md by experiments/report_control.py.
+"""The control engineer's questions, measured: part of `make reproduce` (alone: `python -m
+experiments.control_study [--reuse]`, then `python -m experiments.report`), results in
+experiments/results/control.json, rendered into REPORT.md by experiments/report/control.py.
 
-Trainings (`python -m aerojax.sweep` into experiments/runs/control/NAME; TRAININGS):
-- robust: REINFORCE-with-baseline, lr 1e-4, 5 seeds, 20,000 episodes, one program over
-  `--grid param_spread=0,0.2`: each training episode's true plant drawn within +-20 % of Table 1
-  (robust training) beside the nominal training, the same seeds;
-- scale_deg, scale_steps, scale_both: the paper's protocol read literally (`--preset paper`:
-  window 400, patience 400, absolute delta 500), both algorithms x lr {1e-3, 1e-4, 1e-5}, 2 seeds,
-  with eta in deg/s in the reward (15), t counted in control steps (`--reward-time-unit 0.1`), or
-  both; the rad/s and seconds reading is reproduce's `paper` training;
-- dt005, dt02: REINFORCE-with-baseline, lr 1e-4, 3 seeds, 20,000 episodes at control periods of
-  0.05 s and 0.2 s (the plant still integrated at 100 Hz); 0.1 s is reproduce's `full`;
-- collapse_vs, collapse_vst: REINFORCE-with-baseline at lr 1e-3, 20 seeds, 20,000 episodes, with
-  the paper's V(s) and with V(s, t) (`--critic-time`), evaluated every 100 episodes (the collapse,
-  re-measured; analysed by experiments/analysis.py).
+Trainings: experiments/studies.py CONTROL, into experiments/runs/control/NAME (robust training
+over param_spread {0, 0.2}; the readings of the reward's scale, scale_deg, scale_steps and
+scale_both, whose rad/s and seconds reading is the paper study's `paper`; the control periods
+0.05 and 0.2 s, dt005 and dt02, whose 0.1 s is `full`; the collapse on 20 seeds, collapse_vs and
+collapse_vst, analysed by experiments/analysis.py).
 
 Measurements (each with what it varies over):
 1. `classical`: under every condition of section 5 (controllers.CONDITIONS) the paired
@@ -40,28 +32,14 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
-import sys
 import time
 
 import numpy as np
 
-from aerojax import cli, compensators, env, evaluate, metrics, rundir, transients, stability
+from aerojax import api, compensators, env, evaluate, rundir, stability, transients
+from experiments import controllers, launch, paths, studies
+from experiments.stats.intervals import finite_median_range, mean_ci, paired_diff
 
-HERE = pathlib.Path(__file__).resolve().parent
-RUNS = HERE / "runs"
-RESULTS = HERE / "results"
-BASE = ["--algos", "baseline", "--lrs", "1e-4", "--patience", "20000", "--eval-every", "1000"]
-TRAININGS = {
-    "robust": [*BASE, "--seeds", "5", "--grid", "param_spread=0,0.2"],
-    "scale_deg": ["--preset", "paper", "--seeds", "2", "--reward-eta-unit", "deg"],
-    "scale_steps": ["--preset", "paper", "--seeds", "2", "--reward-time-unit", "0.1"],
-    "scale_both": ["--preset", "paper", "--seeds", "2", "--reward-eta-unit", "deg", "--reward-time-unit", "0.1"],
-    "dt005": [*BASE, "--seeds", "3", "--control-dt", "0.05", "--substeps", "5"],
-    "dt02": [*BASE, "--seeds", "3", "--control-dt", "0.2", "--substeps", "20"],
-    "collapse_vs": ["--algos", "baseline", "--lrs", "1e-3", "--seeds", "20", "--patience", "20000", "--eval-every", "100"],
-    "collapse_vst": ["--algos", "baseline", "--lrs", "1e-3", "--seeds", "20", "--patience", "20000", "--eval-every",
-                     "100", "--critic-time"],
-}
 CLASSICAL = ("fl", "fl_int", "fl_oracle", "fl_lam", "fl_smc", "fl_eso")
 CRITERION = ("FL + RL beats FL + PI under a condition when the paired 95 % bootstrap interval over seeds of "
              "(RL's steady RMSE - PI's), each seed's mean over the same 100 initial conditions, lies below 0; "
@@ -76,24 +54,19 @@ PERIODS = {0.05: ("control/dt005", 5), 0.1: ("full", 10), 0.2: ("control/dt02", 
 
 
 def _seeds(d: pathlib.Path, algo="baseline", lr=1e-4, **setting) -> list[int]:
+    """Indices of the runs of (algo, lr) with the grid values `setting` in the run directory d."""
     _, specs, _, _ = rundir.read_config(d)
     return [i for i, r in enumerate(specs)
             if r["algo"] == algo and r["lr"] == lr and all(r.get(k, 0.0) == v for k, v in setting.items())]
 
 
 def _policies(d: pathlib.Path, **kw) -> list:
+    """(mean_fn, actor params) of every run _seeds(d, **kw) picks."""
     return [evaluate.load_policy(d, i)[:2] for i in _seeds(d, **kw)]
 
 
 def _log(msg: str) -> None:
     print(f"[control] {msg}", flush=True)
-
-
-def _med(x) -> list[float]:
-    """[median, min, max] (over what the caller says)."""
-    x = np.asarray(x, np.float64)
-    x = x[np.isfinite(x)]
-    return [float(np.median(x)), float(x.min()), float(x.max())] if x.size else [float("nan")] * 3
 
 
 def classical(runs_dir: pathlib.Path, conditions: dict, runs: int = 100) -> list[dict]:
@@ -110,15 +83,15 @@ def classical(runs_dir: pathlib.Path, conditions: dict, runs: int = 100) -> list
         rl = [evaluate.evaluate(cfg, {"fl_rl": p}, params)["fl_rl"] for p in rl_pols]
         pi = res["fl_int"]["rmse_steady"]
         diffs = np.array([r["rmse_steady"].mean() - pi.mean() for r in rl])
-        d, lo, hi = metrics.paired_diff_ci(np.array([r["rmse_steady"].mean() for r in rl]), np.full(len(rl), pi.mean()))
+        d, lo, hi = paired_diff(np.array([r["rmse_steady"].mean() for r in rl]), np.full(len(rl), pi.mean()))
         verdict = "FL + RL better" if hi < 0 else "FL + PI better" if lo > 0 else "no clear difference"
         rows.append({"condition": name, "designs": {k: v for k, v in designs.items() if k != "fl_lam"} |
                      {"fl_lam": {"lam": designs["fl_lam"]["lam"]}},
-                     "rmse_steady": {c: _med(res[c]["rmse_steady"]) for c in CLASSICAL} |
-                     {"fl_rl": _med(np.concatenate([r["rmse_steady"] for r in rl]))},
-                     "rms_voltage": {c: _med(res[c]["rms_voltage"]) for c in CLASSICAL} |
-                     {"fl_rl": _med(np.concatenate([r["rms_voltage"] for r in rl]))},
-                     "rl_minus_pi": [float(d), float(lo), float(hi)], "rl_minus_pi_per_seed": diffs.tolist(),
+                     "rmse_steady": {c: finite_median_range(res[c]["rmse_steady"]) for c in CLASSICAL} |
+                     {"fl_rl": finite_median_range(np.concatenate([r["rmse_steady"] for r in rl]))},
+                     "rms_voltage": {c: finite_median_range(res[c]["rms_voltage"]) for c in CLASSICAL} |
+                     {"fl_rl": finite_median_range(np.concatenate([r["rms_voltage"] for r in rl]))},
+                     "rl_minus_pi": [d, lo, hi], "rl_minus_pi_per_seed": diffs.tolist(),
                      "rl_over_pi": float(np.mean([r["rmse_steady"].mean() for r in rl]) / pi.mean()),
                      "verdict": verdict, "seeds": len(rl)})
         _log(f"classical: {name} ({time.perf_counter() - t0:.1f} s)")
@@ -136,7 +109,7 @@ def transient_and_stability(runs_dir: pathlib.Path, runs: int = 100) -> dict:
         res = evaluate.evaluate(cfg, ctrl, params)
         rl = [evaluate.evaluate(cfg, {"fl_rl": p}, params)["fl_rl"] for p in rl_pols]
         res["fl_rl"] = {k: np.concatenate([r[k] for r in rl]) for k in (*transients.NAMES, *stability.NAMES)}
-        out[label] = {c: {k: _med(res[c][k]) for k in (*transients.NAMES, *stability.NAMES)} for c in res}
+        out[label] = {c: {k: finite_median_range(res[c][k]) for k in (*transients.NAMES, *stability.NAMES)} for c in res}
         _log(f"transients and stability: {label}")
     return out
 
@@ -154,10 +127,9 @@ def robust(runs_dir: pathlib.Path, runs: int = 100) -> list[dict]:
         for label, pols in (("nominal", nominal), ("robust", robust_)):
             per[label] = np.stack([evaluate.evaluate(cfg, {"x": p}, params)["x"]["rmse_steady"] for p in pols])
         diff = per["robust"].mean(0) - per["nominal"].mean(0)  # per plant, averaged over seeds
-        m, lo, hi = metrics.bootstrap_ci(diff)
-        rows.append({"param_spread": s, "fl": _med(fl),
-                     **{label: _med(v.mean(0)) for label, v in per.items()},
-                     "robust_minus_nominal": [m, lo, hi],
+        rows.append({"param_spread": s, "fl": finite_median_range(fl),
+                     **{label: finite_median_range(v.mean(0)) for label, v in per.items()},
+                     "robust_minus_nominal": mean_ci(diff),
                      "worse_than_fl": {label: [int((v[k] > fl).sum()) for k in range(len(v))] for label, v in per.items()},
                      "plants": runs, "seeds": {label: len(v) for label, v in per.items()}})
         _log(f"robust: spread {s:g}")
@@ -196,8 +168,8 @@ def sampling(runs_dir: pathlib.Path, runs: int = 100) -> list[dict]:
         ctrl, designs = compensators.build(("fl", "fl_int"), params)
         res = evaluate.evaluate(cfg, ctrl, params)
         rl = [evaluate.evaluate(cfg, {"x": p}, params)["x"]["rmse_steady"] for p in _policies(runs_dir / sub)]
-        rows.append({"control_dt": dt, "fl": _med(res["fl"]["rmse_steady"]), "fl_int": _med(res["fl_int"]["rmse_steady"]),
-                     "fl_int_gains": designs["fl_int"], "fl_rl": _med(np.concatenate(rl)) if rl else None,
+        rows.append({"control_dt": dt, "fl": finite_median_range(res["fl"]["rmse_steady"]), "fl_int": finite_median_range(res["fl_int"]["rmse_steady"]),
+                     "fl_int_gains": designs["fl_int"], "fl_rl": finite_median_range(np.concatenate(rl)) if rl else None,
                      "fl_rl_per_seed": [float(r.mean()) for r in rl], "trained_in": sub})
         _log(f"sampling: control period {dt:g} s")
     return rows
@@ -220,29 +192,27 @@ def analyse(runs_dir: pathlib.Path, conditions: dict) -> dict:
 
 
 def main(argv=None) -> int:
-    """Train what is missing (reproduce.train_args), measure, write results/control.json, merge it
-    into results/results.json as "control" and render REPORT.md again."""
-    sys.path.insert(0, str(HERE))
-    import controllers  # noqa: PLC0415 (beside this script; it imports this module's neighbours)
-    import report  # noqa: PLC0415
-    import reproduce  # noqa: PLC0415
-
+    """Train what is missing (studies.CONTROL, launch.train_all), measure, write
+    results/control.json and merge it into results/results.json as "control" (render REPORT.md
+    with `python -m experiments.report`). The trainings and the measurements share this process:
+    the evaluations are vmapped on one device, so the CPU devices the trainings shard over do not
+    change them (checked: bit-identical with 1 and 8 devices)."""
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--reuse", action="store_true", help="reuse complete training outputs in experiments/runs")
     args = p.parse_args(argv)
-    train_s = {name: reproduce.train_args(f"control/{name}", TRAININGS[name], args.reuse) for name in TRAININGS}
-    cli.setup_jax(devices=1)
-    doc = analyse(RUNS, controllers.CONDITIONS)
-    doc["timing_s"]["train"] = train_s
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "control.json").write_text(json.dumps(doc, indent=1))
-    main_doc = RESULTS / "results.json"
+    api.setup()
+    wall = launch.train_all(studies.CONTROL, paths.RUNS, args.reuse)
+    doc = analyse(paths.RUNS, controllers.CONDITIONS)
+    doc["timing_s"]["train"] = {name.removeprefix("control/"): s for name, s in wall.items()}
+    paths.RESULTS.mkdir(parents=True, exist_ok=True)
+    (paths.RESULTS / "control.json").write_text(json.dumps(doc, indent=1))
+    main_doc = paths.RESULTS / "results.json"
     if main_doc.is_file():
         full = json.loads(main_doc.read_text())
         full["control"] = doc
         main_doc.write_text(json.dumps(full, indent=1))
-        report.write(report.with_sensitivity(full))
-    print(f"[control] wrote {RESULTS}/control.json", flush=True)
+    _log(f"wrote {paths.RESULTS}/control.json" + (" and its part of results.json (render REPORT.md: python -m "
+                                                  "experiments.report)" if main_doc.is_file() else ""))
     return 0
 
 

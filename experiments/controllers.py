@@ -1,6 +1,6 @@
 """The controller comparison: FL, FL + RL, FL + SMC and FL + ESO on the same conditions.
 
-`python experiments/controllers.py RUNS_DIR` evaluates every controller on 100 runs (seed 0
+`python -m experiments.controllers RUNS_DIR` evaluates every controller on 100 runs (seed 0
 initial conditions, `python -m aerojax.evaluate`) under each condition of CONDITIONS: the paper's
 set-up, the injected disturbance, a +-20 % parameter spread, the AERO 2 amplifier's +-24 V and
 recommended +-18 V, the sensor model (AERO 2 encoder with the rate measured with noise, or estimated
@@ -24,9 +24,8 @@ import argparse
 import json
 import pathlib
 
-import numpy as np
-
-from aerojax import cli, compensators, evaluate, metrics, rundir, sensors
+from aerojax import api, compensators, evaluate, rundir, sensors
+from experiments.stats.intervals import mean_ci
 
 SENSOR = sensors.SensorModel(enabled=True)
 DIFFERENCE = sensors.SensorModel(enabled=True, rate="difference")
@@ -60,7 +59,9 @@ def row(runs_dir: pathlib.Path, name: str, runs: int = 100) -> dict:
     env_p = evaluate.env_params(cfg)  # the condition's environment (every compensator in the same one)
     classical, _ = compensators.build(["fl", "fl_smc", "fl_eso"], env_p)
     res = evaluate.evaluate(cfg, classical, env_p)
-    out = {c: {m: _across(res[c][m]) for m in METRICS} for c in classical}
+    # [mean, lo, hi] with the 95 % bootstrap interval over the 100 runs' initial conditions (classical
+    # controllers) or over the seeds (FL + RL); it never leaves the values' range (an RMSE bound is never < 0)
+    out = {c: {m: mean_ci(res[c][m]) for m in METRICS} for c in classical}
     learned = [("fl_rl", runs_dir / "full")] + [(label, runs_dir / d) for label, (d, when) in TRAINED_FOR.items()
                                                  if when(cfg)]
     for label, train_dir in learned:
@@ -69,17 +70,10 @@ def row(runs_dir: pathlib.Path, name: str, runs: int = 100) -> dict:
             fn, params, _ = evaluate.load_policy(train_dir, i)
             r = evaluate.evaluate(cfg, {label: (fn, params)}, env_p)[label]
             per_seed.append({m: float(r[m].mean()) for m in METRICS})
-        out[label] = {m: _across([s[m] for s in per_seed]) for m in METRICS}
+        out[label] = {m: mean_ci([s[m] for s in per_seed]) for m in METRICS}
         out[label]["seeds"] = len(per_seed)
     return {"condition": name, "config": {k: (v.__dict__ if isinstance(v, sensors.SensorModel) else v)
                                           for k, v in CONDITIONS[name].items()}, **out}
-
-
-def _across(values) -> list[float]:
-    """[mean, lo, hi]: the mean and its 95 % percentile-bootstrap interval (over what the caller
-    passes: the 100 runs' initial conditions for a classical controller, the seeds for FL + RL);
-    it never leaves the range of the values, so an RMSE bound is never negative."""
-    return list(metrics.bootstrap_ci(np.asarray(values, np.float64)))
 
 
 def table(runs_dir: pathlib.Path, runs: int = 100) -> list[dict]:
@@ -93,7 +87,7 @@ def main(argv=None) -> int:
     p.add_argument("--runs", type=int, default=100)
     p.add_argument("--json", type=pathlib.Path, default=None, help="also write the rows here")
     args = p.parse_args(argv)
-    cli.setup_jax(devices=1)
+    api.setup(devices=1)
     rows = table(args.runs_dir, args.runs)
     for r in rows:
         cells = [f"{c} {r[c]['rmse_steady'][0]:.4f}" for c in ("fl", "fl_rl", *TRAINED_FOR, "fl_smc", "fl_eso") if c in r]

@@ -1,12 +1,12 @@
 """Robustness to parameter variations (the paper's abstract): FL vs FL + RL on perturbed plants.
 
-`python experiments/robustness.py DIR [--algo baseline --lr 1e-4]` evaluates, for every seed of
+`python -m experiments.robustness DIR [--algo baseline --lr 1e-4]` evaluates, for every seed of
 that setting in the training directory DIR, FL alone and FL + the learned compensator on 100 runs
 whose true I_p, M_b, D_m, K_v, D_t are drawn within +-S of Table 1 (`evaluate --param-spread S`),
 S in {0, 0.1, 0.2, 0.3}, and with the injected disturbance at S = 0.2. Prints, per S, the steady
 RMSE and RMS voltage: FL (the mean over the 100 runs; FL does not depend on the seed, so it has no
 interval over seeds) and FL + RL (the mean over seeds of each seed's 100-run mean, with the 95 %
-percentile bootstrap interval over the seeds, aerojax.metrics.bootstrap_ci; the per-seed values
+percentile bootstrap interval over the seeds, experiments.stats.intervals.mean_ci; the per-seed values
 are kept in `fl_rl_per_seed`). Every seed sees the same 100 perturbed plants (seeded), so FL and
 FL + RL are paired over the plants.
 """
@@ -17,9 +17,8 @@ import argparse
 import json
 import pathlib
 
-import numpy as np
-
-from aerojax import cli, compensators, evaluate, metrics, rundir
+from aerojax import api, compensators, evaluate, rundir
+from experiments.stats.intervals import mean_ci
 
 SPREADS = (0.0, 0.1, 0.2, 0.3)
 
@@ -42,7 +41,7 @@ def table(train_dir: pathlib.Path, algo: str, lr: float, runs: int = 100) -> lis
                "fl_rl_per_seed": {m: [r[m] for r in rl] for m in ("rmse_steady", "rms_voltage")},
                "interval": "percentile bootstrap over seeds"}
         for m in ("rmse_steady", "rms_voltage"):
-            row[f"fl_rl_{m}"] = list(metrics.bootstrap_ci(np.array([r[m] for r in rl])))
+            row[f"fl_rl_{m}"] = mean_ci([r[m] for r in rl])
         rows.append(row)
     return rows
 
@@ -54,7 +53,7 @@ def main(argv=None) -> int:
     p.add_argument("--lr", type=float, default=1e-4)
     p.add_argument("--json", type=pathlib.Path, default=None, help="also write the rows here")
     args = p.parse_args(argv)
-    cli.setup_jax(devices=1)
+    api.setup(devices=1)
     rows = table(args.train_dir, args.algo, args.lr)
     print("| S | disturbance | FL rmse_steady (rad) | FL+RL rmse_steady (rad) [95 % bootstrap CI over seeds] | FL rms V | "
           "FL+RL rms V [95 % bootstrap CI over seeds] |")

@@ -1,10 +1,12 @@
-"""How sensitive is REINFORCE-with-baseline to gamma, GAE beta and the learning rate? `make sensitivity`.
+"""How sensitive is REINFORCE-with-baseline to gamma, GAE beta and the learning rate? `make sensitivity`
+(`python -m experiments.sensitivity [--reuse]`, then `python -m experiments.report`).
 
-One program (`python -m aerojax.sweep --grid ...`, issue 14) trains REINFORCE-with-baseline on the
-grid gamma {0.99, 0.995, 0.999} x beta {0.9, 0.95, 0.98} x lr {1e-3, 1e-4, 1e-5} x 5 seeds (135 runs,
-the paper's values are gamma 0.999, beta 0.98) with aerojax's default protocol: the 20,000-episode
-budget of the linear decay and the default early-stopping rule on the deterministic evaluations
-(every 200 episodes). Seed s shares its initial networks and first episode across settings.
+One program (experiments/studies.py SENSITIVITY, trained by experiments/launch.py; issue 14)
+trains REINFORCE-with-baseline on the grid gamma {0.99, 0.995, 0.999} x beta {0.9, 0.95, 0.98} x
+lr {1e-3, 1e-4, 1e-5} x 5 seeds (135 runs, the paper's values are gamma 0.999, beta 0.98) with
+aerojax's default protocol: the 20,000-episode budget of the linear decay and the default
+early-stopping rule on the deterministic evaluations (every 200 episodes). Seed s shares its
+initial networks and first episode across settings.
 
 What a setting is judged by: the last deterministic evaluation of each run (the mean policy,
 Eq. (14), from the fixed initial conditions; what the run would deploy), its steady RMSE (rad) and
@@ -12,82 +14,46 @@ its undiscounted return (comparable across gammas, unlike the discounted G_0). E
 ratios of steady RMSE, on a log scale: per factor level the geometric mean over the other two
 factors and the seeds; against the paper's (gamma, beta) at the same lr the paired ratio over the
 5 seeds (seed s against seed s: the geometric mean of the per-seed ratios) with its 95 % percentile
-bootstrap interval (aerojax.metrics.paired_diff_ci on the log RMSE). A choice *matters* when that
-interval excludes 1. Per setting, `rmse_ci` and `eval_return_sum_ci` are [mean, lo, hi] with the
-percentile bootstrap interval over the 5 seeds (aerojax.metrics.bootstrap_ci). With 5 seeds a
-percentile bootstrap interval is narrower than its nominal 95 % (the resampled means take at most
-126 distinct values and the interval has no small-sample correction): read it as descriptive.
+bootstrap interval (experiments.stats.intervals.ratio_ci). A choice *matters* when that interval
+excludes 1. Per setting, `rmse_ci` and `eval_return_sum_ci` are [mean, lo, hi] with the
+percentile bootstrap interval over the 5 seeds (experiments.stats.intervals.mean_ci). With 5 seeds
+a percentile bootstrap interval is narrower than its nominal 95 % (the resampled means take at
+most 126 distinct values and the interval has no small-sample correction): read it as
+descriptive.
 
-Outputs: experiments/runs/sensitivity (the sweep), experiments/results/sensitivity.json and
-sensitivity.png, and the section of experiments/REPORT.md (experiments/report.py). Not part of
-`make reproduce`; `--reuse` keeps a finished training of exactly these flags.
+Outputs: experiments/runs/sensitivity (the training), experiments/results/sensitivity.json and
+sensitivity.png, which REPORT.md's section 7 is rendered from (experiments/report/sensitivity.py).
+Not part of `make reproduce`; `--reuse` keeps a finished training of exactly this configuration;
+`--set PATH=VALUE ...` changes TrainConfig fields (`host.NAME=VALUE`: HostConfig fields), e.g. for
+a short test.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import pathlib
-import subprocess
-import sys
 import time
 
 import numpy as np
 
-HERE = pathlib.Path(__file__).resolve().parent
-ROOT = HERE.parent
-RUNS = HERE / "runs"
-RESULTS = HERE / "results"
-sys.path.insert(0, str(HERE))
+from aerojax import api, rundir
+from experiments import launch, paths, studies
+from experiments.stats.intervals import mean_ci, ratio_ci
 
-GAMMAS = (0.99, 0.995, 0.999)
-BETAS = (0.9, 0.95, 0.98)
-LRS = (1e-3, 1e-4, 1e-5)
+GAMMAS, BETAS, LRS, SEEDS = studies.GAMMAS, studies.BETAS, studies.SENSITIVITY_LRS, studies.SENSITIVITY_SEEDS
 PAPER = {"gamma": 0.999, "gae_beta": 0.98}
-SEEDS = 5
-ARGS = ["--algos", "baseline", "--lrs", *(f"{x:g}" for x in LRS), "--seeds", str(SEEDS),
-        "--grid", "gamma=" + ",".join(map(str, GAMMAS)), "gae_beta=" + ",".join(map(str, BETAS))]
-
-
-def train(out: pathlib.Path, reuse: bool, extra: list[str]) -> float:
-    """Run the sweep into `out` (or reuse it when it finished with the same flags); wall seconds."""
-    from aerojax import rundir
-
-    args = [*ARGS, *extra]
-    stamp = out / "sensitivity_args.json"
-    wall = out / "wall_s.txt"
-    if reuse and stamp.is_file() and wall.is_file() and rundir.is_finished(out) \
-            and json.loads(stamp.read_text()) == args:
-        print(f"[sensitivity] reusing {out} (trained in {float(wall.read_text()):.0f} s)", flush=True)
-        return float(wall.read_text())
-    cmd = [sys.executable, "-m", "aerojax.sweep", *args, "--out", str(out), "--overwrite"]  # a stale run is replaced
-    print(f"[sensitivity] {' '.join(cmd[1:])}", flush=True)
-    t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, cwd=ROOT)
-    elapsed = time.perf_counter() - t0
-    wall.write_text(f"{elapsed:.1f}\n")
-    stamp.write_text(json.dumps(args))
-    return elapsed
 
 
 def _last(x: np.ndarray) -> float:
+    """The last finite entry of x (NaN when none is finite)."""
     ok = np.isfinite(x)
     return float(x[ok][-1]) if ok.any() else float("nan")
 
 
-def ratio_ci(rmse, paper_rmse) -> list[float]:
-    """[geometric mean ratio, lo, hi] of rmse / paper_rmse over paired seeds (the same order): the
-    exponentiated paired 95 % percentile bootstrap interval of the mean log ratio."""
-    from aerojax import metrics
-
-    m, lo, hi = metrics.paired_diff_ci(np.log(np.asarray(rmse, np.float64)), np.log(np.asarray(paper_rmse, np.float64)))
-    return [float(np.exp(m)), float(np.exp(lo)), float(np.exp(hi))]
-
-
 def analyse(out: pathlib.Path) -> dict:
     """The per-run readings, the per-setting table, the factor effects and the paired comparisons."""
-    from aerojax import metrics, rundir
-
     cfg, runs, _, _ = rundir.read_config(out)
     h = rundir.read_history(out)
     summ = rundir.read_summaries(out)
@@ -111,8 +77,8 @@ def analyse(out: pathlib.Path) -> dict:
                 row = {"lr": lr, "gamma": g, "gae_beta": b, "rmse": rmse.tolist(),
                        "rmse_geo": float(np.exp(np.mean(np.log(rmse)))),
                        "seeds": [p["seed"] for p in ps],
-                       "rmse_ci": list(metrics.bootstrap_ci(rmse)),
-                       "eval_return_sum_ci": list(metrics.bootstrap_ci(np.array([p["eval_return_sum"] for p in ps]))),
+                       "rmse_ci": mean_ci(rmse),
+                       "eval_return_sum_ci": mean_ci([p["eval_return_sum"] for p in ps]),
                        "episodes": [p["episodes"] for p in ps], "reasons": [p["reason"] for p in ps]}
                 if (g, b) != (PAPER["gamma"], PAPER["gae_beta"]):
                     row["vs_paper"] = ratio_ci(rmse, [p["rmse"] for p in paper])
@@ -123,8 +89,8 @@ def analyse(out: pathlib.Path) -> dict:
                          for v in levels]
     fl = float(np.median([p["first_rmse"] for p in per_run]))  # the untrained policy is FL plus d_hat ~ 0
     return {"grid": {"gamma": GAMMAS, "gae_beta": BETAS, "lr": LRS, "seeds": SEEDS, "paper": PAPER},
-            "intervals": "percentile bootstrap over seeds (aerojax.metrics.bootstrap_ci / paired_diff_ci)",
-            "args": ARGS, "runs": per_run, "settings": settings, "effects": effects, "fl_rmse": fl,
+            "intervals": "percentile bootstrap over seeds (experiments.stats.intervals.mean_ci / ratio_ci)",
+            "runs": per_run, "settings": settings, "effects": effects, "fl_rmse": fl,
             "earliest_stop": cfg.stop.window + cfg.stop.patience, "budget": cfg.episodes}
 
 
@@ -136,8 +102,6 @@ def figure(doc: dict, out: pathlib.Path, runs_dir: pathlib.Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
-
-    from aerojax import rundir
 
     vals = np.array([s["rmse_geo"] for s in doc["settings"]])
     norm = LogNorm(vmin=vals.min(), vmax=max(vals.max(), doc["fl_rmse"]))
@@ -176,31 +140,38 @@ def figure(doc: dict, out: pathlib.Path, runs_dir: pathlib.Path) -> None:
     plt.close(fig)
 
 
+def training(values: dict) -> launch.Training:
+    """studies.SENSITIVITY with the TrainConfig fields `values` (dotted path -> value) changed."""
+    t = studies.SENSITIVITY
+    return dataclasses.replace(t, fields={**t.fields, **values})
+
+
 def main(argv=None) -> int:
+    """Train (or reuse), analyse, write sensitivity.json and the figure. The training and the
+    analysis share this process: the evaluations read here are the training's own, and nothing
+    evaluated here depends on the CPU devices the training shards over."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--reuse", action="store_true", help="reuse a finished training of the same flags")
-    p.add_argument("--out", default=str(RUNS / "sensitivity"), help="the sweep's output directory")
-    p.add_argument("--results", default=str(RESULTS),
-                   help="where sensitivity.json and the figure go (REPORT.md is rendered only for the default)")
-    p.add_argument("extra", nargs="*", help="more flags for the sweep (after --), e.g. -- --episodes 400")
+    p.add_argument("--reuse", action="store_true", help="reuse a finished training of the same configuration")
+    p.add_argument("--out", default=str(paths.RUNS / "sensitivity"), help="the training's output directory")
+    p.add_argument("--results", default=str(paths.RESULTS), help="where sensitivity.json and the figure go")
+    p.add_argument("--set", nargs="+", default=[], metavar="PATH=VALUE",
+                   help="change TrainConfig fields by dotted path (episodes=400 stop.window=200) or, as "
+                        "host.NAME=VALUE, HostConfig fields (host.group=16 host.progress=false); a VALUE is JSON, "
+                        "else a string")
     args = p.parse_args(argv)
     out, results = pathlib.Path(args.out), pathlib.Path(args.results)
-    wall = train(out, args.reuse, args.extra)
-    from aerojax import cli
-
-    cli.setup_jax(devices=1, cache_dir="")
-    import report
-
+    values, host = launch.parse_fields(args.set)
+    t = training(values)
+    api.setup()
+    wall = launch.train(t, out, args.reuse, dataclasses.replace(api.HostConfig(), **host))
     doc = analyse(out)
-    doc.update({"train_s": wall, "date": time.strftime("%Y-%m-%d"), "extra_args": args.extra})
+    doc.update({"train_s": wall, "date": time.strftime("%Y-%m-%d"), "training": launch.describe(t),
+                "set": args.set})
     results.mkdir(parents=True, exist_ok=True)
     (results / "sensitivity.json").write_text(json.dumps(doc, indent=1))
     figure(doc, results / "sensitivity.png", out)
-    wrote = f"{results}/sensitivity.json, sensitivity.png"
-    if results.resolve() == RESULTS.resolve():
-        report.write(report.load())
-        wrote += f" and {HERE}/REPORT.md"
-    print(f"[sensitivity] wrote {wrote} (training {wall / 60:.1f} min)", flush=True)
+    print(f"[sensitivity] wrote {results}/sensitivity.json, sensitivity.png (training {wall / 60:.1f} min); "
+          "render REPORT.md: python -m experiments.report", flush=True)
     return 0
 
 

@@ -1,6 +1,6 @@
 """Where the early-stopping rule would stop each run of a full-horizon training, per reading.
 
-`python experiments/stop_readings.py DIR` reads a training directory trained without early
+`python -m experiments.stop_readings DIR` reads a training directory trained without early
 stopping (for example `python -m aerojax.sweep --seeds 5 --patience 20000 --out DIR`) and, for
 each reading of the rule (the return it sees: discounted G_0 or the undiscounted sum; the
 threshold: absolute, relative or spread), prints per setting the range of stop episodes and the

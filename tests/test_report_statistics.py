@@ -1,23 +1,22 @@
 """The statistics behind experiments/REPORT.md, on hand-built numbers: exact binomial intervals and
-Fisher's test (experiments/collapse.py), the paired claim helper and the verdict logic
-(experiments/report.py), the plateau convergence and the 20-seed collapse count
-(experiments/analysis.py), and the report's new sections on a results.json that has the new keys."""
+Fisher's test (experiments/stats/exact.py, stats/collapse.py), the paired claim helper and the
+verdict logic (experiments/stats/intervals.py, stats/verdicts.py, experiments/report/), the
+plateau convergence and the 20-seed collapse count (experiments/analysis.py), and the report's new
+sections on a results.json that has the new keys."""
 
 import copy
 import dataclasses
 import json
 import math
 import pathlib
-import sys
 import types
 
 import numpy as np
 import pytest
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "experiments"))
-import collapse  # noqa: E402
-import report  # noqa: E402
+from experiments.report import claims, document
+from experiments.report.text import counts_ci, shown
+from experiments.stats import collapse, exact, intervals, verdicts
 
 
 # ------------------------------------------------------------------ exact counts
@@ -25,18 +24,18 @@ import report  # noqa: E402
 @pytest.mark.parametrize("k, n, lo, hi", [(0, 5, 0.0, 0.522), (3, 5, 0.147, 0.947), (5, 5, 0.478, 1.0),
                                           (2, 5, 0.053, 0.853), (0, 20, 0.0, 0.168), (10, 20, 0.272, 0.728)])
 def test_clopper_pearson_known_values(k, n, lo, hi):
-    got = collapse.clopper_pearson(k, n)
+    got = exact.clopper_pearson(k, n)
     assert got == pytest.approx((lo, hi), abs=5e-4)
 
 
 def test_clopper_pearson_closed_forms_and_symmetry():
     a = 0.025
-    assert collapse.clopper_pearson(0, 5)[1] == pytest.approx(1 - a ** (1 / 5), abs=1e-12)
-    assert collapse.clopper_pearson(5, 5)[0] == pytest.approx(a ** (1 / 5), abs=1e-12)
+    assert exact.clopper_pearson(0, 5)[1] == pytest.approx(1 - a ** (1 / 5), abs=1e-12)
+    assert exact.clopper_pearson(5, 5)[0] == pytest.approx(a ** (1 / 5), abs=1e-12)
     for n in (5, 20):
         for k in range(n + 1):
-            lo, hi = collapse.clopper_pearson(k, n)
-            lo2, hi2 = collapse.clopper_pearson(n - k, n)
+            lo, hi = exact.clopper_pearson(k, n)
+            lo2, hi2 = exact.clopper_pearson(n - k, n)
             assert (lo, hi) == pytest.approx((1 - hi2, 1 - lo2), abs=1e-12)
             assert 0.0 <= lo <= k / n <= hi <= 1.0
 
@@ -44,7 +43,7 @@ def test_clopper_pearson_closed_forms_and_symmetry():
 def test_clopper_pearson_against_the_beta_quantiles():
     stats = pytest.importorskip("scipy.stats")
     for k, n in [(1, 5), (3, 5), (4, 20), (17, 20), (7, 30)]:
-        lo, hi = collapse.clopper_pearson(k, n)
+        lo, hi = exact.clopper_pearson(k, n)
         assert lo == pytest.approx(stats.beta.ppf(0.025, k, n - k + 1), abs=1e-9)
         assert hi == pytest.approx(stats.beta.ppf(0.975, k + 1, n - k), abs=1e-9)
 
@@ -52,25 +51,25 @@ def test_clopper_pearson_against_the_beta_quantiles():
 def test_clopper_pearson_rejects_impossible_counts():
     for k, n in [(6, 5), (-1, 5), (1, 0), (1.5, 5)]:
         with pytest.raises(ValueError):
-            collapse.clopper_pearson(k, n)
-    assert collapse.clopper_pearson(np.int64(3), np.int64(5)) == collapse.clopper_pearson(3, 5)
+            exact.clopper_pearson(k, n)
+    assert exact.clopper_pearson(np.int64(3), np.int64(5)) == exact.clopper_pearson(3, 5)
 
 
 def test_fisher_exact_known_values():
-    assert collapse.fisher_exact(3, 5, 0, 5) == pytest.approx(42 / 252)  # 0.167
-    assert collapse.fisher_exact(3, 5, 0, 5) == pytest.approx(0.167, abs=5e-4)
-    assert collapse.fisher_exact(0, 5, 3, 5) == collapse.fisher_exact(3, 5, 0, 5)
-    assert collapse.fisher_exact(4, 5, 0, 5) == pytest.approx(12 / 252)  # the first below 0.05 with 5 seeds
-    assert collapse.fisher_exact(5, 5, 0, 5) == pytest.approx(2 / 252)
-    assert collapse.fisher_exact(2, 5, 2, 5) == pytest.approx(1.0)
-    assert collapse.fisher_exact(0, 5, 0, 5) == pytest.approx(1.0)
+    assert exact.fisher_exact(3, 5, 0, 5) == pytest.approx(42 / 252)  # 0.167
+    assert exact.fisher_exact(3, 5, 0, 5) == pytest.approx(0.167, abs=5e-4)
+    assert exact.fisher_exact(0, 5, 3, 5) == exact.fisher_exact(3, 5, 0, 5)
+    assert exact.fisher_exact(4, 5, 0, 5) == pytest.approx(12 / 252)  # the first below 0.05 with 5 seeds
+    assert exact.fisher_exact(5, 5, 0, 5) == pytest.approx(2 / 252)
+    assert exact.fisher_exact(2, 5, 2, 5) == pytest.approx(1.0)
+    assert exact.fisher_exact(0, 5, 0, 5) == pytest.approx(1.0)
 
 
 def test_fisher_exact_against_scipy():
     stats = pytest.importorskip("scipy.stats")
     for k1, n1, k2, n2 in [(3, 5, 0, 5), (12, 20, 3, 20), (7, 20, 5, 20), (1, 4, 9, 11), (0, 20, 6, 20)]:
         want = stats.fisher_exact([[k1, n1 - k1], [k2, n2 - k2]], alternative="two-sided")[1]
-        assert collapse.fisher_exact(k1, n1, k2, n2) == pytest.approx(want, rel=1e-9)
+        assert exact.fisher_exact(k1, n1, k2, n2) == pytest.approx(want, rel=1e-9)
 
 
 def test_collapse_counts():
@@ -96,51 +95,51 @@ def test_paired_order_sees_a_difference_that_unpaired_intervals_hide():
     """Seeds differ a lot from each other, the two settings very little, always in the same direction."""
     b = np.array([-300.0, -200.0, -120.0, -80.0, -50.0])
     a = b + np.array([4.0, 5.0, 6.0, 5.0, 4.5])  # a is higher at every seed
-    _, alo, ahi = report.boot(a)
-    _, blo, bhi = report.boot(b)
+    _, alo, ahi = intervals.boot(a)
+    _, blo, bhi = intervals.boot(b)
     assert alo < bhi and blo < ahi  # the unpaired intervals overlap
-    word, (d, lo, hi) = report.paired_order(a, b)
+    word, (d, lo, hi) = intervals.paired_order(a, b)
     assert word == "higher" and d == pytest.approx(4.9) and 0 < lo <= hi
-    assert report.paired_order(b, a)[0] == "lower"
+    assert intervals.paired_order(b, a)[0] == "lower"
     mixed = b + np.array([5.0, -5.0, 4.0, -4.0, 0.5])
-    assert report.paired_order(mixed, b)[0] == "not distinguishable"
+    assert intervals.paired_order(mixed, b)[0] == "not distinguishable"
 
 
 def test_paired_aligns_by_seed():
     a = {"seeds": [0, 1, 2], "x": [10.0, 11.0, 12.0]}
     b = {"seeds": [2, 0, 1], "x": [2.0, 0.0, 1.0]}
-    assert report.paired(a, b, "x") == ([10.0, 11.0, 12.0], [0.0, 1.0, 2.0])
-    assert report.paired({"x": [1, 2]}, {"x": [3, 4]}, "x") == ([1, 2], [3, 4])
+    assert intervals.paired(a, b, "x") == ([10.0, 11.0, 12.0], [0.0, 1.0, 2.0])
+    assert intervals.paired({"x": [1, 2]}, {"x": [3, 4]}, "x") == ([1, 2], [3, 4])
     with pytest.raises(ValueError):
-        report.paired({"x": [1, 2]}, {"x": [3]}, "x")
+        intervals.paired({"x": [1, 2]}, {"x": [3]}, "x")
 
 
 def test_verdicts_are_three_valued():
-    assert report._verdict([True, True]) == "reproduced"
-    assert report._verdict([False, False]) == "not reproduced"
-    assert report._verdict([True, False]) == "partly"
-    assert report._verdict([True, False, None]) == "partly"  # decided whatever the missing part is
-    assert report._verdict([True, None]) == "not judged yet"
-    assert report._verdict([False, None]) == "not judged yet (at most partly)"
+    assert verdicts.verdict([True, True]) == "reproduced"
+    assert verdicts.verdict([False, False]) == "not reproduced"
+    assert verdicts.verdict([True, False]) == "partly"
+    assert verdicts.verdict([True, False, None]) == "partly"  # decided whatever the missing part is
+    assert verdicts.verdict([True, None]) == "not judged yet"
+    assert verdicts.verdict([False, None]) == "not judged yet (at most partly)"
 
 
 def test_constant_and_near():
-    assert report.constant(0.06, 0.06, 0.06)
-    assert report.constant(0.0034878006, 0.0034878006, 0.0034878007)  # float32 rounding
-    assert not report.constant(0.0826, 0.0811, 0.0842)
-    assert report.constant(0.06, 0.05, 0.07, flag=True)
-    assert report.near(0.1014, 0.10) and report.near(0.0995, 0.10) and not report.near(0.12, 0.10)
-    assert report._shown(0.06, 0.06, 0.06) == "0.0600 (constant)"
-    assert report._shown(0.07191, 0.07190, 0.07192) == "0.0719 (interval within +-5e-05)"
-    assert report._shown(0.0826, 0.0811, 0.0842) == "0.0826 [0.0811, 0.0842]"
-    assert report.counts_ci([True, True, True, False, False]) == "3/5 [0.15, 0.95]"
+    assert verdicts.constant(0.06, 0.06, 0.06)
+    assert verdicts.constant(0.0034878006, 0.0034878006, 0.0034878007)  # float32 rounding
+    assert not verdicts.constant(0.0826, 0.0811, 0.0842)
+    assert verdicts.constant(0.06, 0.05, 0.07, flag=True)
+    assert verdicts.near(0.1014, 0.10) and verdicts.near(0.0995, 0.10) and not verdicts.near(0.12, 0.10)
+    assert shown(0.06, 0.06, 0.06) == "0.0600 (constant)"
+    assert shown(0.07191, 0.07190, 0.07192) == "0.0719 (interval within +-5e-05)"
+    assert shown(0.0826, 0.0811, 0.0842) == "0.0826 [0.0811, 0.0842]"
+    assert counts_ci([True, True, True, False, False]) == "3/5 [0.15, 0.95]"
 
 
 # ------------------------------------------------------------------ analysis helpers
 
 @pytest.fixture(scope="module")
 def analysis():
-    import analysis  # experiments/analysis.py (imports the evaluation stack)
+    from experiments import analysis  # experiments/analysis.py (imports the evaluation stack)
 
     return analysis
 
@@ -160,7 +159,9 @@ def test_plateau_convergence(analysis):
     prog = (ep - ep ** 2 / 40000) / 10000
     slow = fl * (1 - 0.95 * prog)
     assert analysis.plateau(_training(slow), 0) is None
-    assert analysis.curves.convergence_episode(-slow[1:] * 1000, width=5, final=10) is not None  # the old one fires
+    from aerojax import curves
+
+    assert curves.convergence_episode(-slow[1:] * 1000, width=5, final=10) is not None  # the old one fires
     collapsed = np.where(ep < 8000, 0.003, 0.9)
     collapsed[0] = fl
     assert analysis.plateau(_training(collapsed), 0) is None
@@ -220,7 +221,7 @@ built on its numbers."""
 
 
 def _old_doc() -> dict:
-    return report.with_sensitivity(json.loads(OLD.read_text()))
+    return document.with_sensitivity(json.loads(OLD.read_text()))
 
 
 def _new_doc():
@@ -256,8 +257,8 @@ def _new_doc():
 
 def test_render_with_the_new_keys():
     doc = _new_doc()
-    text = report.render(doc)
-    cl = {c[0][:2]: c for c in report.claims(doc)}
+    text = document.render(doc)
+    cl = {c[0][:2]: c for c in claims.claims(doc)}
     # claim 1: lower final return at 1e-3 (3 seeds collapse), so at most partly; faster everywhere else
     assert cl["1."][2] == "partly"
     assert "paired difference" in cl["1."][3] and "(faster)" in cl["1."][3]
@@ -273,7 +274,7 @@ def test_render_with_the_new_keys():
 
 
 def test_render_says_what_an_older_json_lacks():
-    text = report.render(_old_doc())
+    text = document.render(_old_doc())
     assert "Missing: this results.json has no 20-seed collapse study" in text
     assert "evaluation convergence by the plateau criterion: not in this results.json" in text
     assert "no window matched in episode in this results.json" in text
@@ -288,17 +289,15 @@ def test_render_says_what_an_older_json_lacks():
 
 def test_report_control_sections_are_appended(monkeypatch):
     fake = types.SimpleNamespace(sections=lambda doc: ["## 99. A control section", "", "body", ""])
-    monkeypatch.setattr(report, "report_control", fake)
-    assert "## 99. A control section\n\nbody\n" in report.render(report.load())
-    monkeypatch.setattr(report, "report_control", None)
-    assert "## 99." not in report.render(report.load())
+    monkeypatch.setattr(document, "report_control", fake)
+    assert "## 99. A control section\n\nbody\n" in document.render(document.load())
+    monkeypatch.setattr(document, "report_control", None)
+    assert "## 99." not in document.render(document.load())
 
 
 def test_sensitivity_ratio_is_paired():
-    import sensitivity
-
     base = np.array([0.002, 0.004, 0.008, 0.016, 0.032])
-    m, lo, hi = sensitivity.ratio_ci(base * 0.9, base)
+    m, lo, hi = intervals.ratio_ci(base * 0.9, base)
     assert m == pytest.approx(0.9) and lo == pytest.approx(0.9) and hi == pytest.approx(0.9)
-    m, lo, hi = sensitivity.ratio_ci(base * np.array([0.8, 0.9, 1.0, 0.85, 0.95]), base)
+    m, lo, hi = intervals.ratio_ci(base * np.array([0.8, 0.9, 1.0, 0.85, 0.95]), base)
     assert math.exp(np.mean(np.log([0.8, 0.9, 1.0, 0.85, 0.95]))) == pytest.approx(m) and hi <= 1.0

@@ -1,6 +1,6 @@
-"""REPORT.md's sections of the control study (experiments/control_study.py): rendered from
-results.json's "control" (doc["control"]) by experiments/report.py. Every table says what its
-numbers vary over; every verdict follows a criterion printed before it."""
+"""REPORT.md sections 8-12, the control study's (experiments/control_study.py): rendered from
+results.json's "control" (doc["control"]). Every table says what its numbers vary over; every
+verdict follows a criterion printed before it."""
 
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ def _m(c, fmt="{:.4f}") -> str:
 
 
 def _classical(c) -> list[str]:
+    """Section 8: the classical answers and FL + RL against FL + PI per condition."""
     rows = c["classical"]
     order = ["fl", "fl_oracle", "fl_lam", "fl_int", "fl_smc", "fl_eso", "fl_rl"]
     lines = ["## 8. The classical answers: integral action, the true model, a retuned lambda", "",
@@ -51,6 +52,7 @@ def _classical(c) -> list[str]:
 
 
 def _transients(c) -> list[str]:
+    """Section 9: transient metrics and the evidence for (16)-(18) per controller."""
     ts = c["transients_stability"]
     keys = [("overshoot", "overshoot (of |e0|)", "{:.3f}"), ("rise_time", "rise time (s)", "{:.2f}"),
             ("settling_time_5", "5 % settling (s)", "{:.2f}"), ("settled_5", "settled in 5 %", "{:.2f}"),
@@ -83,6 +85,7 @@ def _transients(c) -> list[str]:
 
 
 def _robust(c) -> list[str]:
+    """Section 10: robust-trained against nominal-trained compensators per spread S."""
     lines = ["## 10. Robust training", "",
              "REINFORCE-with-baseline at lr 1e-4, 5 seeds, 20,000 episodes, trained on Table 1's plant (nominal) or "
              "with each training episode's plant drawn within +-20 % of it (robust, `--param-spread 0.2`), in one "
@@ -100,6 +103,7 @@ def _robust(c) -> list[str]:
 
 
 def _readings(c) -> list[str]:
+    """Section 11: stop episodes of the literal rule under each reading of the reward's scale."""
     lines = ["## 11. The reward's scale and the literal stopping rule", "",
              "The paper's rule (window 400, patience 400, delta = 500 on each episode's G_0) under four readings of "
              "the reward (15); stop episodes per run (2 seeds; 5 for the rad/s reading, reproduce's `paper`). "
@@ -118,6 +122,7 @@ def _readings(c) -> list[str]:
 
 
 def _sampling(c) -> list[str]:
+    """Section 12: steady RMSE at control periods 0.05, 0.1 and 0.2 s."""
     lines = ["## 12. The sampling period", "",
              "Steady RMSE (rad) at control periods 0.05, 0.1 and 0.2 s (the plant integrated at 100 Hz): median "
              "[min, max] over 100 initial conditions; FL + RL trained at that period (3 seeds at 0.05 and 0.2 s, "
