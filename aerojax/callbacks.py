@@ -39,9 +39,10 @@ PHASES = ("trace", "compile", "execute", "host")
 from the persistent cache), executing program calls, host work (files, progress, callbacks)."""
 COMPILE_EVENTS = {"/jax/core/compile/jaxpr_trace_duration": "trace",
                   "/jax/core/compile/jaxpr_to_mlir_module_duration": "compile",
-                  "/jax/core/compile/backend_compile_duration": "compile",
-                  "/jax/compilation_cache/cache_retrieval_time_sec": "compile"}
-"""jax.monitoring duration events and the phase each is counted in."""
+                  "/jax/core/compile/backend_compile_duration": "compile"}
+"""jax.monitoring duration events and the phase each is counted in; none nests in another (a load
+from the persistent cache, /jax/compilation_cache/cache_retrieval_time_sec, happens inside XLA's
+backend_compile_duration and is not counted again)."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -52,10 +52,14 @@ def _summary(name: str, reached: dict, wall: float, episodes: int) -> dict:
 
 
 def trainings(seeds: int, sac_episodes: int, pg_episodes: int, every: int = 1, pg: bool = True) -> list[dict]:
-    from aerojax import run, stopping, sweep, train
-    from aerojax import grid as grid_mod
+    from aerojax import api, run, stopping, train
 
-    quiet = sweep.HostConfig(progress=False)
+    class Last(api.Callback):
+        """The host-side record at the end (periodic evaluations, FL alone's)."""
+
+        def finish(self, state, prog):
+            self.prog = prog
+
     rows = []
     sac_cfg = dataclasses.replace(run.preset("sac"), episodes=sac_episodes, chunk=1, eval_every=1,
                                   stop=stopping.StopRule(window=sac_episodes, patience=sac_episodes + 1),
@@ -63,9 +67,11 @@ def trainings(seeds: int, sac_episodes: int, pg_episodes: int, every: int = 1, p
     pg_cfg = run.TrainConfig(episodes=pg_episodes, chunk=100, eval_every=100,
                                stop=stopping.StopRule(window=100, patience=pg_episodes + 100))
     for name, cfg, lr in (("sac", sac_cfg, 3e-4), ("baseline", pg_cfg, 1e-4))[: 2 if pg else 1]:
+        last = Last()
         t0 = time.perf_counter()
-        _, prog, _ = sweep.run(cfg, grid_mod.grid([name], [lr], seeds), devices=2, host=quiet)
+        api.train(cfg, api.runs([name], [lr], seeds), devices=2, progress=False, callbacks=[last])
         wall = time.perf_counter() - t0
+        prog = last.prog
         reached = {c: first_cut(prog.evals, train.eval_episodes(cfg), prog.fl, c / 100) for c in (90, 95)}
         rows.append(_summary(name, reached, wall, cfg.episodes))
     return rows
@@ -74,7 +80,7 @@ def trainings(seeds: int, sac_episodes: int, pg_episodes: int, every: int = 1, p
 def throughput(runs_list: list[int], every: int = 1) -> dict:
     import jax
 
-    from aerojax import run, schedule, stopping, sweep
+    from aerojax import api, run, schedule, stopping
     from aerojax import grid as grid_mod
 
     sac = dataclasses.replace(run.preset("sac").sac, sac_every=every)
@@ -99,7 +105,7 @@ def throughput(runs_list: list[int], every: int = 1) -> dict:
                                 stop=stopping.StopRule(10, 10 ** 6, 0.0, "absolute"),
                                 sac=dataclasses.replace(sac, sac_warmup=101))  # a new program
     t0 = time.perf_counter()
-    sweep.run(cfg20, grid_mod.grid(["sac"], [3e-4], 1), devices=2, host=sweep.HostConfig(progress=False))
+    api.train(cfg20, api.runs(["sac"], [3e-4], 1), devices=2, progress=False)
     one20 = time.perf_counter() - t0
     print(f"  one SAC run of 20 episodes: {one20:.1f} s (compilation included)", flush=True)
     return {"episodes_per_s": out, "one_run_20_episodes_s": one20}

@@ -1,23 +1,30 @@
 """Where the time of `python -m aerojax.sweep` goes, cold and warm, and the sweep's efficiency.
 
-    python benchmarks/sweep_time.py [sweep flags...]
+    python benchmarks/sweep_time.py [--algos A ...] [--lrs X ...] [--seeds N] [--seed N] [--preset NAME]
+                                    [--episodes N] [--chunk N] [--eval-every N] [--window N] [--patience N]
+                                    [--devices N]
 
 In one sitting, each part in a fresh process: (1) the steady 30-run throughput of the sweep's own
 scheduler (benchmarks/throughput.py --runs 30 --devices 2), the reference; (2) the default sweep
-(`python -m aerojax.sweep`, or the sweep flags given) with an empty persistent compilation cache
-(cold); (3) the same sweep again with the cache the cold run filled (warm). Each sweep runs in a
-child process of this script (`--child`) that times, around the real code path (nothing is
-changed in what it trains): every XLA compilation and cache load (jax.monitoring events), each
-chunk call of the repacking scheduler (schedule.Packed.chunk, compilation excluded), each
-periodic evaluation, FL alone's evaluation, the initial state, and the host work between them
-(the rest of the wall time: progress, history, checkpoints, run-directory files); and, per chunk,
-the runs still training, the batch sizes called and the padding.
+(what `python -m aerojax.sweep` trains: baseline and reinforce x lr 1e-3, 1e-4, 1e-5 x 3 seeds,
+TrainConfig's defaults; or with the flags above, which mean what the sweep's flags of the same
+name mean; no other sweep flag is accepted) with an empty persistent compilation cache (cold);
+(3) the same sweep again with the cache the cold run filled (warm). Each sweep runs in a child
+process of this script (`--child`) through aerojax.api.train, with a timing callback
+(aerojax.callbacks.Callback.timing; nothing is patched): every XLA compilation and cache load
+(the trace and compile events), each chunk of the repacking scheduler (compilation excluded),
+each periodic evaluation, FL alone's evaluation, the initial state, and the host work between
+them (progress, history, checkpoints, run-directory files, the callbacks); and, per chunk, the
+runs still training, the batch sizes called and the padding. The rest of the wall time
+(`outside_loop_s`: the run directory's checks and lock, the group size, the first and last files
+outside the training loop) is reported apart. compile_s counts a persistent-cache load once (its
+event lies inside the XLA compilation event).
 
 Sweep efficiency = episodes the runs trained / (wall time x the 30-run steady throughput of (1)).
 Then (4) the README's first experiment (`python -m aerojax.train --lr 1e-4 --episodes 600 --chunk 50
---eval-every 50`) with an empty and with a filled compilation cache, against its 600 episodes at
-the steady one-run throughput (throughput.py --runs 1). Prints the breakdown, then one JSON line
-last. About 10 minutes.
+--eval-every 50`, the command itself in a fresh process: what a user waits for) with an empty and
+with a filled compilation cache, against its 600 episodes at the steady one-run throughput
+(throughput.py --runs 1). Prints the breakdown, then one JSON line last. About 10 minutes.
 """
 
 from __future__ import annotations
@@ -37,32 +44,75 @@ import time
 HERE = pathlib.Path(__file__).resolve().parent
 ROOT = HERE.parent
 
-COMPILE_EVENTS = ("/jax/core/compile/jaxpr_trace_duration", "/jax/core/compile/jaxpr_to_mlir_module_duration",
-                  "/jax/core/compile/backend_compile_duration", "/jax/compilation_cache/cache_retrieval_time_sec")
-"""jax.monitoring duration events counted as compilation time (tracing, lowering, XLA compilation,
-and the load of a persistent cache hit, which replaces XLA's compilation)."""
+XLA_COMPILE = "/jax/core/compile/backend_compile_duration"
+"""The jax.monitoring event of one XLA compilation or persistent-cache load (counted as `compilations`)."""
+CACHE_LOAD = "/jax/compilation_cache/cache_retrieval_time_sec"
+"""The load of a persistent-cache hit: inside an XLA_COMPILE event (jax's compile_or_get_cached runs
+within it), so it is listed in compile_events_s but not added to compile_s a second time."""
+EXECUTED = {"chunk": "chunks", "evaluation": "evaluations", "fl_alone": "fl_alone", "initial_state": "initial_state"}
+"""Timing.name of an executed program call -> the breakdown's key (KEY_s)."""
+
+
+def sweep_parser() -> argparse.ArgumentParser:
+    """The sweep flags this benchmark accepts (the same names and defaults as python -m aerojax.sweep)."""
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--algos", nargs="+", default=["baseline", "reinforce"])
+    p.add_argument("--lrs", type=float, nargs="+", default=[1e-3, 1e-4, 1e-5])
+    p.add_argument("--seeds", type=int, default=3)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--preset", default=None)
+    p.add_argument("--devices", type=int, default=None)
+    for flag, field in (("--episodes", "episodes"), ("--chunk", "chunk"), ("--eval-every", "eval_every"),
+                        ("--window", "stop__window"), ("--patience", "stop__patience")):
+        p.add_argument(flag, dest=field, type=int, default=None)
+    return p
+
+
+FIELDS = ("episodes", "chunk", "eval_every", "stop__window", "stop__patience")
+
+
+class Breakdown:
+    """A timing callback (built in `child`, where aerojax is imported): what each phase cost."""
+
+    def __init__(self):
+        self.compile_s = collections.Counter()  # per jax.monitoring event (trace and compile phases)
+        self.compilations = 0
+        self.parts = collections.Counter()  # executed program calls, compilation excluded
+        self.host = collections.Counter()  # host work by what came before it: start, chunk, finish
+        self.chunks: list[tuple] = []  # (seconds, detail) per executed chunk
+
+    def timing(self, event) -> None:
+        if event.phase in ("trace", "compile"):
+            self.compile_s[event.name] += event.seconds
+            self.compilations += event.name == XLA_COMPILE
+        elif event.phase == "execute":
+            self.parts[EXECUTED[event.name]] += event.seconds
+            if event.name == "chunk":  # its detail read at the end (see chunk_rows)
+                self.chunks.append((event.seconds, event.detail))
+        elif event.phase == "host":
+            self.host[event.name] += event.seconds
+
+    def chunk_rows(self) -> list[dict]:
+        """Per executed chunk: the runs training before it, its program calls (runs, batch size),
+        its seconds and the run-episodes it trained. Read once the training is over: the loop
+        (aerojax.sweep.loop) adds "episodes" to the detail after the chunk's event is sent."""
+        return [{"active": int(d["active"]), "calls": [tuple(c) for c in d["calls"]], "s": s,
+                 "episodes": int(d["episodes"])} for s, d in self.chunks]
 
 
 def child(sweep_args: list[str]) -> dict:
-    """Run the sweep in this process with timers around its parts; the breakdown as a dict."""
-    from aerojax import cli
+    """Run the sweep in this process through aerojax.api.train with a timing callback; the
+    breakdown as a dict."""
+    a = sweep_parser().parse_args(sweep_args)
+    from aerojax import api
 
     api.setup()
     import jax
-    import numpy as np
 
-    from aerojax import schedule, train
-    from aerojax import sweep as sweep_mod
+    class Timed(Breakdown, api.Callback):
+        """Breakdown as an aerojax callback."""
 
-    compile_s = collections.Counter()
-    n_compiles = [0]
-
-    def listener(event, duration, **kw):
-        if event in COMPILE_EVENTS:
-            compile_s[event] += duration
-            n_compiles[0] += event == "/jax/core/compile/backend_compile_duration"
-
-    jax.monitoring.register_event_duration_secs_listener(listener)
+    timed = Timed()
     programs = collections.defaultdict(lambda: collections.Counter())
 
     class Compiles(logging.Handler):
@@ -79,70 +129,36 @@ def child(sweep_args: list[str]) -> dict:
     handler = Compiles(logging.WARNING)
     logging.getLogger("jax").addHandler(handler)
     logging.getLogger("jax").propagate = False
-    parts = collections.Counter()
-    chunks = []
-    calls_log: list = []
-
-    def timed(name, fn):
-        def wrapper(*a, **k):
-            c0 = sum(compile_s.values())
-            t0 = time.perf_counter()
-            try:
-                return fn(*a, **k)
-            finally:
-                dt = time.perf_counter() - t0
-                parts[name] += dt - (sum(compile_s.values()) - c0)
-        return wrapper
-
-    orig_calls = schedule.calls
-
-    def logging_calls(indices, devices, group):
-        out = orig_calls(indices, devices, group)
-        calls_log.extend((len(p), size) for p, size in out)
-        return out
-
-    orig_chunk = schedule.Packed.chunk
-
-    def chunk(self, state):
-        calls_log.clear()
-        active = int((np.asarray(state.reason) == train.RUNNING).sum())
-        before = parts["chunks"]
-        res = timed("chunks", orig_chunk)(self, state)
-        chunks.append({"active": active, "calls": list(calls_log), "s": parts["chunks"] - before,
-                       "episodes": int(np.isfinite(np.asarray(res[1])[:, :, 0]).sum())})
-        return res
-
-    schedule.calls = logging_calls
-    schedule.Packed.chunk = chunk
-    schedule.Packed.evaluate = timed("evaluations", schedule.Packed.evaluate)
-    sweep_mod.fl_alone = timed("fl_alone", sweep_mod.fl_alone)
-    schedule.init_host_state = timed("initial_state", schedule.init_host_state)
+    cfg = api.config(a.preset, **{k: getattr(a, k) for k in FIELDS if getattr(a, k) is not None})
+    runs = api.runs(a.algos, a.lrs, a.seeds, seed0=a.seed)
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
-        rc = cli.sweep_main([*sweep_args, "--out", out, "--no-progress"])
+        done = api.train(cfg, runs, out, devices=a.devices, progress=False, callbacks=[timed], label="sweep")
         wall = time.perf_counter() - t0
-        runs = json.loads((pathlib.Path(out) / "runs.json").read_text())
-    assert rc == 0, rc
-    trained = int(sum(r["episodes"] for r in runs))
-    comp = float(sum(compile_s.values()))
+    summaries = done.summaries
+    trained = int(sum(r["episodes"] for r in summaries))
+    comp = float(sum(v for k, v in timed.compile_s.items() if k != CACHE_LOAD))
+    host = float(sum(timed.host.values()))
+    chunks = timed.chunk_rows()
     padded = sum(size - n for c in chunks for n, size in c["calls"])
     slots = sum(size for c in chunks for _, size in c["calls"])
     by_active = {}
     for c in chunks:  # chunks, their seconds (compilation excluded) and episodes, by the runs still training
-        a = by_active.setdefault(c["active"], [0, 0.0, 0])
-        a[0], a[1], a[2] = a[0] + 1, a[1] + c["s"], a[2] + c["episodes"]
-    return {"wall_s": wall, "compile_s": comp, "compilations": n_compiles[0],
-            "compile_events_s": {k: float(v) for k, v in compile_s.items()},
+        b = by_active.setdefault(c["active"], [0, 0.0, 0])
+        b[0], b[1], b[2] = b[0] + 1, b[1] + c["s"], b[2] + c["episodes"]
+    return {"wall_s": wall, "compile_s": comp, "compilations": timed.compilations,
+            "compile_events_s": {k: float(v) for k, v in timed.compile_s.items()},
             "programs": {k: dict(v) for k, v in sorted(programs.items(), key=lambda kv: -sum(
                 x for n, x in kv[1].items() if not n.endswith("_n")))},
-            **{f"{k}_s": float(v) for k, v in parts.items()},
-            "host_s": wall - comp - float(sum(parts.values())),
+            **{f"{k}_s": float(timed.parts.get(k, 0.0)) for k in EXECUTED.values()},
+            "host_s": host, "host_by_kind_s": {k: float(v) for k, v in timed.host.items()},
+            "outside_loop_s": wall - comp - float(sum(timed.parts.values())) - host,
             "episodes_trained": trained, "chunks": len(chunks),
             "padding_fraction": padded / max(slots, 1),
             "chunks_by_active_runs": {k: {"chunks": v[0], "s": v[1], "episodes": v[2],
                                           "episodes_per_s": v[2] / v[1] if v[1] else None}
                                       for k, v in sorted(by_active.items())},
-            "stop_episodes": [r.get("stop_episode") for r in runs]}
+            "stop_episodes": [r.get("stop_episode") for r in summaries]}
 
 
 FIRST = ["-m", "aerojax.train", "--lr", "1e-4", "--episodes", "600"]
@@ -181,6 +197,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args, sweep_args = p.parse_known_args(argv)
+    sweep_parser().parse_args(sweep_args)  # a flag it does not accept ends here, before anything runs
     if args.child:
         print(json.dumps(child(sweep_args)))
         return 0

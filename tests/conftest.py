@@ -6,7 +6,7 @@ one temporary directory per test run, never the user's ~/.cache/aerojax (a test 
 what real sweeps later read, and a user's cache must not make the tests pass). The directory is
 exported as $AEROJAX_CACHE and $AEROJAX_GROUP_CACHE, so command-line subprocesses share it, and
 the compilation cache is switched on here, before any test, so the suite's timing does not
-depend on which test first calls an entry point (cli.setup_jax); the backend is started here too,
+depend on which test first calls an entry point (api.setup); the backend is started here too,
 so the two devices do not depend on it either. It is removed at the end. With
 pytest-xdist (`make test` runs two workers) the workers share the controller's directory.
 

@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from aerojax import calibrate, cli, grid, run, sweep, train
+from aerojax import api, calibrate, cli, grid, run, sweep, train
 
 CFG = run.TrainConfig()
 
@@ -67,9 +67,10 @@ def test_the_flag_overrides_and_a_large_sweep_uses_the_cache(tmp_path, monkeypat
         return real(cfg, runs, devices, out, **kw)
 
     monkeypatch.setattr(sweep, "run", spy)
+    cfg = api.config(episodes=2, chunk=2, eval_every=0, stop_return="discounted", stop__window=1, stop__patience=1)
+    api.train(cfg, api.runs(["baseline"], [1e-4], 17), tmp_path / "a", devices=2, progress=False, label="sweep")
     base = ["--episodes", "2", "--chunk", "2", "--eval-every", "0", "--stop-return", "discounted",
             "--window", "1", "--patience", "1", "--no-progress", "--devices", "2", "--algos", "baseline",
             "--lrs", "1e-4", "--seeds", "17"]
-    assert cli.sweep_main(base + ["--out", str(tmp_path / "a")]) == 0
-    assert cli.sweep_main(base + ["--out", str(tmp_path / "b"), "--group", "5"]) == 0
+    assert cli.sweep_main(base + ["--out", str(tmp_path / "b"), "--group", "5"]) == 0  # the flag
     assert seen == [3, 5]

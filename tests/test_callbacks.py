@@ -15,7 +15,7 @@ CFG = run.TrainConfig(episodes=6, chunk=2, eval_every=2, eval_runs=2, stop=stopp
 
 
 class Recorder(callbacks.Callback):
-    """Every event, in order."""
+    """Every event, in order (a timing event as it was when it arrived)."""
 
     def __init__(self):
         self.events = []
@@ -33,7 +33,8 @@ class Recorder(callbacks.Callback):
         self.events.append(("checkpoint", episode, pathlib.Path(path).is_file()))
 
     def timing(self, event):
-        self.events.append(("timing", event))
+        self.events.append(("timing", callbacks.Timing(event.phase, event.name, event.seconds, event.chunk,
+                                                       dict(event.detail))))
 
     def interrupted(self, state, prog):
         self.events.append(("interrupted",))

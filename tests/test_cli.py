@@ -6,6 +6,7 @@ import pytest
 from tensorboardX.proto import event_pb2
 
 from aerojax import cli, grid, run, sweep, train
+from aerojax.cli.training import parse_training, training_config, training_parser
 from aerojax.rundir import tables
 
 
@@ -110,11 +111,11 @@ def test_a_budget_shorter_than_the_stopping_window_just_runs(tmp_path, capsys):
 
 
 def test_the_paper_preset_is_the_literal_rule_and_flags_still_override():
-    p = cli.training_parser("x", "x", "runs/x")
-    cfg = cli.training_config(cli.parse_training(p, ["--preset", "paper"]))
+    p = training_parser("x", "x", "runs/x")
+    cfg = training_config(parse_training(p, ["--preset", "paper"]))
     assert cfg == run.preset("paper")
     assert (cfg.stop.window, cfg.stop.patience, cfg.stop.delta, cfg.stop.delta_mode) == (400, 400, 500.0, "absolute")
     assert cfg.stop_return == "discounted" and run.TrainConfig().stop_return == "eval"
-    p = cli.training_parser("x", "x", "runs/x")
-    cfg = cli.training_config(cli.parse_training(p, ["--preset", "paper", "--delta", "7", "--episodes", "900"]))
+    p = training_parser("x", "x", "runs/x")
+    cfg = training_config(parse_training(p, ["--preset", "paper", "--delta", "7", "--episodes", "900"]))
     assert cfg.stop.delta == 7.0 and cfg.stop.window == 400 and cfg.episodes == 900

@@ -6,10 +6,13 @@ import json
 import numpy as np
 import pytest
 
-from aerojax import cli, configio, run, rundir, train
+from aerojax import api, cli, configio, run, rundir, train
 
 SHORT = ["--episodes", "4", "--chunk", "2", "--eval-every", "2", "--window", "2", "--patience", "2",
          "--duration", "6", "--no-progress"]
+SHORT_FIELDS = {"episodes": 4, "chunk": 2, "eval_every": 2, "stop__window": 2, "stop__patience": 2,
+                "spec__duration": 6.0}
+"""SHORT as api.config's fields (without --no-progress: api.train's progress=False)."""
 
 
 def _error(capsys, argv) -> str:
@@ -24,7 +27,7 @@ def _error(capsys, argv) -> str:
 @pytest.mark.slow
 def test_a_run_started_from_another_runs_config_with_one_override_is_that_run_by_flags(tmp_path, capsys):
     a, b, c = tmp_path / "a", tmp_path / "b", tmp_path / "c"
-    assert cli.train_main([*SHORT, "--gamma", "0.9", "--ref-spread", "0.1", "--out", str(a)]) == 0
+    api.train(api.config(**SHORT_FIELDS, gamma=0.9, ref_spread=0.1), api.runs(), a, progress=False)
     assert cli.train_main(["--config", str(a / "config.json"), "--gamma", "0.95", "--out", str(b), "--no-progress"]) == 0
     assert cli.train_main([*SHORT, "--gamma", "0.95", "--ref-spread", "0.1", "--out", str(c)]) == 0
     cfg_b, cfg_c = rundir.read_config(b)[0], rundir.read_config(c)[0]

@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import cli, deploy, env, evaluate, export, networks, plant, rollout
+from aerojax import api, cli, deploy, env, evaluate, export, networks, plant, rollout
 from aerojax import run as run_mod
 
 CFG = run_mod.TrainConfig()
@@ -120,9 +120,9 @@ def test_deploy_does_not_import_jax(tmp_path):
 @pytest.mark.slow
 def test_export_cli_from_a_training(tmp_path, capsys):
     run = tmp_path / "run"
-    assert cli.train_main(["--episodes", "2", "--chunk", "2", "--eval-every", "0", "--stop-return", "discounted",
-                           "--window", "1", "--patience", "1", "--no-progress", "--seeds", "2", "--v-max", "20",
-                           "--out", str(run)]) == 0
+    cfg = api.config(episodes=2, chunk=2, eval_every=0, stop_return="discounted", stop__window=1, stop__patience=1,
+                     v_max=20.0)
+    api.train(cfg, api.runs(seeds=2), run, progress=False)
     assert cli.export_main(["--checkpoint", str(run), "--run", "1", "--out", str(tmp_path / "pol.npz")]) == 0
     pol = deploy.load(tmp_path / "pol.npz")
     assert pol.meta["v_max"] == 20.0 and pol.meta["source"]["index"] == 1 and pol.meta["lam"] == 3.0

@@ -9,10 +9,11 @@ import pathlib
 import numpy as np
 import pytest
 
-from aerojax import baselines, cli, deploy, env, evaluate, run, train
+from aerojax import api, baselines, cli, deploy, env, evaluate, run, train
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-SHORT = ["--episodes", "4", "--chunk", "2", "--eval-every", "0", "--stop-return", "discounted", "--no-progress"]
+SHORT = {"episodes": 4, "chunk": 2, "eval_every": 0, "stop_return": "discounted"}
+"""A short training's api.config fields."""
 
 
 def _steady_rmse(time, error, after=10.0):
@@ -23,14 +24,14 @@ def _steady_rmse(time, error, after=10.0):
 @pytest.mark.slow
 def test_a_lambda_run_is_evaluated_as_its_exported_controller_is_deployed(tmp_path, capsys):
     out, ev, policy = tmp_path / "R", tmp_path / "E", tmp_path / "p.npz"
-    assert cli.train_main(["--lam", "1.5", "--duration", "20", "--out", str(out), *SHORT]) == 0
+    api.train(api.config(lam=1.5, spec__duration=20.0, **SHORT), api.runs(), out, progress=False)
     x0 = ["--alpha0", "0.7853981634", "--omega0", "0"]
     assert cli.evaluate_main(["--checkpoint", str(out), "--runs", "1", *x0, "--out", str(ev)]) == 0
     err = capsys.readouterr().err
     assert "lam 1.5 (checkpoint)" in err and "duration 20.0 (checkpoint)" in err
     doc = json.loads((ev / "metrics.json").read_text())
     assert doc["config"]["environment"]["lam"] == {"value": 1.5, "from": "checkpoint"}
-    assert cli.export_main(["--checkpoint", str(out), "--out", str(policy)]) == 0
+    api.export_policy(out, policy)
     p = deploy.load(policy)
     true = {k: v for k, v in p.meta["trained_on"].items() if k != "preset"}
     for name, compensate in (("fl_rl", True), ("fl", False)):
@@ -49,7 +50,7 @@ def test_a_lambda_run_is_evaluated_as_its_exported_controller_is_deployed(tmp_pa
 @pytest.mark.slow
 def test_an_aero2_run_is_evaluated_on_aero2_and_the_eso_follows_the_control_period(tmp_path, capsys):
     out, ev = tmp_path / "A", tmp_path / "E"
-    assert cli.train_main(["--plant", "aero2", "--duration", "12", "--out", str(out), *SHORT]) == 0
+    api.train(api.config(plant="aero2", spec__duration=12.0, **SHORT), api.runs(), out, progress=False)
     assert cli.evaluate_main(["--checkpoint", str(out), "--runs", "2", "--out", str(ev),
                               "--controller", "fl", "fl_rl", "fl_eso", "--control-dt", "0.05"]) == 0
     err = capsys.readouterr().err
@@ -94,6 +95,10 @@ def test_the_readme_python_example_runs(tmp_path, monkeypatch):
     assert deploy.load(tmp_path / "runs" / "nb" / "policy.npz").meta["source"]["gamma"] in (0.99, 0.999)
     ev = scope["api"].evaluations("runs/nb")  # the periodic evaluations as columns: after 0, 50, 100 episodes
     assert sorted(set(ev["episode"])) == [0, 50, 100] and len(ev["run"]) == 4 * 3
+    d, done = scope["d"], scope["done"]  # the run directory read back as data, and what train returned
+    assert d.finished and d.cfg == scope["cfg"] and d.runs == [r.to_dict() for r in scope["runs"]]
+    assert [s["stop_episode"] for s in d.summaries] == [s["stop_episode"] for s in done.summaries]
+    assert len(d.settings) == len(done.rows) == 4 and str(done.out) == "runs/nb"
 
 
 def test_the_run_description_round_trips_and_hyper_names_every_traced_scalar():

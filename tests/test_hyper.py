@@ -10,7 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import cli, evaluate, fields, networks, run, rundir, stopping, sweep, train
+from aerojax import api, cli, evaluate, fields, networks, run, rundir, stopping, sweep, train
 from aerojax import grid as grid_mod
 from aerojax.rundir import tables
 
@@ -129,7 +129,7 @@ def test_the_cli_grid_writes_its_hyperparameters_and_ranks_the_settings(tmp_path
     assert table[0]["final_mean_return"] >= table[1]["final_mean_return"]
     # a run's own network scalars and lambda reach its exported controller
     policy = tmp_path / "p.npz"
-    assert cli.export_main(["--checkpoint", str(out), "--run", "0", "--out", str(policy)]) == 0
+    api.export_policy(out, policy, index=0)
     meta = json.loads(str(np.load(policy)["meta"]))
     assert (meta["network"]["mean_bound"], meta["network"]["mean_slope"], meta["lam"]) == (5.0, 2.0, 2.5)
     assert (meta["source"]["gamma"], meta["source"]["mean_bound"]) == (0.99, 5.0)  # the file says what it was trained with
@@ -153,6 +153,8 @@ def test_a_grid_resumes_bit_for_bit(tmp_path):
 
 SHAPE_FLAGS = ["--algos", "baseline", "--lrs", "1e-3", "--seeds", "1", "--episodes", "40", "--chunk", "20",
                "--eval-every", "20", "--window", "20", "--patience", "20", "--no-progress", "--devices", "1"]
+SHAPE_CFG = {"episodes": 40, "chunk": 20, "eval_every": 20, "stop__window": 20, "stop__patience": 20}
+"""SHAPE_FLAGS' training fields (api.config); its runs: api.runs(["baseline"], [1e-3], 1), on one device."""
 
 
 @pytest.mark.slow
@@ -178,7 +180,11 @@ def test_a_grid_over_widths_compiles_one_program_per_shape_and_ranks_them_togeth
 @pytest.mark.slow
 def test_a_grid_over_shapes_resumes_where_it_was_interrupted(tmp_path, monkeypatch):
     flags = [*SHAPE_FLAGS, "--grid", "hidden=8,16", "--checkpoint-every", "20"]
-    assert cli.sweep_main([*flags, "--out", str(tmp_path / "a")]) == 0
+    settings, fixed, combos = grid_mod.expand(grid_mod.parse_grid(["hidden=8,16"]))
+    assert fixed == {} and len(combos) == 2
+    host = sweep.HostConfig(devices=1, checkpoint_every=20, progress=False)
+    api.train(api.config(**SHAPE_CFG), api.runs(["baseline"], [1e-3], 1, settings=settings), tmp_path / "a",
+              static=combos, host=host, label="sweep")
     real, calls = sweep.run, []
 
     def interrupted(*a, **kw):  # the second shape is interrupted after its first chunk
@@ -192,7 +198,7 @@ def test_a_grid_over_shapes_resumes_where_it_was_interrupted(tmp_path, monkeypat
     assert cli.sweep_main([*flags, "--out", str(tmp_path / "b")]) == 130
     assert not (tmp_path / "b" / "summary.csv").exists()
     monkeypatch.setattr(sweep, "run", real)
-    assert cli.sweep_main(["--resume", str(tmp_path / "b"), "--no-progress"]) == 0
+    api.train(None, None, tmp_path / "b", resume=True, progress=False, label="sweep")
     for sub in ("hidden-8", "hidden-16"):
         a, b = np.load(tmp_path / "a" / sub / "history.npz"), np.load(tmp_path / "b" / sub / "history.npz")
         for k in a.files:

@@ -11,7 +11,7 @@ import signal
 
 import pytest
 
-from aerojax import cli, distributed, evaluate, launch, processes, programs, rundir, run, sweep
+from aerojax import api, cli, distributed, evaluate, launch, processes, programs, rundir, run, sweep
 from aerojax.rundir import fresh
 
 ONE = sweep.HostConfig(devices=1)
@@ -100,7 +100,7 @@ def test_unique_directories_and_the_latest_pointer(tmp_path):
 @pytest.mark.slow
 def test_a_second_training_is_refused_and_overwrite_leaves_no_stale_file(tmp_path, capsys):
     out = tmp_path / "r"
-    assert cli.train_main([*SMALL, "--out", str(out)]) == 0
+    api.train(api.config(episodes=4, chunk=2, eval_every=2), api.runs(), out, progress=False)  # SMALL
     (out / "mine.txt").write_text("keep")
     before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     capsys.readouterr()

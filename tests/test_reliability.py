@@ -12,7 +12,7 @@ import jax
 import numpy as np
 import pytest
 
-from aerojax import cli, env, grid, run, stopping, sweep, train
+from aerojax import api, cli, env, grid, run, stopping, sweep, train
 from aerojax.sweep import interrupt
 
 QUIET = sweep.HostConfig(progress=False)
@@ -21,6 +21,8 @@ PY = [sys.executable, "-m"]
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
 SMALL = ["--episodes", "20", "--window", "10", "--patience", "10", "--chunk", "10", "--stop-return", "discounted",
          "--no-progress"]
+SMALL_CFG = {"episodes": 20, "stop__window": 10, "stop__patience": 10, "chunk": 10, "stop_return": "discounted"}
+"""SMALL's training fields (api.config)."""
 
 
 def _cli(module, args, capsys):
@@ -34,7 +36,7 @@ def _cli(module, args, capsys):
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     out = tmp_path_factory.mktemp("trained")
-    assert cli.train_main(["--lr", "1e-4", "--seeds", "2", "--out", str(out), *SMALL]) == 0
+    api.train(api.config(**SMALL_CFG), api.runs(["baseline"], [1e-4], 2), out, progress=False)
     return out
 
 
@@ -106,7 +108,7 @@ def test_resuming_a_finished_run_trains_nothing_and_changes_no_result(capsys, tm
     d = tmp_path / "again"
     shutil.copytree(trained, d)
     before = (np.load(d / "returns.npy"), json.loads((d / "runs.json").read_text()), (d / "metrics.csv").read_text())
-    assert cli.train_main(["--resume", str(d), "--no-progress"]) == 0
+    api.train(None, None, d, resume=True, progress=False)
     np.testing.assert_array_equal(np.load(d / "returns.npy"), before[0])
     assert json.loads((d / "runs.json").read_text()) == before[1] and (d / "metrics.csv").read_text() == before[2]
 

@@ -227,12 +227,11 @@ def loop(cfg: run_mod.TrainConfig, n_runs: int, state, prog: Progressed, step: C
         with clock.execute("chunk", k) as detail:
             detail["active"] = active_runs(state, n_runs)
             state, outs = step(state)
-            outs = np.asarray(outs)
+            e0 = k * cfg.chunk
+            e1 = min(e0 + cfg.chunk, cfg.episodes)
+            outs = np.asarray(outs)[:n_runs, : e1 - e0]
             detail["calls"] = tuple(getattr(scheduler, "last_calls", ()))
-        e0 = k * cfg.chunk
-        e1 = min(e0 + cfg.chunk, cfg.episodes)
-        outs = outs[:n_runs, : e1 - e0]
-        detail["episodes"] = int(np.isfinite(outs[:, :, 0]).sum())
+            detail["episodes"] = int(np.isfinite(outs[:, :, 0]).sum())
         prog.history[:, e0:e1] = outs
         state = _evaluation(cfg, evaluator, state, prog, e1, np.isfinite(outs[:, 0, 0]), n_runs, calls, clock, k)
         prog.next_chunk += 1
