@@ -30,7 +30,7 @@ from typing import Callable
 import jax
 import numpy as np
 
-from aerojax import atomic, grid, run, schedule, stopping, train
+from aerojax import atomic, grid, run, schedule, stopping
 
 CANDIDATES = (8, 12, 16, 24, 32)
 """Per-device batch sizes tried (the bucket ladder's, schedule.LADDER); smaller calls were never
@@ -64,7 +64,7 @@ def machine_key(cfg: run.TrainConfig, devices: int) -> str:
 def needed(runs: list, devices: int) -> bool:
     """Whether the group can matter: some algorithm has more than min(CANDIDATES) runs per device
     (runs: run.Run or their dicts)."""
-    per_algo = [sum(r.algo == a for r in train.run.as_runs(runs)) for a in run.ALGOS]
+    per_algo = [sum(r.algo == a for r in run.as_runs(runs)) for a in run.ALGOS]
     return max(per_algo) > devices * min(CANDIDATES)
 
 

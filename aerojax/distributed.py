@@ -53,7 +53,7 @@ import jax
 import numpy as np
 from jax._src import distributed as jax_distributed  # the runtime's key-value store (no public API)
 
-from aerojax import rundir, train
+from aerojax import run, rundir, train
 from aerojax.fields import NONNEG_INT, POSITIVE, POSITIVE_INT, param, validated
 from aerojax.rundir import tables
 
@@ -61,7 +61,6 @@ ENV = {"coordinator": ("AEROJAX_COORDINATOR",), "num_processes": ("AEROJAX_NUM_P
        "process_id": ("AEROJAX_PROCESS_ID", "SLURM_PROCID")}
 """Environment variables read when a flag is absent, first found wins (Slurm's task count and rank
 for the process count and id; the coordinator address is always the user's, see README)."""
-DONE = rundir.DONE
 
 
 class DistributedError(Exception):
@@ -150,7 +149,7 @@ def balanced(runs: list[dict], processes: int) -> list[list[int]]:
     so every process trains the same mix of the expensive REINFORCE-with-baseline
     runs and the cheap REINFORCE ones. DistributedError when a process would get no run."""
     parts, turn = [[] for _ in range(processes)], 0
-    runs = train.run.as_runs(runs)
+    runs = run.as_runs(runs)
     for algo in dict.fromkeys(r.algo for r in runs):
         members = [i for i, r in enumerate(runs) if r.algo == algo]
         for j, share in enumerate(np.array_split(np.array(members, int), processes)):
@@ -242,7 +241,6 @@ def finish() -> None:
     jax.distributed.shutdown()
 
 
-part_dir, mark_done, pending = rundir.part_dir, rundir.mark_done, rundir.pending  # the run directory's files
 
 
 def merge(out: pathlib.Path) -> list[dict]:
@@ -255,7 +253,7 @@ def merge(out: pathlib.Path) -> list[dict]:
     layout = rundir.read_layout(out)
     parts = []
     for p in range(layout["num_processes"]):
-        d = part_dir(out, p)
+        d = rundir.part_dir(out, p)
         pcfg, pruns, pdev, _ = rundir.read_config(d)
         parts.append(rundir.load_state(d, pcfg, pruns, pdev))
     index = layout["parts"]
@@ -272,7 +270,7 @@ def merge(out: pathlib.Path) -> list[dict]:
 def _merged_fl(out: pathlib.Path, layout: dict, order: np.ndarray) -> np.ndarray | None:
     """FL alone's evaluations (runs, len(EVAL_OUTPUTS)) from the parts' history.npz, in grid order
     (None when a part has none: a training without periodic evaluations)."""
-    hs = [rundir.read_history(part_dir(out, p)) for p in range(layout["num_processes"])]
+    hs = [rundir.read_history(rundir.part_dir(out, p)) for p in range(layout["num_processes"])]
     if not all(k in h for h in hs for k in rundir.fl_keys()):
         return None
     return np.concatenate([np.stack([h[k] for k in rundir.fl_keys()], axis=1) for h in hs])[order]

@@ -20,7 +20,6 @@ import dataclasses
 import numpy as np
 
 from aerojax import fields, run
-from aerojax.rundir import tables
 
 GRID_NAMES = (*run.HYPER, *run.STATIC)
 """Every name a --grid may vary: the traced ones first, then the static ones."""
@@ -154,9 +153,14 @@ def with_static(cfg: run.TrainConfig, values: dict) -> run.TrainConfig:
     return cfg
 
 
+def file_text(v):
+    """A grid value as written in files: a width list as 64x64x64, anything else as it is."""
+    return "x".join(map(str, v)) if isinstance(v, (tuple, list)) else v
+
+
 def value_text(v) -> str:
     """A grid value in a directory name or a table: a float as %g, a width list as 64x64x64."""
-    return f"{v:g}" if isinstance(v, float) else str(tables.value_text(v))
+    return f"{v:g}" if isinstance(v, float) else str(file_text(v))
 
 
 def program_dir(values: dict) -> str:

@@ -76,15 +76,15 @@ def train_part(p: Plan, pc: distributed.ProcessConfig, *, host: sweep.HostConfig
            "resume": p.resume, "parts": p.parts}
     distributed.meet(pc, json.loads(json.dumps(doc)))
     mine = [runs[i] for i in p.parts[me]]
-    part = distributed.part_dir(out, me)
+    part = rundir.part_dir(out, me)
     layout = {"num_processes": n_proc, "local_devices": p.local, "parts": p.parts}
     host = dataclasses.replace(host, devices=p.local, checkpoint_every=p.every, group=host.group or sweep.DEFAULT_GROUP)
     if not p.resume:
         part.mkdir(parents=True, exist_ok=True)
-        (part / distributed.DONE).unlink(missing_ok=True)
+        (part / rundir.DONE).unlink(missing_ok=True)
         if me == 0:
             rundir.write_config(out, cfg, runs, n_proc * p.local, p.every, processes=layout)
-    done = (part / distributed.DONE).is_file()
+    done = (part / rundir.DONE).is_file()
     log(f"[{label}] process {me} of {n_proc}: runs {p.parts[me][0]}..{p.parts[me][-1]} of {len(runs)} on {p.local} "
         f"CPU device(s) ({n_proc * p.local} in all), up to {cfg.episodes} episodes -> {part}"
         + (" (finished before)" if done else ""))
@@ -97,7 +97,7 @@ def train_part(p: Plan, pc: distributed.ProcessConfig, *, host: sweep.HostConfig
     except checkpoint.CheckpointError as err:
         given = p.given if p.resume else None
         raise ValueError(f"resume: got {given!r}; expected a valid checkpoint ({err})") from None
-    distributed.mark_done(part)
+    rundir.mark_done(part)
     return summaries
 
 
@@ -110,7 +110,7 @@ def gather(p: Plan, pc: distributed.ProcessConfig, *, label: str = "sweep",
     distributed.finish()
     if pc.process_id != 0:
         return None
-    left = distributed.pending(p.out, pc.num_processes)
+    left = rundir.pending(p.out, pc.num_processes)
     if left:  # cannot happen after the barrier unless a part's files were removed
         raise ValueError(f"resume: got {str(p.out)!r}; expected every part finished "
                          f"(process(es) {', '.join(map(str, left))} not)")
@@ -131,7 +131,7 @@ def merge(out) -> list[dict]:
     layout = rundir.read_layout(d)
     if layout is None:
         raise ValueError(f"merge: got {given!r}; expected the output directory of a multi-process sweep")
-    left = distributed.pending(d, layout["num_processes"])
+    left = rundir.pending(d, layout["num_processes"])
     if left:
         raise ValueError(f"merge: got {given!r}; expected a finished sweep (process(es) {', '.join(map(str, left))} "
                          "have not finished: --resume them)")

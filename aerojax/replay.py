@@ -1,4 +1,4 @@
-"""A fixed-capacity replay buffer of transitions, on the device, for the off-policy learner (sac.py).
+"""A fixed-capacity replay buffer of transitions, on the device, for the off-policy learner (learners/sac.py).
 
 One run's buffer holds `capacity` transitions (s_k, d_hat_k, r_k, s_{k+1}, tau_k, tau_{k+1}) as
 float32 arrays with a leading capacity axis (tau = t / duration, for a critic that sees the

@@ -101,6 +101,8 @@ class Reused:
         return jax.jit(exp.call, donate_argnums=tuple(range(len(leaves))))
 
 
-def reuse_enabled() -> bool:
-    """$AEROJAX_REUSE=0 switches the reuse off (for comparisons)."""
-    return os.environ.get("AEROJAX_REUSE", "1") != "0"
+def reuse_enabled(setting: bool = True) -> bool:
+    """Whether programs are reused: the host's `setting` (HostConfig.reuse), unless $AEROJAX_REUSE
+    says otherwise (0: off, 1: on; for comparisons)."""
+    value = os.environ.get("AEROJAX_REUSE")
+    return setting if value is None else value != "0"

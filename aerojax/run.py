@@ -25,9 +25,30 @@ from flax import struct
 
 from aerojax import controller as ctl
 from aerojax import env, fields, metrics, networks, plant, sensors, stopping
-from aerojax import sac as sac_mod
 from aerojax import reference as ref_mod
-from aerojax.fields import FRACTION, NONNEG_INT, POSITIVE, POSITIVE_INT, UNIT, one_of, param
+from aerojax.fields import FINITE, FRACTION, NONNEG_INT, POSITIVE, POSITIVE_INT, UNIT, one_of, param
+
+
+@fields.validated
+@dataclasses.dataclass(frozen=True)
+class SacConfig:
+    """SAC's settings (static; sac_gamma, sac_tau and sac_target_entropy may be traced per run); the
+    learner is aerojax/learners/sac.py (the run description imports no learner)."""
+
+    sac_gamma: float = param(0.99, "SAC's discount factor, Stable-Baselines3's default; the logged return "
+                                   "keeps --gamma (default 0.99)", UNIT)
+    sac_tau: float = param(0.005, "Polyak coefficient of SAC's target critics per update (default 0.005)", UNIT)
+    sac_batch: int = param(256, "transitions per SAC update (default 256)", POSITIVE_INT)
+    sac_buffer: int = param(60_000, "SAC replay buffer per run, transitions, 48 bytes each; a ring when full "
+                                    "(default 60000 = 100 episodes of 600 steps)", POSITIVE_INT)
+    sac_warmup: int = param(100, "environment steps stored before SAC's first update (default 100)", NONNEG_INT)
+    sac_updates: int = param(1, "SAC gradient updates per round of updates (default 1)", POSITIVE_INT)
+    sac_every: int = param(1, "control steps between SAC's rounds of updates, a divisor of the episode's steps "
+                              "(Stable-Baselines3's train_freq; default 1: every step)", POSITIVE_INT)
+    sac_target_entropy: float = param(-1.0, "the policy entropy SAC's temperature is tuned to, nats (default -1 "
+                                            "= -dim(action))", FINITE)
+    sac_alpha_init: float = param(1.0, "SAC's initial entropy temperature alpha (default 1)", POSITIVE)
+    sac_q_scale: float = param(10.0, "output scale of SAC's critics, units of return (default 10)", POSITIVE)
 
 
 @fields.validated
@@ -78,7 +99,7 @@ class TrainConfig:
                                                       "s (default 10)", POSITIVE)
     net: networks.NetConfig = networks.NetConfig()
     spec: env.EpisodeSpec = env.EpisodeSpec()
-    sac: sac_mod.SacConfig = sac_mod.SacConfig()
+    sac: SacConfig = SacConfig()
 
 
 HYPER_PATHS = {"gamma": "gamma", "gae_beta": "gae_beta", "max_grad_norm": "max_grad_norm", "lam": "lam",
@@ -94,7 +115,7 @@ reference's spread, the divergence bound (rad), the start of the logged steady w
 spread of the training episodes' plants (robust training), and the
 networks' scalars: the mean bound (rad/s^2), the mean's slope, the initial log sigma, the critic's
 value scale and the gain of the actor's last initial layer; SAC's discount, target-averaging
-coefficient and entropy target (aerojax/sac.py). None changes an array shape; what
+coefficient and entropy target (aerojax/learners/sac.py). None changes an array shape; what
 does stays static (STATIC)."""
 HYPER = tuple(HYPER_PATHS)
 STATIC = {"hidden": "net.hidden", "duration": "spec.duration", "control_dt": "spec.control_dt",
@@ -109,13 +130,13 @@ steps, the stopping rule's buffers) or the program's structure (the plant preset
 limit, where the reward is collected, delta's unit). One program per combination (aerojax.grid)."""
 
 ALGOS = {"baseline": 1.0, "reinforce": 0.0, "sac": 0.0}
-"""w_baseline of each algorithm: REINFORCE-with-baseline and vanilla REINFORCE; SAC (aerojax/sac.py,
+"""w_baseline of each algorithm: REINFORCE-with-baseline and vanilla REINFORCE; SAC (aerojax/learners/sac.py,
 an off-policy learner with a state of its own) does not use it. SAC runs train in a training of
 their own (`learner`)."""
 
 LEARNERS = {"baseline": "pg", "reinforce": "pg", "sac": "sac"}
-"""The learner family of each algorithm: the policy-gradient runs share one state layout
-(train.TrainState) and may train together; SAC's state (sac.SacState) is another."""
+"""The learner of each algorithm (aerojax.learners.get): the policy-gradient runs share one state
+layout (learners.pg.State) and may train together; SAC's state (learners.sac.SacState) is another."""
 
 
 def learner(runs) -> str:

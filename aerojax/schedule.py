@@ -31,11 +31,12 @@ def make_mesh(devices: int) -> Mesh:
 
 
 @functools.lru_cache(maxsize=16)
-def chunk_program(cfg: run.TrainConfig, devices: int, critic: bool = True):
-    """The jitted chunk over a batch of runs: state -> (state, outputs (runs, chunk, len(OUTPUTS)));
-    critic = False: the program of REINFORCE runs, without the critic (train.update)."""
+def chunk_program(cfg: run.TrainConfig, devices: int, critic: bool = True, learner: str = "pg"):
+    """The jitted chunk over a batch of runs of `learner` (learners.get): state -> (state, outputs
+    (runs, chunk, len(OUTPUTS))); critic = False: the program of vanilla REINFORCE runs, without
+    the critic (learners.pg.update)."""
     mesh = make_mesh(devices)
-    body = jax.vmap(functools.partial(train.run_chunk, cfg, critic=critic))
+    body = jax.vmap(functools.partial(train.run_chunk, cfg, critic=critic, learner=learner))
     sharded = jax.shard_map(body, mesh=mesh, in_specs=P("runs"), out_specs=P("runs"), check_vma=False)
     return jax.jit(sharded, donate_argnums=0), mesh
 
@@ -62,7 +63,7 @@ def _init_program(cfg: run.TrainConfig, learner: str = "pg"):
     return jax.jit(functools.partial(train.init_state, cfg, learner=learner))
 
 
-def shard(state: train.TrainState, cfg: run.TrainConfig, devices: int, processes: int = 1) -> train.TrainState:
+def shard(state: object, cfg: run.TrainConfig, devices: int, processes: int = 1) -> object:
     """Place a (host) batched state on the mesh of the chunk program, run axis sharded; with
     several processes `state` is this process's part (its devices' blocks)."""
     _, mesh = chunk_program(cfg, devices * processes)
@@ -88,7 +89,7 @@ def local(x) -> np.ndarray:
 
 
 def init_host_state(cfg: run.TrainConfig, runs: list[dict], devices: int,
-                    pad_to: int | None = None) -> train.TrainState:
+                    pad_to: int | None = None) -> object:
     """Initial batched state as numpy arrays, padded to a multiple of the devices or to `pad_to`
     (pads frozen)."""
     n = pad_to or train.padded_size(len(runs), devices)
@@ -97,7 +98,7 @@ def init_host_state(cfg: run.TrainConfig, runs: list[dict], devices: int,
     # when a program holds eight or more batched QR decompositions (the orthogonal initialisers).
     # Each run's state is copied into the preallocated batch at once (the device copies of all runs
     # are never alive together: a 1,000-run sweep would hold its state twice).
-    init_one = _init_program(cfg, train.run.learner(runs))
+    init_one = _init_program(cfg, run.learner(runs))
     state = None
     for i in range(n):
         one = init_one(seeds[i], jax.tree.map(lambda x: x[i], hyper))
@@ -133,9 +134,11 @@ class Packed:
     still-running runs are gathered into bucketed batches (`calls`), trained by that algorithm's
     program, and scattered back. Stopped runs are never computed."""
 
-    def __init__(self, cfg: run.TrainConfig, runs: list[dict], devices: int, group: int, processes: int = 1):
-        runs = train.run.as_runs(runs)
+    def __init__(self, cfg: run.TrainConfig, runs: list[dict], devices: int, group: int, processes: int = 1,
+                 reuse_programs: bool = True):
+        runs = run.as_runs(runs)
         self.cfg, self.runs, self.devices, self.group, self.processes = cfg, runs, devices, group, processes
+        self.reuse_programs = reuse_programs
         self.by_algo = {a: [i for i, r in enumerate(runs) if r.algo == a] for a in run.ALGOS}
         self.mesh = make_mesh(devices * processes)
         self._reused: dict[str, reuse.Reused] = {}
@@ -143,12 +146,15 @@ class Packed:
         """(runs, batch size) of every program call of the last chunk."""
 
     def _program(self, algo: str):
-        """The algorithm's chunk program, exported and reused across processes (aerojax.reuse) in a
-        single-process training with the persistent compilation cache on."""
+        """The algorithm's chunk program (its learner's, run.LEARNERS), exported and reused across
+        processes (aerojax.reuse, keyed by the learner) in a single-process training with the
+        persistent compilation cache on and reuse switched on (HostConfig.reuse; $AEROJAX_REUSE
+        overrides)."""
         if algo not in self._reused:
-            jitted = chunk_program(self.cfg, self.devices * self.processes, critic=algo == "baseline")[0]
-            on = self.processes == 1 and reuse.reuse_enabled()
-            key = ("chunk", self.cfg, algo == "baseline", self.devices) + (("sac",) if algo == "sac" else ())
+            critic, learner = algo == "baseline", run.LEARNERS[algo]
+            jitted = chunk_program(self.cfg, self.devices * self.processes, critic, learner)[0]
+            on = self.processes == 1 and reuse.reuse_enabled(self.reuse_programs)
+            key = ("chunk", self.cfg, critic, self.devices, learner)
             self._reused[algo] = reuse.Reused(jitted, key,
                                               reuse.default_dir() if on else None)
         return self._reused[algo]
@@ -163,7 +169,7 @@ class Packed:
         for dst, src in zip(jax.tree.leaves(state), jax.tree.leaves(new)):
             dst[part] = local(src)[: len(part)]
 
-    def chunk(self, state: train.TrainState) -> tuple[train.TrainState, np.ndarray]:
+    def chunk(self, state: object) -> tuple[object, np.ndarray]:
         """One chunk of every running run: (state, outputs (padded runs, chunk, len(OUTPUTS)))."""
         running = np.asarray(state.reason) == train.RUNNING
         outs = np.full((state.reason.shape[0], self.cfg.chunk, len(train.OUTPUTS)), np.nan, np.float32)
@@ -193,7 +199,7 @@ class Packed:
         if pending is not None:
             read(*pending)
 
-    def evaluate(self, state: train.TrainState, active: np.ndarray, decide: bool) -> tuple[train.TrainState, np.ndarray]:
+    def evaluate(self, state: object, active: np.ndarray, decide: bool) -> tuple[object, np.ndarray]:
         """The periodic evaluation of the `active` runs: (state, evaluations (padded runs, len(EVAL_OUTPUTS)),
         NaN for the others). Every call has the batch size of the first evaluation (all runs, at most
         `group` per device), so a training compiles one evaluation program, not one per bucket: an

@@ -8,7 +8,7 @@ batched over the episode's steps, and a hand-written clip-by-global-norm + Adam.
 Why it exists: benchmarks/throughput.py reports the JAX trainer's episodes/s side by side with
 this loop's, so the speed-up is measured against an honest reference rather than a strawman. The
 maths is that of aerojax (plant.py, reference.py, controller.py, rollout.py, networks.py,
-returns.py, losses.py and train.collect / loss_fn / train_episode / optimiser):
+returns.py, losses.py and pg.collect / loss_fn / train_episode / optimiser):
 - true plant alpha'' = -M_b g D_m sin(alpha) / I_p + (2 K_v D_t / I_p) V, RK4, dt = 0.01 s;
 - controller Eq. (4) with the nominal model and lam = 3; d_hat = mu(s) + sigma xi, xi ~ N(0, 1);
 - reward r_k = -|eta(t_{k+1})| ln(1 + t_{k+1}); reference A sin(w t), A and w redrawn within

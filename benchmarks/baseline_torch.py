@@ -14,7 +14,7 @@ Why it exists: the NumPy baseline could be thought slow because NumPy lacks auto
 runtime; this is the other obvious reference, the framework most readers would reach for.
 tests/test_baseline_torch.py checks (float64) that the same weights and data give the same episode
 as rollout.episode and baseline_numpy.episode, the same losses and gradients as jax.grad of
-train.loss_fn, and the same clip + Adam steps as train.optimiser. (One difference from optax:
+pg.loss_fn, and the same clip + Adam steps as pg.optimiser. (One difference from optax:
 clip_grad_norm_ scales by 0.5 / (norm + 1e-6) rather than 0.5 / norm, a relative 1e-6.)
 Left out, as in baseline_numpy.py: early stopping and the divergence/freeze bookkeeping.
 

@@ -4,10 +4,10 @@
 to one core (8 is what each device holds in each of a 30-run sweep's two calls), the median of
 9 calls of:
   plant only        600 control steps of FL (no network): RK4 + controller + reward
-  rollout           train.collect: plant + the actor's 600 sequential forward passes (recorded)
+  rollout           pg.collect: plant + the actor's 600 sequential forward passes (recorded)
   critic forward    the critic over the 600 recorded states
-  update gradient   jax.grad of the loss: REINFORCE-with-baseline (train.loss_fn, actor from the
-                    recorded activations + critic) and REINFORCE (train.actor_only_loss)
+  update gradient   jax.grad of the loss: REINFORCE-with-baseline (pg.loss_fn, actor from the
+                    recorded activations + critic) and REINFORCE (pg.actor_only_loss)
   train episode     train.train_episode: rollout + gradient + Adam + stopping + masking, for both
                     programs (critic=True / critic=False)
 Prints a table and one JSON line (ms per run-episode).
@@ -33,12 +33,14 @@ def main(argv=None) -> int:
 
     from aerojax import env, networks, rollout, run, train
 
+    from aerojax.learners import pg
+
     cfg = run.TrainConfig()
     one = train.init_state(cfg, jnp.uint32(0), run.Hyper(kappa=jnp.float32(1e-4), w_baseline=jnp.float32(1.0)))
     st = jax.tree.map(lambda x: jnp.stack([x] * r), one)
     params = train.env_params(cfg)
     x0 = jnp.tile(jnp.array([[0.8, 0.0]]), (r, 1))
-    traj = jax.jit(jax.vmap(lambda s: train.collect(cfg, s.params["actor"], s.key, s.episode)))(st)
+    traj = jax.jit(jax.vmap(lambda s: pg.collect(cfg, s.params["actor"], s.key, s.episode)))(st)
 
     def plant_only(x0):
         return rollout.episode(params, env.init_state(params, x0), lambda obs, xi: 0.0 * xi,
@@ -46,13 +48,13 @@ def main(argv=None) -> int:
 
     rows = {
         "plant only": median_ms(jax.vmap(plant_only), x0),
-        "rollout": median_ms(jax.vmap(lambda s: train.collect(cfg, s.params["actor"], s.key, s.episode).reward), st),
+        "rollout": median_ms(jax.vmap(lambda s: pg.collect(cfg, s.params["actor"], s.key, s.episode).reward), st),
         "critic forward": median_ms(jax.vmap(lambda s, t: networks.critic_apply(cfg.net, s.params["critic"], t.obs)),
                                      st, traj),
         "update gradient, baseline": median_ms(jax.vmap(lambda s, t: jax.grad(
-            lambda q: train.loss_fn(cfg, q, 1.0, t), has_aux=True)(s.params)[0]), st, traj),
+            lambda q: pg.loss_fn(cfg, q, 1.0, t), has_aux=True)(s.params)[0]), st, traj),
         "update gradient, REINFORCE": median_ms(jax.vmap(lambda s, t: jax.grad(
-            lambda q: train.actor_only_loss(cfg, q, t), has_aux=True)(s.params["actor"])[0]), st, traj),
+            lambda q: pg.actor_only_loss(cfg, q, t), has_aux=True)(s.params["actor"])[0]), st, traj),
         "train episode, baseline": median_ms(jax.vmap(lambda s: train.train_episode(cfg, s, True)[1]), st),
         "train episode, REINFORCE": median_ms(jax.vmap(lambda s: train.train_episode(cfg, s, False)[1]), st),
     }

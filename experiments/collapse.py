@@ -36,6 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from aerojax import api, curves, networks, returns, rollout, run, rundir, train
+from aerojax.learners import pg
 from experiments.stats.collapse import collapsed, onset
 
 PHASE = 1000
@@ -43,9 +44,9 @@ PHASE = 1000
 
 def final_episode_stats(cfg: run.TrainConfig, params: dict, key: jax.Array, episode: int) -> dict:
     """Advantage spread, saturation and raw output of one training episode of the final policy."""
-    traj = train.collect(cfg, params["actor"], key, jnp.asarray(episode))
+    traj = pg.collect(cfg, params["actor"], key, jnp.asarray(episode))
     mu, _ = networks.actor_apply(cfg.net, params["actor"], traj.obs)
-    tau = rollout.control_times(cfg.spec) / cfg.spec.duration  # as train.loss_fn
+    tau = rollout.control_times(cfg.spec) / cfg.spec.duration  # as pg.loss_fn
     values = networks.critic_apply(cfg.net, params["critic"], traj.obs, tau)
     adv = returns.gae(traj.reward, values, cfg.gamma, cfg.gae_beta)
     g = returns.discounted_returns(traj.reward, cfg.gamma)

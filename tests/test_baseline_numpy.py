@@ -1,7 +1,7 @@
 """The NumPy baseline of the benchmark computes what the JAX trainer computes (float64).
 
-With the same weights and data: the hand-written backprop equals jax.grad of train.loss_fn for
-actor and critic, the hand-written clip + Adam equals train.optimiser, and the Python-loop episode
+With the same weights and data: the hand-written backprop equals jax.grad of pg.loss_fn for
+actor and critic, the hand-written clip + Adam equals pg.optimiser, and the Python-loop episode
 equals rollout.episode. That makes the benchmark's speed-up a like-for-like comparison.
 """
 
@@ -14,7 +14,8 @@ import numpy as np
 import optax
 import pytest
 
-from aerojax import env, networks, reference, rollout, run, train
+from aerojax import env, networks, reference, rollout, run
+from aerojax.learners import pg
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import baseline_numpy as bn  # noqa: E402
@@ -46,7 +47,7 @@ def test_numpy_baseline_matches_the_jax_trainer(x64):
         p += 0.1 * rng.standard_normal(p.shape)  # non-zero biases
     cfg = run.TrainConfig(episodes=10)
 
-    # gradients on a short random batch: hand-written backprop vs jax.grad of train.loss_fn
+    # gradients on a short random batch: hand-written backprop vs jax.grad of pg.loss_fn
     n = 24
     obs = rng.standard_normal((n, 4))
     obs[:, 1] *= 3.0
@@ -56,7 +57,7 @@ def test_numpy_baseline_matches_the_jax_trainer(x64):
                               eta_next=jnp.zeros(n), reward=jnp.asarray(rew), final=jnp.zeros(2))
     params = {"actor": _to_flax(actor), "critic": _to_flax(critic)}
     (loss, (g0_jax, _)), grads = jax.jit(jax.value_and_grad(
-        lambda p: train.loss_fn(cfg, p, jnp.asarray(1.0), traj), has_aux=True))(params)
+        lambda p: pg.loss_fn(cfg, p, jnp.asarray(1.0), traj), has_aux=True))(params)
     assert grads["actor"]["layer_0"]["kernel"].dtype == jnp.float64
     np.testing.assert_allclose(la + lc, loss, rtol=1e-10)
     np.testing.assert_allclose(g0, g0_jax, rtol=1e-12)
@@ -65,7 +66,7 @@ def test_numpy_baseline_matches_the_jax_trainer(x64):
 
     # three updates of clip + Adam with a decaying rate: clipped once, then below the clip norm
     kappa = 1e-2
-    opt = train.optimiser(kappa, cfg)
+    opt = pg.optimiser(kappa, cfg)
 
     @jax.jit
     def update(p, state, scale):

@@ -2,8 +2,8 @@
 
 With the same weights and data, the networks made double: the Python-loop episode equals
 rollout.episode (and baseline_numpy.episode), autograd's gradients of the torch losses equal
-jax.grad of train.loss_fn for actor and critic, and clip_grad_norm_ + torch.optim.Adam + LambdaLR
-equal train.optimiser over three steps (clipped once, then below the clip norm, decaying rate).
+jax.grad of pg.loss_fn for actor and critic, and clip_grad_norm_ + torch.optim.Adam + LambdaLR
+equal pg.optimiser over three steps (clipped once, then below the clip norm, decaying rate).
 torch is an optional benchmark extra: the test is skipped where it is not installed.
 """
 
@@ -19,8 +19,8 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import optax  # noqa: E402
 
-from aerojax import env, networks, reference, rollout, train  # noqa: E402
-from aerojax import run
+from aerojax import env, networks, reference, rollout, run  # noqa: E402
+from aerojax.learners import pg
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import baseline_numpy as bn  # noqa: E402
@@ -79,7 +79,7 @@ def test_torch_baseline_matches_the_jax_trainer(x64):
     _close([obs.numpy(), d_hat.numpy(), eta, np.array(final), bn.rewards_of(eta)],
            [tr.obs, tr.d_hat, tr.eta_next, tr.final, tr.reward], rtol=1e-6)
 
-    # losses and autograd's gradients on a random batch vs jax.grad of train.loss_fn
+    # losses and autograd's gradients on a random batch vs jax.grad of pg.loss_fn
     n = 24
     obs = rng.standard_normal((n, 4))
     obs[:, 1] *= 3.0
@@ -89,7 +89,7 @@ def test_torch_baseline_matches_the_jax_trainer(x64):
     traj = rollout.Trajectory(obs=jnp.asarray(obs), d_hat=jnp.asarray(d_hat), voltage=jnp.zeros(n),
                               eta_next=jnp.zeros(n), reward=jnp.asarray(rew), final=jnp.zeros(2))
     (loss, (g0_jax, _)), grads = jax.jit(jax.value_and_grad(
-        lambda q: train.loss_fn(cfg, q, jnp.asarray(1.0), traj), has_aux=True))(params)
+        lambda q: pg.loss_fn(cfg, q, jnp.asarray(1.0), traj), has_aux=True))(params)
     assert grads["actor"]["layer_0"]["kernel"].dtype == jnp.float64
     np.testing.assert_allclose((la + lc).item(), loss, rtol=1e-10)
     np.testing.assert_allclose(g0, g0_jax, rtol=1e-12)
@@ -98,7 +98,7 @@ def test_torch_baseline_matches_the_jax_trainer(x64):
 
     # three clip + Adam steps with a decaying rate: clipped once, then below the clip norm
     kappa = 1e-2
-    opt = train.optimiser(kappa, cfg)
+    opt = pg.optimiser(kappa, cfg)
 
     @jax.jit
     def update(q, state, scale):

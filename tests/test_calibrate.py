@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from aerojax import api, calibrate, cli, grid, run, sweep, train
+from aerojax import api, calibrate, cli, grid, networks, run, sweep
 
 CFG = run.TrainConfig()
 
@@ -24,7 +24,7 @@ def test_the_fastest_candidate_is_cached_and_read_back(tmp_path):
     assert doc[calibrate.machine_key(CFG, 2)]["seconds_per_run_episode"] == {"8": 3e-4, "12": 2e-4, "16": 2.5e-4}
     # another device count or another network shape is another entry
     assert calibrate.group_size(CFG, 1, path, lambda c, d, log: {8: 1.0, 16: 0.5}) == 16
-    wide = run.TrainConfig(net=train.networks.NetConfig(hidden=(128, 128)))
+    wide = run.TrainConfig(net=networks.NetConfig(hidden=(128, 128)))
     assert calibrate.machine_key(wide, 2) != calibrate.machine_key(CFG, 2)
     assert len(json.loads(path.read_text())) == 2
 

@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from aerojax import distributed, launch
+from aerojax import distributed, launch, rundir
 from aerojax import grid as grid_mod
 from aerojax.sweep import interrupt
 
@@ -70,7 +70,7 @@ def test_two_processes_merge_to_the_single_process_result_bit_for_bit(single, tm
     _same(out, single)
     layout = json.loads((out / "config.json").read_text())["processes"]
     assert layout == {"num_processes": 2, "local_devices": 1, "parts": [[0, 1, 2, 3], [4, 5, 6, 7]]}
-    assert all((out / f"process-{p}" / distributed.DONE).is_file() for p in range(2))
+    assert all((out / f"process-{p}" / rundir.DONE).is_file() for p in range(2))
     # `sweep --merge DIR` on its own: the merged outputs again, from the parts alone
     merged = ("state.npz", "metrics.csv", "eval.csv", "returns.npy", "history.npz", "runs.json", "params.npz",
               "returns.png", "eval.png", "summary.csv")
@@ -81,7 +81,7 @@ def test_two_processes_merge_to_the_single_process_result_bit_for_bit(single, tm
     _same(out, single)
     assert (out / "summary.csv").is_file()
     # an unfinished part, and a directory that is no multi-process sweep: one line each, nothing written
-    (out / "process-1" / distributed.DONE).unlink()
+    (out / "process-1" / rundir.DONE).unlink()
     (out / "runs.json").unlink()
     for d, what in ((out, "process(es) 1 have not finished"), (single, "multi-process sweep")):
         res = subprocess.run([*PY, "--merge", str(d)], capture_output=True, text=True, env=ENV, timeout=400)
@@ -124,7 +124,7 @@ def test_a_killed_sweep_resumes_to_the_same_result(single, tmp_path):
     procs[0].wait(timeout=60)
     with np.load(out / "process-1" / "state.npz") as z:
         assert int(z["['next_chunk']"]) == 3
-    assert not (out / "process-1" / distributed.DONE).exists()  # it really was killed before the end
+    assert not (out / "process-1" / rundir.DONE).exists()  # it really was killed before the end
     assert not (out / "runs.json").exists()
     _both(out, resume=True)
     _same(out, single)

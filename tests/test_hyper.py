@@ -64,7 +64,7 @@ def test_without_a_grid_the_values_stay_constants():
     assert hyper.traced() == ()  # only the learning rate and the algorithm's weight are traced
     np.testing.assert_allclose(hyper.kappa, [1e-4, 1e-4])
     np.testing.assert_array_equal(hyper.w_baseline, [1.0, 1.0])
-    assert train.run.resolve(CFG, hyper).gamma == CFG.gamma  # a Python constant of the program
+    assert run.resolve(CFG, hyper).gamma == CFG.gamma  # a Python constant of the program
     # only what some run sets is traced, for every run (cfg's value where a run does not set it)
     _, hyper, _ = train.run_specs(grid_mod.grid(["baseline"], [1e-4], 1, settings=[{"gamma": 0.9}, {"mean_bound": 5.0}]),
                                   2, CFG)
@@ -77,7 +77,7 @@ def test_every_hyper_name_is_a_scalar_field_of_the_config():
     for name, path in run.HYPER_PATHS.items():
         assert path.rsplit(".", 1)[-1] == name or (name, path) == ("delta", "stop.delta")
         assert isinstance(fields.get(CFG, path), float)
-    cfg = train.run.config_of(CFG, {"algo": "baseline", "lr": 1e-4, "seed": 0, "mean_bound": 4.0, "delta": 0.2,
+    cfg = run.config_of(CFG, {"algo": "baseline", "lr": 1e-4, "seed": 0, "mean_bound": 4.0, "delta": 0.2,
                                     "gamma": 0.9})
     assert (cfg.net.mean_bound, cfg.stop.delta, cfg.gamma, cfg.gae_beta) == (4.0, 0.2, 0.9, CFG.gae_beta)
     hash(cfg)  # still a static configuration

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from aerojax import networks, run, train
+from aerojax.learners import pg
 
 
 def _params(cfg, dtype=jnp.float32):
@@ -95,16 +96,16 @@ def test_replay_gradient_is_the_recomputed_gradient(x64, cfg):
 
 @pytest.mark.slow
 def test_training_loss_with_the_record_equals_the_recomputed_loss():
-    """train.loss_fn on a collected trajectory (with its record) and on the same trajectory without
+    """pg.loss_fn on a collected trajectory (with its record) and on the same trajectory without
     it (actor recomputed): the same loss and gradients to float32 rounding."""
     cfg = run.TrainConfig()
     s = train.init_state(cfg, jnp.uint32(4), run.Hyper(kappa=jnp.float32(1e-4), w_baseline=jnp.float32(1.0)))
-    traj = train.collect(cfg, s.params["actor"], s.key, s.episode)
+    traj = pg.collect(cfg, s.params["actor"], s.key, s.episode)
     assert traj.aux is not None
     bare = dataclasses.replace(traj, aux=None)
     for w in (1.0, 0.0):
-        (l1, _), g1 = jax.value_and_grad(lambda p: train.loss_fn(cfg, p, jnp.float32(w), traj), has_aux=True)(s.params)
-        (l2, _), g2 = jax.value_and_grad(lambda p: train.loss_fn(cfg, p, jnp.float32(w), bare), has_aux=True)(s.params)
+        (l1, _), g1 = jax.value_and_grad(lambda p: pg.loss_fn(cfg, p, jnp.float32(w), traj), has_aux=True)(s.params)
+        (l2, _), g2 = jax.value_and_grad(lambda p: pg.loss_fn(cfg, p, jnp.float32(w), bare), has_aux=True)(s.params)
         assert float(l1) == pytest.approx(float(l2), rel=1e-5)
         for x, y in zip(jax.tree.leaves(g1), jax.tree.leaves(g2), strict=True):
             np.testing.assert_allclose(x, y, rtol=2e-4, atol=2e-4 * float(jnp.max(jnp.abs(y))))

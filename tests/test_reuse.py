@@ -46,6 +46,26 @@ def test_the_key_changes_with_the_configuration_the_shapes_and_the_source(monkey
     assert reuse.key_of(("chunk", CFG, True, 2), leaves) != base
 
 
+def test_the_key_names_the_learner_and_the_host_switches_reuse(monkeypatch, tmp_path):
+    """The scheduler keys a program by its learner (learners.get's name), and reuses programs only
+    when the host setting (HostConfig.reuse) says so, unless $AEROJAX_REUSE overrides it."""
+    leaves = [jax.ShapeDtypeStruct((4, 3), np.float32)]
+    assert reuse.key_of(("chunk", CFG, False, 2, "pg"), leaves) != reuse.key_of(("chunk", CFG, False, 2, "sac"), leaves)
+    monkeypatch.delenv("AEROJAX_REUSE", raising=False)
+    assert reuse.reuse_enabled() and reuse.reuse_enabled(True) and not reuse.reuse_enabled(False)
+    monkeypatch.setenv("AEROJAX_REUSE", "0")
+    assert not reuse.reuse_enabled(True)
+    monkeypatch.setenv("AEROJAX_REUSE", "1")
+    assert reuse.reuse_enabled(False)
+    monkeypatch.delenv("AEROJAX_REUSE")
+    monkeypatch.setenv("AEROJAX_CACHE", str(tmp_path))
+    for algo, learner in (("baseline", "pg"), ("reinforce", "pg"), ("sac", "sac")):
+        on = schedule.Packed(CFG, grid.grid([algo], [1e-3], 1), 2, 16)._program(algo)
+        off = schedule.Packed(CFG, grid.grid([algo], [1e-3], 1), 2, 16, reuse_programs=False)._program(algo)
+        assert on.key == ("chunk", CFG, algo == "baseline", 2, learner) and on.directory is not None
+        assert off.directory is None
+
+
 def test_without_a_directory_or_with_a_torn_file_nothing_is_wrong(tmp_path):
     calls = []
 

@@ -6,16 +6,18 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import grid, plant, run, sweep, train
+from aerojax import env, grid, plant, run, sweep, train
+from aerojax import episodes
+from aerojax.learners import pg
 
 CFG = run.TrainConfig(episodes=20, chunk=10, eval_every=0, stop_return="discounted",
-                        spec=train.env.EpisodeSpec(duration=6.0))
+                        spec=env.EpisodeSpec(duration=6.0))
 QUIET = sweep.HostConfig(progress=False)
 
 
 def _plant_of_episode(cfg, h, n):
     """The true plant episode n trains on, recovered from collect's own draw."""
-    k_ref, k_x0, _ = train.episode_keys(jax.random.PRNGKey(0), jnp.int32(n), cfg.ref_every)
+    k_ref, k_x0, _ = episodes.episode_keys(jax.random.PRNGKey(0), jnp.int32(n), cfg.ref_every)
     return plant.perturbed_plant(jax.random.fold_in(k_x0, 2), h, plant.true_plant())
 
 
@@ -24,9 +26,9 @@ def test_each_episode_draws_its_plant_and_the_zero_spread_is_the_plain_program()
     init = sweep.init_states(CFG, [{"algo": "baseline", "lr": 1e-3, "seed": 0}], 1)[0]
     actor = jax.tree.map(lambda x: jnp.asarray(x)[0], init.params["actor"])
     key = jax.random.PRNGKey(0)
-    plain = train.collect(CFG, actor, key, jnp.int32(3))
+    plain = pg.collect(CFG, actor, key, jnp.int32(3))
     robust_cfg = run.TrainConfig(**{**CFG.__dict__, "param_spread": 0.3})
-    robust = [train.collect(robust_cfg, actor, key, jnp.int32(n)) for n in (3, 4)]
+    robust = [pg.collect(robust_cfg, actor, key, jnp.int32(n)) for n in (3, 4)]
     assert not np.array_equal(plain.obs, robust[0].obs)  # another plant, same initial state and noise
     np.testing.assert_array_equal(plain.obs[0], robust[0].obs[0])
     assert not np.array_equal(robust[0].obs[1:], robust[1].obs[1:])
@@ -35,7 +37,7 @@ def test_each_episode_draws_its_plant_and_the_zero_spread_is_the_plain_program()
     assert np.all(np.abs(ratio - 1) <= 0.3) and float(p3.I_p) != float(p4.I_p)
     # traced (a grid value) at 0: the preset's plant in every episode, the same numbers to float32 rounding
     traced = run.Hyper(kappa=1e-3, w_baseline=1.0, param_spread=jnp.float32(0.0))
-    zero = train.collect(CFG, actor, key, jnp.int32(3), traced)
+    zero = pg.collect(CFG, actor, key, jnp.int32(3), traced)
     np.testing.assert_allclose(zero.obs, plain.obs, rtol=1e-5, atol=1e-6)
 
 

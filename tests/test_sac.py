@@ -10,13 +10,15 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import env, evaluate, export, grid, losses, networks, replay, run, sac, stopping, sweep, train
+from aerojax import env, evaluate, export, grid, losses, networks, replay, run, stopping, sweep, train
+
+from aerojax.learners import sac
 
 QUIET = sweep.HostConfig(progress=False)
 SHORT = env.EpisodeSpec(duration=10.0)  # 100 control steps
 CFG = run.TrainConfig(episodes=4, chunk=2, eval_every=2, eval_runs=2, ref_every=1, spec=SHORT,
                         stop=stopping.StopRule(window=2, patience=2),
-                        sac=sac.SacConfig(sac_buffer=300, sac_warmup=50, sac_batch=32))
+                        sac=run.SacConfig(sac_buffer=300, sac_warmup=50, sac_batch=32))
 
 
 def _h(cfg=CFG, **kw):
@@ -123,10 +125,10 @@ def test_the_temperature_gradient_drives_the_entropy_to_its_target():
 def test_no_update_before_the_warm_up_and_one_per_step_after():
     h, lr = _learner()
     early = lr.replace(buffer=lr.buffer.replace(size=jnp.int32(CFG.sac.sac_warmup - 1)))
-    same, diag = sac._updates(CFG, h, early, jax.random.PRNGKey(0))
+    same, diag = sac.updates(CFG, h, early, jax.random.PRNGKey(0))
     assert all(np.array_equal(a, b) for a, b in zip(jax.tree.leaves(same), jax.tree.leaves(early)))
     assert np.all(np.isnan(diag))
-    moved, diag = sac._updates(CFG, h, lr, jax.random.PRNGKey(0))
+    moved, diag = sac.updates(CFG, h, lr, jax.random.PRNGKey(0))
     assert np.all(np.isfinite(diag))
     one, _ = _update(lr, jax.random.split(jax.random.PRNGKey(0), 1)[0])
     for a, b in zip(jax.tree.leaves(moved), jax.tree.leaves(one)):  # one update, that key (programs differ: rounding)
@@ -182,7 +184,7 @@ def _episode_updates(every: int) -> int:
     cfg = dataclasses.replace(CFG, sac=dataclasses.replace(CFG.sac, sac_every=every))
     st = train.init_state(cfg, jnp.uint32(0), run.Hyper(kappa=jnp.float32(3e-4), w_baseline=jnp.float32(0.0)),
                           learner="sac")
-    new, _ = jax.jit(lambda s: train.train_episode(cfg, s))(st)
+    new, _ = jax.jit(lambda s: train.train_episode(cfg, s, learner="sac"))(st)
     assert int(new.buffer.size) == 100 and int(new.episode) == 1
     return int(new.opt_critic[0].count)
 

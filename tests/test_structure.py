@@ -10,6 +10,8 @@ import pytest
 
 import aerojax
 from aerojax import cli, evaluate, fields, run, stopping, sweep
+from aerojax.cli import flags
+from aerojax.cli import training as cli_training
 
 ROOT = pathlib.Path(aerojax.__file__).parent
 LAZY_ALLOWED = {("aerojax.tblog", "tensorboardX")}
@@ -154,27 +156,27 @@ def _documented_defaults(cls):
 
 @pytest.mark.parametrize("main_parser", ["train", "sweep"])
 def test_every_training_flag_defaults_to_its_config_field(main_parser):
-    p = cli.training_parser("x", "x", "runs/x")
+    p = cli_training.training_parser("x", "x", "runs/x")
     args = p.parse_args([])
-    assert cli.config_from_args(run.TrainConfig, args, "train") == run.TrainConfig()
-    assert cli.config_from_args(sweep.HostConfig, args, "host") == sweep.HostConfig()
-    flags = {a.dest: a for a in p._actions}
+    assert flags.config_from_args(run.TrainConfig, args, "train") == run.TrainConfig()
+    assert flags.config_from_args(sweep.HostConfig, args, "host") == sweep.HostConfig()
+    actions = {a.dest: a for a in p._actions}
     for path, default in _documented_defaults(run.TrainConfig).items():
-        assert flags["train__" + path.replace(".", "__")].default == default
+        assert actions["train__" + path.replace(".", "__")].default == default
 
 
 def test_flags_set_nested_fields():
-    args = cli.training_parser("x", "x", "runs/x").parse_args(
+    args = cli_training.training_parser("x", "x", "runs/x").parse_args(
         ["--window", "30", "--gamma", "0.9", "--hidden", "32", "16", "--duration", "20", "--no-progress"])
-    cfg = cli.config_from_args(run.TrainConfig, args, "train")
+    cfg = flags.config_from_args(run.TrainConfig, args, "train")
     assert cfg.stop == stopping.StopRule(window=30) and cfg.gamma == 0.9 and cfg.net.hidden == (32, 16)
-    assert cfg.spec.duration == 20.0 and not cli.config_from_args(sweep.HostConfig, args, "host").progress
+    assert cfg.spec.duration == 20.0 and not flags.config_from_args(sweep.HostConfig, args, "host").progress
 
 
 def test_evaluate_flags_default_to_eval_config():
-    p = cli.Parser()
-    cli.add_config_flags(p, evaluate.EvalConfig, "eval")
-    assert cli.config_from_args(evaluate.EvalConfig, p.parse_args([]), "eval") == evaluate.EvalConfig()
+    p = flags.Parser()
+    flags.add_config_flags(p, evaluate.EvalConfig, "eval")
+    assert flags.config_from_args(evaluate.EvalConfig, p.parse_args([]), "eval") == evaluate.EvalConfig()
 
 
 def test_lam_and_steady_after_are_defined_once():
@@ -274,16 +276,16 @@ def test_every_default_is_written_one_way(main):
             assert note.search(h), (a.dest, h)
             assert "paper:" not in h[:h.index("(default")], (a.dest, h)
         assert "(paper:" not in h, (a.dest, h)
-    assert cli.flags.with_default("gain, 1/s (paper: 3)", 3.0) == "gain, 1/s (default: 3, as the paper)"
-    assert cli.flags.with_default("W (default 2000; paper: 400)") == "W (default: 2000; paper: 400)"
-    assert cli.flags.with_default("episodes per call", 100) == "episodes per call (default: 100)"
+    assert flags.with_default("gain, 1/s (paper: 3)", 3.0) == "gain, 1/s (default: 3, as the paper)"
+    assert flags.with_default("W (default 2000; paper: 400)") == "W (default: 2000; paper: 400)"
+    assert flags.with_default("episodes per call", 100) == "episodes per call (default: 100)"
 
 
 @pytest.mark.parametrize("main", [cli.train_main, cli.sweep_main])
 def test_training_help_is_in_sections(main):
     p = _parser_of(main)
-    groups = [g for g in p._action_groups if g.title in cli.flags.GROUPS]
-    assert [g.title for g in groups] == list(cli.flags.GROUPS)
+    groups = [g for g in p._action_groups if g.title in flags.GROUPS]
+    assert [g.title for g in groups] == list(flags.GROUPS)
     placed = {a.dest for g in groups for a in g._group_actions}
     assert {a.dest for a in p._actions} - placed == {"help"}
     section = {a.option_strings[0]: g.title for g in groups for a in g._group_actions}
@@ -301,3 +303,153 @@ def test_the_citation_file_names_the_paper_and_the_software():
     assert [a["family-names"] for a in paper["authors"]] == ["da Silva Lima", "Bessa"]
     readme = (ROOT.parent / "README.md").read_text()
     assert "Gabriel da Silva Lima and Wallace Moreira Bessa" in readme and len(readme.splitlines()) <= 200
+
+
+def _defined_and_imported(path: pathlib.Path):
+    """(names a module defines itself, names it only imports or re-binds from another module) at its top level."""
+    tree = ast.parse(path.read_text())
+    defined, imported, modules = set(), set(), set()
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            defined.add(node.name)
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("aerojax"):
+            imported.update(a.asname or a.name for a in node.names)  # names from aerojax: modules or not
+            modules.update(a.asname or a.name for a in node.names)
+        elif isinstance(node, (ast.Assign, ast.AnnAssign)):
+            targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+            names = [n.id for t in targets for n in ast.walk(t) if isinstance(n, ast.Name)]
+            value = node.value
+            values = value.elts if isinstance(value, ast.Tuple) else [value]
+            rebinding = value is not None and all(isinstance(v, ast.Attribute) and isinstance(v.value, ast.Name)
+                                                  and v.value.id in modules for v in values)
+            (imported if rebinding else defined).update(names)
+    return defined, imported - defined
+
+
+FRONT_DOORS = {"aerojax.api", "aerojax.cli"}
+"""Namespaces that gather names from their homes on purpose: the library's front door, and the
+command lines' entry points (each `python -m aerojax.X` calls cli.X_main)."""
+
+
+def _uses_through_reexports(path: pathlib.Path, name: str | None = None):
+    """(alias.name, home module) for every attribute use in `path` of a name that the aliased aerojax
+    module only imports (a re-export)."""
+    tree = ast.parse(path.read_text())
+    alias = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            for a in node.names:
+                if f"{node.module}.{a.name}" in MODULES:
+                    alias[a.asname or a.name] = f"{node.module}.{a.name}"
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name in MODULES and a.asname:
+                    alias[a.asname] = a.name
+    bad = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id in alias:
+            mod = alias[node.value.id]
+            if mod in FRONT_DOORS or mod == name:
+                continue
+            _, only_imported = _defined_and_imported(FILES[mod])
+            if node.attr in only_imported and f"{mod}.{node.attr}" not in MODULES:
+                bad.append((f"{node.value.id}.{node.attr}", mod))
+    return bad
+
+
+def _python_files():
+    top = ROOT.parent
+    return [p for d in ("aerojax", "tests", "benchmarks", "experiments") for p in (top / d).rglob("*.py")]
+
+
+def test_every_name_is_used_from_its_home():
+    """No re-export shims: `mod.NAME` is used only where mod defines NAME itself (api and cli,
+    the front doors, gather names on purpose)."""
+    bad = {str(p.relative_to(ROOT.parent)): b for p in _python_files()
+           if (b := _uses_through_reexports(p, _module_name(p) if p.is_relative_to(ROOT) else None))}
+    assert not bad, bad
+
+
+def test_the_reexport_detector_finds_a_shim(tmp_path):
+    f = tmp_path / "user.py"
+    f.write_text("from aerojax import sweep\nsweep.Packed\nsweep.HostConfig\n")
+    found = _uses_through_reexports(f)
+    assert ("sweep.HostConfig", "aerojax.sweep") not in found
+    defined, imported = _defined_and_imported(FILES["aerojax.sweep"])
+    assert "HostConfig" in defined and "Packed" in imported
+    assert found == [("sweep.Packed", "aerojax.sweep")]
+
+
+def _imports_of_file(path: pathlib.Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+            out.update({node.module} | {f"{node.module}.{a.name}" for a in node.names})
+    return out
+
+
+def test_experiments_and_benchmarks_call_the_api_not_the_command_lines():
+    """Studies and benchmarks go through aerojax.api: none imports aerojax.cli (nor runs its mains)."""
+    top = ROOT.parent
+    offenders = {}
+    for d in ("experiments", "benchmarks"):
+        for p in (top / d).rglob("*.py"):
+            text = p.read_text()
+            cli = {m for m in _imports_of_file(p) if m == "aerojax.cli" or m.startswith("aerojax.cli.")}
+            if cli or "cli.train_main" in text or "cli.sweep_main" in text:
+                offenders[str(p.relative_to(top))] = sorted(cli)
+    assert not offenders, offenders
+
+
+LAYERS = {
+    "core": ["trig", "fields", "atomic", "configio", "metrics", "returns", "losses", "plant", "disturbance",
+             "reference", "sensors", "controller", "networks", "stopping", "replay", "stability", "transients",
+             "curves", "plots", "progress", "checkpoint", "deploy"],
+    "environment": ["env", "episodes", "rollout", "gym_env", "gymnax_env", "baselines", "compensators"],
+    "run description": ["run", "grid"],
+    "learners": ["learners", "learners.base", "learners.pg", "learners.sac"],
+    "engine": ["callbacks", "train", "schedule", "reuse", "tblog", "rundir", "rundir.tables", "rundir.fresh",
+               "rundir.lock", "calibrate", "sweep", "sweep.interrupt", "session", "programs", "processes",
+               "distributed", "evaluate", "export", "online"],
+    "api": ["api"],
+    "cli": ["cli", "cli.flags", "cli.printing", "cli.training", "cli.evaluation", "cli.online", "launch",
+            "__main__", "train.__main__", "sweep.__main__", "evaluate.__main__", "export.__main__", "online.__main__"],
+}
+"""The package's layers, lowest first: each module imports only from its own layer or those below
+(docs/layout.md). The run description imports no learner; the entry points' `__main__` stubs sit in
+their packages (python -m aerojax.train) but are command lines."""
+MAX_LAYERS = 7
+MAX_FLOORS = 17
+"""The longest chain of imports in the package (measured: 17 before and after the front door; a
+new module on top of the engine must not make it longer)."""
+
+
+def _layer_of() -> dict[str, int]:
+    return {f"aerojax.{m}" if m != "aerojax" else m: i for i, (_, ms) in enumerate(LAYERS.items()) for m in ms}
+
+
+def test_every_module_has_a_layer_and_imports_run_down():
+    layer = _layer_of()
+    layer["aerojax"] = 0
+    graph = _graph()
+    assert set(graph) - set(layer) == set(), f"modules without a layer in LAYERS: {sorted(set(graph) - set(layer))}"
+    up = [(m, d) for m, deps in graph.items() for d in deps if layer[d] > layer[m]]
+    assert not up, up
+    assert len(LAYERS) <= MAX_LAYERS
+    run_deps = graph["aerojax.run"] | graph["aerojax.grid"]
+    assert not any(d.startswith("aerojax.learners") for d in run_deps), run_deps
+
+
+def test_the_longest_import_chain_does_not_grow():
+    graph = _graph()
+    depth: dict[str, int] = {}
+
+    def floors(m):
+        if m not in depth:
+            depth[m] = 1 + max((floors(d) for d in graph[m]), default=0)
+        return depth[m]
+
+    assert max(floors(m) for m in graph) <= MAX_FLOORS

@@ -5,6 +5,7 @@ import optax
 import pytest
 
 from aerojax import compensators, env, evaluate, grid, networks, rollout, run, schedule, stopping, sweep, train
+from aerojax.learners import pg
 
 QUIET = sweep.HostConfig(progress=False)
 
@@ -198,8 +199,8 @@ def test_the_diagnostics_are_the_gradients_before_clipping():
     col = {k: train.OUTPUTS.index(k) for k in ("grad_norm_actor", "grad_norm_critic", "critic_rmse", "mu_abs_max")}
     for i, r in enumerate(RUNS):
         s = jax.tree.map(lambda x: jnp.asarray(np.asarray(x)[i]), init)
-        traj = train.collect(CFG, s.params["actor"], s.key, s.episode)
-        grads, (_, diag) = jax.grad(lambda p: train.loss_fn(CFG, p, s.hyper.w_baseline, traj), has_aux=True)(s.params)
+        traj = pg.collect(CFG, s.params["actor"], s.key, s.episode)
+        grads, (_, diag) = jax.grad(lambda p: pg.loss_fn(CFG, p, s.hyper.w_baseline, traj), has_aux=True)(s.params)
         h = prog.history[i, 0]
         assert h[col["grad_norm_actor"]] == pytest.approx(float(optax.tree.norm(grads["actor"])), rel=1e-3)
         assert h[col["grad_norm_critic"]] == pytest.approx(float(optax.tree.norm(grads["critic"])), rel=1e-3, abs=1e-12)

@@ -14,9 +14,8 @@ Every bad value ends the program before any compilation with exit status 2 and o
 stderr: `error: --FLAG: got VALUE; expected WHAT`.
 """
 
-from aerojax.cli.evaluation import evaluate_main, export_main  # noqa: F401
-from aerojax.cli.online import online_main  # noqa: F401
-from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die,  # noqa: F401
-                               explicit_dests, flag_error, value_type, writable_dir)
-from aerojax.cli.training import (ALGO_HELP, check_training, library_error, merge_main, parse_training,  # noqa: F401
-                                  run_training, sweep_main, train_main, training_config, training_parser)
+from aerojax.cli.evaluation import evaluate_main, export_main
+from aerojax.cli.online import online_main
+from aerojax.cli.training import sweep_main, train_main
+
+__all__ = ["evaluate_main", "export_main", "online_main", "sweep_main", "train_main"]

@@ -7,12 +7,11 @@ import pathlib
 import signal
 import sys
 
-from aerojax import atomic, checkpoint, compensators, configio, evaluate, export, fields, rundir
+from aerojax import atomic, checkpoint, compensators, configio, evaluate, export, fields, grid, rundir
 from aerojax.sweep import interrupt
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests,
                                value_type, writable_dir)
 from aerojax.api import setup
-from aerojax.rundir import tables
 
 
 def evaluate_main(argv: list[str] | None = None) -> int:
@@ -113,7 +112,7 @@ def _settling_text(m: dict, pct: int) -> str:
 def _source_text(path: str, v: dict) -> str:
     flag = "--" + path.rsplit(".", 1)[-1].replace("_", "-")
     where = {"flag": flag, "checkpoint": "checkpoint", "default": "default"}[v["from"]]
-    return f"{path.rsplit('.', 1)[-1]} {tables.value_text(v['value'])} ({where})"
+    return f"{path.rsplit('.', 1)[-1]} {grid.file_text(v['value'])} ({where})"
 
 
 def export_main(argv: list[str] | None = None) -> int:

@@ -20,7 +20,7 @@ from aerojax.sweep import interrupt
 from aerojax.rundir import tables
 
 ALGO_HELP = ("baseline = REINFORCE-with-baseline, reinforce = vanilla REINFORCE, sac = soft actor-critic "
-             "(aerojax/sac.py; with --preset sac for its budget)")
+             "(aerojax/learners/sac.py; with --preset sac for its budget)")
 
 
 def training_parser(prog: str, description: str, default_out: str) -> Parser:

@@ -10,7 +10,7 @@ The loop is aerojax.deploy's (`run_loop`: wait for the period, read, the safety 
    -|eta(t_k)| ln(1 + t_k / unit) (Eq. (15), eta from the reading and the reference);
 2. the stochastic policy acts, d_hat_k = mu(s_k) + sigma xi_k (13), clipped to +-mean_bound;
 3. after the voltage is written (run_loop's `after_write`), the transition is stored and the SAC
-   updates of the run's own settings run (sac._updates: sac_updates per step once sac_warmup
+   updates of the run's own settings run (learners.sac.updates: sac_updates per step once sac_warmup
    transitions are stored), one jitted call, timed: the rest of the 0.1 s period is theirs.
 Safety envelope: deploy's pitch limit and stop on a non-finite reading (0 V, amplifier off), the
 d_hat bound above, and on a non-finite action or learner a fallback to FL alone (d_hat = 0) with
@@ -42,7 +42,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aerojax import atomic, checkpoint, deploy, env, export, networks, plant, plots, replay, rundir, run, sac
+from aerojax import atomic, checkpoint, deploy, env, export, networks, plant, plots, replay, rundir, run
+from aerojax.learners import sac
 
 
 class VirtualClock:
@@ -70,7 +71,7 @@ def _store(lr: sac.Learner, obs, action, reward, obs_next, tau, tau_next):
 @functools.partial(jax.jit, static_argnums=0)
 def _learn(cfg, h, lr: sac.Learner, obs, action, reward, obs_next, tau, tau_next, key, n):
     buf = replay.add(lr.buffer, obs, action, reward, obs_next, tau, tau_next)
-    new, diag = sac._updates(cfg, h, lr.replace(buffer=buf), jax.random.fold_in(key, n))
+    new, diag = sac.updates(cfg, h, lr.replace(buffer=buf), jax.random.fold_in(key, n))
     ok = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(new.params)]))
     return new, diag, ok
 

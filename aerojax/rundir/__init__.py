@@ -48,7 +48,7 @@ def write_config(out: pathlib.Path, cfg: run.TrainConfig, runs: list[dict], devi
     """config.json: everything needed to resume or reproduce the training; `padded`: the run
     axis's size when it is not train.padded_size(runs, devices) (a process's part of a
     multi-process sweep, aerojax.distributed); `processes`: the multi-process layout."""
-    doc = {"train": configio.to_dict(cfg), "runs": [r.to_dict() for r in train.run.as_runs(runs)], "devices": devices,
+    doc = {"train": configio.to_dict(cfg), "runs": [r.to_dict() for r in run.as_runs(runs)], "devices": devices,
            "checkpoint_every": checkpoint_every, "jax": jax.__version__}
     if padded is not None:
         doc["padded"] = padded
@@ -123,7 +123,7 @@ def write_programs(top, programs: list[dict], runs: list) -> None:
     and the runs (their config.json records)."""
     top = pathlib.Path(top)
     top.mkdir(parents=True, exist_ok=True)
-    doc = {"programs": programs, "runs": [r.to_dict() for r in train.run.as_runs(runs)]}
+    doc = {"programs": programs, "runs": [r.to_dict() for r in run.as_runs(runs)]}
     atomic.write_text(top / STATIC_FILE, json.dumps(doc, indent=1))
 
 
@@ -147,7 +147,7 @@ def read_padded(out: pathlib.Path) -> int | None:
 def state_template(cfg: run.TrainConfig, runs: list[dict], devices: int, padded: int | None = None) -> dict:
     """Shapes and dtypes of what `save_state` writes, from tracing alone (no compilation)."""
     seeds, hyper, _ = train.run_specs(runs, padded or train.padded_size(len(runs), devices), cfg)
-    state = jax.eval_shape(jax.vmap(functools.partial(train.init_state, cfg, learner=train.run.learner(runs))),
+    state = jax.eval_shape(jax.vmap(functools.partial(train.init_state, cfg, learner=run.learner(runs))),
                            seeds, hyper)
     return {"state": state,
             "history": jax.ShapeDtypeStruct((len(runs), cfg.episodes, len(train.OUTPUTS)), np.float32),
@@ -155,7 +155,7 @@ def state_template(cfg: run.TrainConfig, runs: list[dict], devices: int, padded:
             "next_chunk": jax.ShapeDtypeStruct((), np.asarray(0).dtype)}
 
 
-def save_state(out: pathlib.Path, state: train.TrainState, history: np.ndarray, evals: np.ndarray,
+def save_state(out: pathlib.Path, state: object, history: np.ndarray, evals: np.ndarray,
                next_chunk: int) -> None:
     """The complete training state, for --resume (atomic: see checkpoint.save_tree)."""
     checkpoint.save_tree(out / "state.npz", {"state": state, "history": history, "evals": evals,
@@ -163,7 +163,7 @@ def save_state(out: pathlib.Path, state: train.TrainState, history: np.ndarray, 
 
 
 def load_state(out: pathlib.Path, cfg: run.TrainConfig, runs: list[dict],
-               devices: int) -> tuple[train.TrainState, np.ndarray, np.ndarray, int]:
+               devices: int) -> tuple[object, np.ndarray, np.ndarray, int]:
     """(state as numpy arrays, history, evaluations, next chunk) from out/state.npz, checked leaf
     by leaf against the configuration (checkpoint.CheckpointError otherwise)."""
     data = checkpoint.load_tree(pathlib.Path(out) / "state.npz",
@@ -171,13 +171,13 @@ def load_state(out: pathlib.Path, cfg: run.TrainConfig, runs: list[dict],
     return data["state"], data["history"], data["evals"], int(data["next_chunk"])
 
 
-def summaries(runs: list[dict], state: train.TrainState, history: np.ndarray,
+def summaries(runs: list[dict], state: object, history: np.ndarray,
               evals: np.ndarray | None = None, fl: np.ndarray | None = None) -> list[dict]:
     """runs.json: per run its settings, episodes done, stop episode and reason, the mean return
     and steady RMSE of its last 100 trained episodes (None if it trained none), the last periodic
     evaluation's steady RMSE and FL alone's in the same evaluation (None without evaluations),
     `non_finite`."""
-    runs = train.run.as_runs(runs)
+    runs = run.as_runs(runs)
     reason = np.asarray(state.reason)[: len(runs)]
     stop_ep = np.asarray(state.stop.stop_episode)[: len(runs)]
     done = np.asarray(state.stop.n)[: len(runs)]
@@ -284,7 +284,7 @@ def fl_keys() -> tuple[str, ...]:
     return tuple("fl_" + k for k in train.EVAL_OUTPUTS)
 
 
-def write_outputs(out: pathlib.Path, runs: list[dict], state: train.TrainState, history: np.ndarray,
+def write_outputs(out: pathlib.Path, runs: list[dict], state: object, history: np.ndarray,
                   evals: np.ndarray, eval_episodes: tuple[int, ...], fl: np.ndarray | None = None,
                   figure: bool = True) -> list[dict]:
     """returns.npy, history.npz (the per-episode outputs, and `eval_episode` with the periodic
@@ -312,7 +312,7 @@ def write_figures(out: pathlib.Path, runs: list, history: np.ndarray, evals: np.
     """returns.png and (with periodic evaluations) eval.png, FL alone's steady RMSE `fl` (runs,
     len(EVAL_OUTPUTS)) as its reference, from the history so far: at the end and at every
     checkpoint, so a long training can be watched while it runs."""
-    runs = train.run.as_runs(runs)
+    runs = run.as_runs(runs)
     plots.returns_figure(history[:, :, 0], runs, out / "returns.png")
     if evals.shape[1]:
         plots.eval_figure(np.asarray(eval_episodes, np.int64), evals[:, :, train.EVAL_OUTPUTS.index("eval_steady_rmse")],

@@ -9,7 +9,7 @@ import pathlib
 
 import numpy as np
 
-from aerojax import atomic, metrics, run, train
+from aerojax import atomic, grid, metrics, run, train
 
 CSV_COLUMNS = ("run", "algo", "lr", "seed", "episode") + train.OUTPUTS
 
@@ -54,22 +54,17 @@ def rank_rows(rows: list[dict]) -> list[dict]:
     return [rows[i] for i in order]
 
 
-def value_text(v):
-    """A grid value as written in files: a width list as 64x64x64, anything else as it is."""
-    return "x".join(map(str, v)) if isinstance(v, (tuple, list)) else v
-
-
 def write_summary_csv(out: pathlib.Path, rows: list[dict], extra: tuple[str, ...] = ()) -> None:
     """summary.csv: the settings table (settings_table), best final mean return first; `extra`
-    columns first (a grid's static values, value_text)."""
+    columns first (a grid's static values, grid.file_text)."""
     with atomic.replacing(pathlib.Path(out) / "summary.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow((*extra, *SUMMARY_COLUMNS))
-        w.writerows([[value_text(row[c]) for c in (*extra, *SUMMARY_COLUMNS)] for row in rows])
+        w.writerows([[grid.file_text(row[c]) for c in (*extra, *SUMMARY_COLUMNS)] for row in rows])
 
 
 def _csv_rows(runs: list, e0: int, outs: np.ndarray):
-    for i, r in enumerate(train.run.as_runs(runs)):
+    for i, r in enumerate(run.as_runs(runs)):
         for j in range(outs.shape[1]):
             if np.isfinite(outs[i, j, 0]):
                 yield [i, r.algo, repr(r.lr), r.seed, e0 + j + 1, *(repr(float(v)) for v in outs[i, j])]
@@ -122,7 +117,7 @@ def write_eval_csv(out: pathlib.Path, runs: list, evals: np.ndarray, eval_episod
         w = csv.writer(fh)
         w.writerow(EVAL_COLUMNS)
         for j, episode in enumerate(eval_episodes):
-            for i, r in enumerate(train.run.as_runs(runs)):
+            for i, r in enumerate(run.as_runs(runs)):
                 if np.isfinite(evals[i, j]).any():
                     ref = repr(float(fl[i, k])) if fl is not None else "nan"
                     w.writerow([i, r.algo, repr(r.lr), r.seed, episode, *(repr(float(v)) for v in evals[i, j]), ref])

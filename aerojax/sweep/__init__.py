@@ -59,13 +59,15 @@ class HostConfig:
     repack: bool = param(True, "repack the runs still training into each algorithm's own program at every chunk "
                                "(stopped runs cost nothing, REINFORCE runs skip the critic); results agree with "
                                "one program over all runs to float32 rounding")
+    reuse: bool = param(True, "reuse the chunk programs an earlier training exported on this machine (aerojax/reuse.py, "
+                              "in the compilation cache's directory; $AEROJAX_REUSE=0 or 1 overrides)")
     group: int | None = param(None, "most runs per device in one program call; larger sweeps make several calls "
                                     "per chunk (default: the fastest size on this machine, measured once and "
                                     "cached by the entry points, aerojax/calibrate.py, else 16)",
                               POSITIVE_INT)
 
 
-def init_states(cfg: run_mod.TrainConfig, runs: list[dict], devices: int) -> tuple[train.TrainState, int]:
+def init_states(cfg: run_mod.TrainConfig, runs: list[dict], devices: int) -> tuple[object, int]:
     """Initial batched state (padded runs frozen), sharded over the mesh; returns (state, padded size)."""
     state = init_host_state(cfg, runs, devices)
     return shard(state, cfg, devices), int(state.reason.shape[0])
@@ -92,7 +94,7 @@ class Progressed:
                           evals=np.full((n_runs, train.n_evals(cfg), len(train.EVAL_OUTPUTS)), np.nan, np.float32))
 
 
-def active_runs(state: train.TrainState, n_runs: int) -> int:
+def active_runs(state: object, n_runs: int) -> int:
     """How many of the first n_runs runs are still training."""
     return int((np.asarray(state.reason)[:n_runs] == train.RUNNING).sum())
 
@@ -179,7 +181,7 @@ def eval_note(prog: Progressed) -> str:
     return f"eval steady RMSE best {np.min(last):.4f} median {np.median(last):.4f} rad ({ref})"
 
 
-def fl_alone(evaluator: Callable, put: Callable, host_state: train.TrainState, n_runs: int) -> np.ndarray:
+def fl_alone(evaluator: Callable, put: Callable, host_state: object, n_runs: int) -> np.ndarray:
     """The periodic evaluation of feedback linearisation alone in every run's environment: the
     evaluation program already compiled, on a copy of the (host) state whose actor has a zero last
     layer (so mu_theta = 0 exactly, networks.zero_output); (n_runs, len(EVAL_OUTPUTS)). Costs one
@@ -245,16 +247,16 @@ def programs(cfg: run_mod.TrainConfig, devices: int, host: HostConfig, runs: lis
     """(step, evaluator, put) of a training: the repacking scheduler (host.repack) or one program
     over every run; put places a host state where step expects it."""
     if host.repack:
-        packed = Packed(cfg, runs, devices, host.group or DEFAULT_GROUP, processes)
+        packed = Packed(cfg, runs, devices, host.group or DEFAULT_GROUP, processes, host.reuse)
         return packed.chunk, packed.evaluate, (lambda st: st)
     if processes == 1:
-        program, _ = chunk_program(cfg, devices)
+        program, _ = chunk_program(cfg, devices, learner=run_mod.learner(runs))
 
         def evaluator(st, active, decide):
             st, ev = eval_program(cfg, devices)(st, np.asarray(decide))
             return st, np.asarray(ev)
         return (lambda st: program(st)), evaluator, (lambda st: shard(st, cfg, devices))
-    program, _ = chunk_program(cfg, devices * processes)  # the state stays on the host: this process's rows
+    program, _ = chunk_program(cfg, devices * processes, learner=run_mod.learner(runs))  # state on the host: our rows
 
     def step(st):
         new, outs = program(shard(st, cfg, devices, processes))
@@ -270,7 +272,7 @@ def run(cfg: run_mod.TrainConfig, runs: list, devices: int, out_dir=None, *, res
         host: HostConfig = HostConfig(), label: str = "train",
         max_chunks: int | None = None, pad_to: int | None = None, processes: int = 1,
         layout: dict | None = None, start: tuple | None = None,
-        callbacks: tuple = ()) -> tuple[train.TrainState, Progressed, list[dict]]:
+        callbacks: tuple = ()) -> tuple[object, Progressed, list[dict]]:
     """Train `runs` (run.Run, or their dicts) together until every run has stopped; write the run directory out_dir if given
     (through rundir.Writer, a callback: the loop itself knows no file). The engine below the
     front door: the configuration is the caller's to check (run.validate: aerojax.api.train does).

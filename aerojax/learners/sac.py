@@ -38,29 +38,8 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from aerojax import env, losses, networks, replay
-from aerojax.fields import FINITE, NONNEG_INT, POSITIVE, POSITIVE_INT, UNIT, param, validated
-
-
-@validated
-@dataclasses.dataclass(frozen=True)
-class SacConfig:
-    """SAC's settings (static; sac_gamma, sac_tau and sac_target_entropy may be traced per run)."""
-
-    sac_gamma: float = param(0.99, "SAC's discount factor, Stable-Baselines3's default; the logged return "
-                                   "keeps --gamma (default 0.99)", UNIT)
-    sac_tau: float = param(0.005, "Polyak coefficient of SAC's target critics per update (default 0.005)", UNIT)
-    sac_batch: int = param(256, "transitions per SAC update (default 256)", POSITIVE_INT)
-    sac_buffer: int = param(60_000, "SAC replay buffer per run, transitions, 48 bytes each; a ring when full "
-                                    "(default 60000 = 100 episodes of 600 steps)", POSITIVE_INT)
-    sac_warmup: int = param(100, "environment steps stored before SAC's first update (default 100)", NONNEG_INT)
-    sac_updates: int = param(1, "SAC gradient updates per round of updates (default 1)", POSITIVE_INT)
-    sac_every: int = param(1, "control steps between SAC's rounds of updates, a divisor of the episode's steps "
-                              "(Stable-Baselines3's train_freq; default 1: every step)", POSITIVE_INT)
-    sac_target_entropy: float = param(-1.0, "the policy entropy SAC's temperature is tuned to, nats (default -1 "
-                                            "= -dim(action))", FINITE)
-    sac_alpha_init: float = param(1.0, "SAC's initial entropy temperature alpha (default 1)", POSITIVE)
-    sac_q_scale: float = param(10.0, "output scale of SAC's critics, units of return (default 10)", POSITIVE)
+from aerojax import env, episodes, losses, networks, replay, returns, rollout
+from aerojax.learners import base
 
 
 class QNet(nn.Module):
@@ -84,7 +63,7 @@ def q_inputs(net: networks.NetConfig, obs, action, tau, h):
     return jnp.concatenate(x, axis=-1)
 
 
-def init_params(key: jax.Array, net: networks.NetConfig, scalars=None) -> dict:
+def networks_init(key: jax.Array, net: networks.NetConfig, scalars=None) -> dict:
     """{'actor': the paper's actor (networks.init_params), 'critic': twin critics, every leaf with a
     leading axis of 2}."""
     k_pg, k1, k2 = jax.random.split(key, 3)
@@ -128,7 +107,7 @@ LEARNER_FIELDS = tuple(f.name for f in dataclasses.fields(Learner))
 class SacState(Learner):
     """Complete state of one SAC run: the Learner's fields and what every run has (stopping
     states, data key, status, traced scalars), so the scheduler, checkpoints and evaluation
-    treat it as a REINFORCE run's train.TrainState."""
+    treat it as any run's (learners.base)."""
 
     stop: object
     stop_eval: object
@@ -219,7 +198,7 @@ def sac_update(cfg, h, lr: Learner, key: jax.Array) -> tuple[Learner, jax.Array]
                    lr.buffer), diag
 
 
-def _updates(cfg, h, lr: Learner, key: jax.Array) -> tuple[Learner, jax.Array]:
+def updates(cfg, h, lr: Learner, key: jax.Array) -> tuple[Learner, jax.Array]:
     """cfg.sac.sac_updates updates (their diagnostics averaged); none while the buffer holds fewer
     than sac_warmup transitions (diagnostics NaN then)."""
     new, diag = jax.lax.scan(lambda c, k: sac_update(cfg, h, c, k), lr, jax.random.split(key, cfg.sac.sac_updates))
@@ -228,8 +207,8 @@ def _updates(cfg, h, lr: Learner, key: jax.Array) -> tuple[Learner, jax.Array]:
     return new, jnp.where(on, jnp.mean(diag, axis=0), jnp.nan)
 
 
-def episode(cfg, h, s: SacState, params: env.EnvParams, state0: env.EnvState, xi: jax.Array,
-            key: jax.Array):
+def learn_episode(cfg, h, s: SacState, params: env.EnvParams, state0: env.EnvState, xi: jax.Array,
+                  key: jax.Array):
     """One training episode of a SAC run, learning while it acts: at every control step the
     stochastic policy acts (d_hat = mu + sigma xi_k), the transition is stored, and after every
     sac_every steps the updates run. Returns (state, the episode's rollout.Trajectory-like record (obs, d_hat, voltage,
@@ -255,7 +234,7 @@ def episode(cfg, h, s: SacState, params: env.EnvParams, state0: env.EnvState, xi
             (x, meas, lr), packed = act(carry, inp)
         else:
             (x, meas, lr), packed = jax.lax.scan(act, carry, inp)
-        lr, diag = _updates(cfg, h, lr, inp[2] if every == 1 else inp[2][-1])
+        lr, diag = updates(cfg, h, lr, inp[2] if every == 1 else inp[2][-1])
         return (x, meas, lr), (packed, diag)
 
     every = cfg.sac.sac_every
@@ -271,3 +250,28 @@ def episode(cfg, h, s: SacState, params: env.EnvParams, state0: env.EnvState, xi
     record = dict(obs=packed[:, :4], d_hat=packed[:, 4], voltage=packed[:, 5], eta_next=packed[:, 6],
                   reward=packed[:, 7], final=jnp.stack(final))
     return s.with_learner(lr), record, diag
+
+
+def init(cfg, key: jax.Array, h, common: dict) -> SacState:
+    """The interface's init (learners.base): the paper's actor and twin critics from `key`."""
+    return init_state(cfg, networks_init(key, cfg.net, h), h, **common)
+
+
+def init_params(cfg, key: jax.Array) -> dict:
+    """The interface's init_params: {'actor', 'critic'} as `init` draws them (params.npz)."""
+    return networks_init(key, cfg.net)
+
+
+def episode(cfg, h, s: SacState, critic: bool = True):
+    """The interface's episode: episode s.episode of a SAC run, learning at every step
+    (learn_episode), from the same episode start as any run (keys, plant, reference, x0, noise);
+    `critic` is not used (SAC always trains its critics)."""
+    params, state0, xi = episodes.episode_start(cfg, h, s.key, s.episode)
+    k_updates = jax.random.fold_in(episodes.episode_keys(s.key, s.episode, cfg.ref_every)[2], 1)  # minibatches, samples
+    new, rec, diag = learn_episode(cfg, h, s, params, state0, xi, k_updates)
+    traj = rollout.Trajectory(**rec)
+    return new, traj, returns.discounted_returns(traj.reward, h.gamma)[0], diag
+
+
+LEARNER = base.Learner("sac", init, init_params, episode)
+"""Soft actor-critic of the same compensator."""

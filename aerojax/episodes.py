@@ -1,0 +1,36 @@
+"""The start of a training episode: its keys, its plant, its reference, its initial state and its
+exploration noise, as functions of the run's key and the episode's number only (so results do not
+depend on how episodes are grouped into chunks or runs into programs). Every learner's episode
+begins here (aerojax/learners).
+
+`cfg` is the run's run.TrainConfig and `h` its resolved scalars (run.resolve: every field set);
+this module reads cfg.ref_every and cfg.spec and builds the environment with env.build.
+"""
+
+from __future__ import annotations
+
+import jax
+
+from aerojax import env, plant
+from aerojax import reference as ref_mod
+
+
+def episode_keys(key: jax.Array, n: jax.Array, ref_every: int) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """(reference, initial-state, noise) keys of episode n: functions of the run key and n only."""
+    k_ep, k_ref = jax.random.split(key)
+    k_x0, k_noise = jax.random.split(jax.random.fold_in(k_ep, n))
+    return jax.random.fold_in(k_ref, n // ref_every), k_x0, k_noise
+
+
+def episode_start(cfg, h, key: jax.Array, n: jax.Array) -> tuple[env.EnvParams, env.EnvState, jax.Array]:
+    """(environment, initial state, exploration noise xi (T,)) of episode n of a run with resolved
+    scalars h. With a param_spread S (traced by a grid, or a non-zero constant) the episode's true
+    plant is drawn within +-S of the preset from the episode's own key (plant.perturbed_plant); at
+    the constant 0 the program is the plain one (the preset's plant as a constant)."""
+    k_ref, k_x0, k_noise = episode_keys(key, n, cfg.ref_every)
+    params = env.build(cfg, h)
+    if not (isinstance(h.param_spread, float) and h.param_spread == 0.0):  # robust training: this episode's plant
+        params = params.replace(plant=plant.perturbed_plant(jax.random.fold_in(k_x0, 2), h.param_spread, params.plant))
+    ref = ref_mod.sample_reference(k_ref, h.ref_spread)
+    state0 = env.init_state(params, env.initial_state(k_x0), ref, sensor_key=jax.random.fold_in(k_x0, 1))
+    return params, state0, jax.random.normal(k_noise, (cfg.spec.steps,))
