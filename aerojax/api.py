@@ -32,7 +32,8 @@ import jax
 import numpy as np
 
 from aerojax import callbacks as callbacks_mod
-from aerojax import configio, distributed, evaluate, export, processes, programs, rundir, run, session, sweep
+from aerojax import configio, distributed, evaluate, export, programs, rundir, run, session, sweep
+from aerojax import processes as processes_mod
 from aerojax import train as train_mod
 from aerojax import grid as grid_mod
 from aerojax.rundir import tables
@@ -117,19 +118,19 @@ class Trained:
     programs: dict[str, list[dict]] = dataclasses.field(default_factory=dict)
 
 
-def train(cfg: TrainConfig | None, runs_: list | None, out=None, *, static: list[dict] | None = None,
-          processes_: ProcessConfig | None = None, resume: bool = False, overwrite: bool = False,
+def train(cfg: TrainConfig | None, runs: list | None, out=None, *, static: list[dict] | None = None,
+          processes: ProcessConfig | None = None, resume: bool = False, overwrite: bool = False,
           host: HostConfig | None = None, devices: int | None = None, progress: bool | None = None,
           callbacks: tuple = (), log: Callable[[str], None] | None = None, label: str = "train",
           under=None, max_chunks: int | None = None) -> Trained:
-    """Train `runs_` with `cfg` until every run has stopped; returns Trained.
+    """Train `runs` with `cfg` until every run has stopped; returns Trained.
 
     out: the run directory (None: nothing is written, unless `under`: a new directory
     under/DATE-TIME with under/latest pointing at it, made once the configuration is checked).
     static: combinations of compile-time values (grid.expand's third result) with more than one:
-    one program and sub-directory each, one after the other (aerojax.programs). processes_: this
+    one program and sub-directory each, one after the other (aerojax.programs). processes: this
     process of a multi-process sweep (resolved, active; aerojax.processes: JAX's devices are set
-    up here). resume: continue the training saved in `out` (cfg, runs_ and static are read from
+    up here). resume: continue the training saved in `out` (cfg, runs and static are read from
     it: pass None). host: how the host loop runs (devices, checkpoints, group, ...; `devices` and
     `progress` override its fields). A directory that holds a run is refused unless `overwrite`
     (its files are removed first). log: the progress messages (default: stderr with a directory,
@@ -143,9 +144,9 @@ def train(cfg: TrainConfig | None, runs_: list | None, out=None, *, static: list
     log = log or (session.print_to_stderr if out is not None or under is not None else (lambda line: None))
     if resume:
         try:
-            return _resume(out, processes_, host, callbacks, log, label)
+            return _resume(out, processes, host, callbacks, log, label)
         except KeyboardInterrupt:
-            log(_interrupted(label, out, processes_, rundir.is_programs_dir(out)))
+            log(_interrupted(label, out, processes, rundir.is_programs_dir(out)))
             raise
     combos = static if static and len(static) > 1 else None
     fixed = static[0] if static and len(static) == 1 else {}
@@ -154,25 +155,25 @@ def train(cfg: TrainConfig | None, runs_: list | None, out=None, *, static: list
     cfgs = [grid_mod.with_static(cfg, st) for st in combos] if combos else [cfg]
     for c in cfgs:  # the boundary: every program's configuration, once, before anything else
         run.validate(c)
-    run.learner(runs_)
+    run.learner(runs)
     if out is None and under is not None:
         out = rundir.fresh.unique(pathlib.Path(under))
         log(f"[{label}] output directory {out} ({under}/latest points at the newest)")
     if out is None:
-        n = host.devices or min(_device_count(), len(runs_))
+        n = host.devices or min(_device_count(), len(runs))
         host = dataclasses.replace(host, devices=n)
-        summaries = sweep.run(cfg, runs_, n, None, host=host, label=label, max_chunks=max_chunks,
+        summaries = sweep.run(cfg, runs, n, None, host=host, label=label, max_chunks=max_chunks,
                               callbacks=callbacks)[2]
         return Trained(None, summaries, tables.settings_table(summaries, cfg))
     try:
-        if processes_ is not None and processes_.active:
-            return _process(cfg, runs_, out, processes_, False, overwrite, host, callbacks, log, label)
+        if processes is not None and processes.active:
+            return _process(cfg, runs, out, processes, False, overwrite, host, callbacks, log, label)
         if combos:
-            return _programs(cfg, runs_, combos, out, False, overwrite, host, callbacks, log, label)
-        summaries = session.train(cfg, runs_, out, overwrite=overwrite, host=host, label=label, log=log,
+            return _programs(cfg, runs, combos, out, False, overwrite, host, callbacks, log, label)
+        summaries = session.train(cfg, runs, out, overwrite=overwrite, host=host, label=label, log=log,
                                   callbacks=callbacks)
     except KeyboardInterrupt:
-        log(_interrupted(label, out, processes_, bool(combos)))
+        log(_interrupted(label, out, processes, bool(combos)))
         raise
     return Trained(pathlib.Path(out), summaries, tables.settings_table(summaries, cfg))
 
@@ -219,10 +220,10 @@ def _programs(cfg, runs_, combos, top, resume, overwrite, host, callbacks, log, 
 
 
 def _process(cfg, runs_, out, pc, resume, overwrite, host, callbacks, log, label) -> Trained:
-    plan = processes.plan(cfg, runs_, out, pc, resume=resume, overwrite=overwrite, host=host)
+    plan = processes_mod.plan(cfg, runs_, out, pc, resume=resume, overwrite=overwrite, host=host)
     setup(devices=plan.local)
-    part = processes.train_part(plan, pc, host=host, label=label, log=log, callbacks=callbacks)
-    merged = processes.gather(plan, pc, label=label, log=log)
+    part = processes_mod.train_part(plan, pc, host=host, label=label, log=log, callbacks=callbacks)
+    merged = processes_mod.gather(plan, pc, label=label, log=log)
     rows = tables.settings_table(merged, plan.cfg) if merged is not None else []
     return Trained(pathlib.Path(out), part, rows, plan.parts[pc.process_id], merged)
 

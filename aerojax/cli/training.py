@@ -233,7 +233,7 @@ def run_training(args: argparse.Namespace, runs: list[dict] | None, label: str, 
     if not pc.active:
         setup(devices=os.cpu_count() or 1)
     try:
-        done = api.train(cfg, runs, out, static=None if resume else combos, processes_=pc if pc.active else None,
+        done = api.train(cfg, runs, out, static=None if resume else combos, processes=pc if pc.active else None,
                          resume=resume, overwrite=args.overwrite, host=host, label=label,
                          under=None if out is not None else pathlib.Path("runs") / label)
     except distributed.DistributedError as err:
