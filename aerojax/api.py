@@ -205,18 +205,11 @@ def _resume(out, pc, host, callbacks, log, label) -> Trained:
 
 
 def _programs(cfg, runs_, combos, top, resume, overwrite, host, callbacks, log, label) -> Trained:
-    done: dict[str, list[dict]] = {}
-
-    def train_one(c, r, d, again):
-        tb = None if host.tensorboard is None else str(pathlib.Path(host.tensorboard) / d.name)
-        done[d.name] = session.train(None if again else c, None if again else r, d, resume=again,
-                                     host=dataclasses.replace(host, tensorboard=tb), label=label, log=log,
-                                     callbacks=callbacks)
-        return done[d.name]
-
-    rows = programs.run_programs(cfg, runs_, combos, top, resume=resume, overwrite=overwrite, train_one=train_one,
-                                 host=host, label=label, log=log)
-    return Trained(pathlib.Path(top), [s for v in done.values() for s in v], rows, programs=done)
+    rows = programs.run_programs(cfg, runs_, combos, top, resume=resume, overwrite=overwrite, host=host, label=label,
+                                 log=log, callbacks=callbacks)
+    top = pathlib.Path(top)
+    done = {d: rundir.read_summaries(top / d) for d in map(grid_mod.program_dir, rundir.read_programs(top)[0])}
+    return Trained(top, [s for v in done.values() for s in v], rows, programs=done)
 
 
 def _process(cfg, runs_, out, pc, resume, overwrite, host, callbacks, log, label) -> Trained:

@@ -241,8 +241,6 @@ def finish() -> None:
     jax.distributed.shutdown()
 
 
-
-
 def merge(out: pathlib.Path) -> list[dict]:
     """Write the merged outputs of a finished multi-process sweep into `out` from its parts:
     state.npz, metrics.csv, eval.csv, returns.npy, history.npz, runs.json, params.npz and the figures, as

@@ -23,11 +23,8 @@ from typing import Callable
 from aerojax import grid, rundir, run, session, sweep
 from aerojax.rundir import tables
 
-
 TrainOne = Callable[[run.TrainConfig, list, pathlib.Path, bool], list]
 """train_one(cfg, runs, out_dir, resume) -> run summaries: one program's training (session.train)."""
-
-
 
 
 def _saved_base(top: pathlib.Path, programs: list[dict], cfg: run.TrainConfig | None) -> run.TrainConfig:
@@ -42,17 +39,18 @@ def _saved_base(top: pathlib.Path, programs: list[dict], cfg: run.TrainConfig | 
 def run_programs(cfg: run.TrainConfig | None, runs: list[dict] | None, programs: list[dict] | None, top, *,
                  resume: bool = False, overwrite: bool = False, train_one: TrainOne | None = None,
                  host: sweep.HostConfig = sweep.HostConfig(), label: str = "sweep",
-                 log: Callable[[str], None] = session.print_to_stderr) -> list[dict]:
+                 log: Callable[[str], None] = session.print_to_stderr, callbacks: tuple = ()) -> list[dict]:
     """Train `runs` once per combination of static values in `programs` (dicts name -> value,
     grid.expand), each with cfg and those values, into top/grid.program_dir(values); returns the
     rows of every setting of every program ranked together (the static values first), also
-    written to top/summary.csv (every program's configuration checked before: aerojax.api.train). resume: continue the grid saved in `top` (cfg, runs and programs are
-    read from it; pass None): each program with a config.json resumes, the others start. A new
-    grid into a directory that holds a run raises ValueError unless `overwrite`, which removes the
-    old run's files (every program's) first (rundir.fresh).
+    written to top/summary.csv (every program's configuration is checked before, by
+    aerojax.api.train). resume: continue the grid saved in `top` (cfg, runs and programs are read
+    from it; pass None): each program with a config.json resumes, the others start. A new grid
+    into a directory that holds a run raises ValueError unless `overwrite`, which removes the old
+    run's files (every program's) first (rundir.fresh).
 
     train_one(cfg, runs, out_dir, resume) -> summaries trains one program (default session.train
-    with host, label and log). Raises ValueError, and KeyboardInterrupt from train_one."""
+    with host, label, log and callbacks). Raises ValueError, and KeyboardInterrupt from train_one."""
     given, top = str(top), pathlib.Path(top)
     if resume:
         try:
@@ -70,7 +68,8 @@ def run_programs(cfg: run.TrainConfig | None, runs: list[dict] | None, programs:
         def train_one(c, r, out, again):  # TensorBoard: one sub-directory per program, as the run directories
             tb = None if host.tensorboard is None else str(pathlib.Path(host.tensorboard) / out.name)
             return session.train(None if again else c, None if again else r, out, resume=again,
-                                 host=dataclasses.replace(host, tensorboard=tb), label=label, log=log)
+                                 host=dataclasses.replace(host, tensorboard=tb), label=label, log=log,
+                                 callbacks=callbacks)
     names = [grid.program_dir(st) for st in programs]
     log(f"[{label}] the grid changes compile-time values ({', '.join(programs[0])}): {len(programs)} programs, "
         f"compiled and trained one after the other, {len(runs)} runs each -> {', '.join(names)} in {top}")

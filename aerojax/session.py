@@ -5,8 +5,8 @@ run it, callable without argparse (experiments, notebooks):
     summaries = session.train(None, None, "runs/x", resume=True)  # continue with the saved configuration
 
 `train` checks, resuming, the whole saved checkpoint before anything compiles (a new
-configuration is checked once at the front door, aerojax.api.train: run.validate); measures the group size when it matters (aerojax.calibrate);
-trains (sweep.run) and writes summary.csv beside the run directory's other outputs. Progress goes
+configuration is checked once at the front door, aerojax.api.train: run.validate); measures the
+group size when it matters (aerojax.calibrate); trains (sweep.run) and writes summary.csv beside the run directory's other outputs. Progress goes
 to `log`, one line at a time. Bad input raises ValueError with one line `NAME: got VALUE;
 expected WHAT` (NAME a TrainConfig field, or `resume` for the directory). The JAX set-up (CPU
 devices, compilation cache) stays with the caller: it must come before any JAX work.

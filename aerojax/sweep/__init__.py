@@ -212,14 +212,13 @@ def _evaluation(cfg: run_mod.TrainConfig, evaluator, state, prog: Progressed, ep
 
 def loop(cfg: run_mod.TrainConfig, n_runs: int, state, prog: Progressed, step: Callable, evaluator: Callable,
          calls: cb_mod.Callback, guard: "InterruptGuard", max_chunks: int | None = None,
-         clock: cb_mod.Clock | None = None):
+         clock: cb_mod.Clock | None = None, last_calls: Callable[[], list] = list):
     """The training loop, file-blind: call the jitted chunk `step` until every run has stopped, the
     budget is spent, max_chunks chunks were done or `guard` asks to stop; after each chunk the
     periodic evaluation when due (stop decisions in the jitted programs), then the callbacks'
     chunk(e0, outputs, state, prog), each call timed by `clock` (the scheduler's program calls of
-    the chunk in the timing's detail). Returns the state."""
+    the chunk, last_calls(), in the timing's detail). Returns the state."""
     clock = cb_mod.Clock(calls) if clock is None else clock
-    scheduler = getattr(step, "__self__", None)
     n_chunks = math.ceil(cfg.episodes / cfg.chunk)
     done = 0
     while prog.next_chunk < n_chunks and not guard.requested and active_runs(state, n_runs):
@@ -232,7 +231,7 @@ def loop(cfg: run_mod.TrainConfig, n_runs: int, state, prog: Progressed, step: C
             e0 = k * cfg.chunk
             e1 = min(e0 + cfg.chunk, cfg.episodes)
             outs = np.asarray(outs)[:n_runs, : e1 - e0]
-            detail["calls"] = tuple(getattr(scheduler, "last_calls", ()))
+            detail["calls"] = tuple(last_calls())
             detail["episodes"] = int(np.isfinite(outs[:, :, 0]).sum())
         prog.history[:, e0:e1] = outs
         state = _evaluation(cfg, evaluator, state, prog, e1, np.isfinite(outs[:, 0, 0]), n_runs, calls, clock, k)
@@ -243,19 +242,20 @@ def loop(cfg: run_mod.TrainConfig, n_runs: int, state, prog: Progressed, step: C
 
 
 def programs(cfg: run_mod.TrainConfig, devices: int, host: HostConfig, runs: list[dict],
-             processes: int = 1) -> tuple[Callable, Callable, Callable]:
-    """(step, evaluator, put) of a training: the repacking scheduler (host.repack) or one program
-    over every run; put places a host state where step expects it."""
+             processes: int = 1) -> tuple[Callable, Callable, Callable, Callable]:
+    """(step, evaluator, put, last_calls) of a training: the repacking scheduler (host.repack) or
+    one program over every run; put places a host state where step expects it; last_calls() the
+    (runs, batch size) of the scheduler's program calls in the last chunk (none without it)."""
     if host.repack:
         packed = Packed(cfg, runs, devices, host.group or DEFAULT_GROUP, processes, host.reuse)
-        return packed.chunk, packed.evaluate, (lambda st: st)
+        return packed.chunk, packed.evaluate, (lambda st: st), (lambda: packed.last_calls)
     if processes == 1:
         program, _ = chunk_program(cfg, devices, learner=run_mod.learner(runs))
 
         def evaluator(st, active, decide):
             st, ev = eval_program(cfg, devices)(st, np.asarray(decide))
             return st, np.asarray(ev)
-        return (lambda st: program(st)), evaluator, (lambda st: shard(st, cfg, devices))
+        return (lambda st: program(st)), evaluator, (lambda st: shard(st, cfg, devices)), list
     program, _ = chunk_program(cfg, devices * processes, learner=run_mod.learner(runs))  # state on the host: our rows
 
     def step(st):
@@ -265,7 +265,7 @@ def programs(cfg: run_mod.TrainConfig, devices: int, host: HostConfig, runs: lis
     def evaluator_p(st, active, decide):
         new, ev = eval_program(cfg, devices * processes)(shard(st, cfg, devices, processes), np.asarray(decide))
         return jax.tree.map(local, new), local(ev)
-    return step, evaluator_p, (lambda st: st)
+    return step, evaluator_p, (lambda st: st), list
 
 
 def run(cfg: run_mod.TrainConfig, runs: list, devices: int, out_dir=None, *, resume: bool = False,
@@ -313,7 +313,7 @@ def _run(cfg, runs, devices, out, *, resume, host, label, max_chunks, pad_to, pr
     calls.callbacks += [self_signal] if self_signal is not None else []  # last: after the checkpoint of its chunk
     clock = cb_mod.Clock(calls)
     with clock.compiling():
-        step, evaluator, put = programs(cfg, devices, host, runs, processes)
+        step, evaluator, put, last_calls = programs(cfg, devices, host, runs, processes)
         if resume:
             st, history, evals, next_chunk = start if start is not None else rundir.load_state(out, cfg, runs, devices)
             prog = Progressed(history=history, evals=evals, next_chunk=next_chunk)
@@ -332,7 +332,7 @@ def _run(cfg, runs, devices, out, *, resume, host, label, max_chunks, pad_to, pr
         if not resume and cfg.eval_every:
             calls.evaluation(0, prog.evals[:, 0], prog)
         with InterruptGuard(label) as guard:
-            state = loop(cfg, len(runs), state, prog, step, evaluator, calls, guard, max_chunks, clock)
+            state = loop(cfg, len(runs), state, prog, step, evaluator, calls, guard, max_chunks, clock, last_calls)
             if guard.requested:
                 calls.interrupted(state, prog)
         calls.finish(state, prog)
