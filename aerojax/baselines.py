@@ -1,6 +1,7 @@
 """Classical compensators for the evaluation protocol: a smooth sliding-mode term, a linear
 extended state observer, integral action on eta, and two references: FL with the true model
-(oracle) and FL with lambda retuned (the second half of this module).
+(oracle) and FL with lambda retuned (the second half of this module; the retuning rule itself is
+aerojax/retune.py).
 
 FL + SMC puts d_hat = k sat(eta / phi) into the law (4). With the closed loop (5),
 eta' = -lam eta + d - d_hat, outside the boundary layer |eta| > phi this gives
@@ -43,11 +44,10 @@ from typing import Callable
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 from flax import struct
 
 from aerojax import disturbance as dist_mod
-from aerojax import env, metrics, plant, rollout
+from aerojax import margins, plant
 
 
 V_BOUND = 40.0
@@ -152,56 +152,127 @@ def eso_for(params) -> ESO:
 # FL + PI on eta puts d_hat = k_p eta + k_i I, I' = eta, into (4). With the closed loop (5),
 # eta' = -lam eta + d - d_hat, the eta loop becomes s^2 + (lam + k_p) s + k_i for d; a constant d
 # is then rejected exactly (eta -> 0, I -> d / k_i), which FL alone leaves as eta = d / lam.
-# Design rule (written before any evaluation): pole placement of the eta loop, both poles at
-# s = -p with p dt = 0.5 (5 rad/s at 10 Hz: the sampling rule of the observer above), so
-# k_p = max(2 p - lam, 0) and k_i = p^2 (k_p = 7 1/s, k_i = 25 1/s^2 for lam = 3); the integrator
-# runs at the control rate (forward Euler over the period). The eta loop with the 10 Hz hold keeps
-# its discrete poles inside the unit circle (tests/test_baselines.py checks the spectral radius).
+# Design rule (pole placement, written before any evaluation): both poles of the eta loop at s = -p,
+# k_p = max(2 p - lam, 0) and k_i = p^2, starting from p dt = 0.5 (5 rad/s at 10 Hz: the sampling
+# rule of the observer above; k_p = 7 1/s, k_i = 25 1/s^2 for lam = 3); the integrator runs at the
+# control rate (forward Euler over the period).
+# What is in its loop (issue 34; stated before the PI was evaluated under any sensor model): the
+# gains are kept only where the sampled eta loop they close meets stated margins, else p is lowered.
+# The loop is aerojax.margins.sampled_loop: the environment's simulated plant (as smc_for uses it) and
+# the controller's model, lam, the zero-order hold at the control period, and the rate filter of the
+# environment's sensor model when its rate is the filtered difference; linearised at alpha = 0 and
+# alpha = pi/4 (PI_OPERATING_POINTS, the reference's range), broken at the plant input. Required at
+# both points (PI_GAIN_MARGIN_DB, PI_PHASE_MARGIN_DEG): stable; phase margin >= 30 deg at every gain
+# crossover (|pm|: a lead or a lag of 30 deg keeps it stable), the textbook minimum (e.g. Skogestad
+# and Postlethwaite, Multivariable Feedback Control, 2nd ed., sec. 2.4.3: "typically PM > 30 deg") and
+# the margin a filter in the loop erodes (its lag); gain margins of 3 dB either way (upper >= 3 dB,
+# lower <= -3 dB: the loop stays stable with the input gain b a factor sqrt(2) off the simulated
+# plant's, which holds 91 % of the +-20 % parameter spread's draws of b = 2 K_v D_t / I_p). Not the
+# textbook 6 dB: the pole placement has 4.6 dB at 10 Hz with an exact model (8.9 dB on Table 1's
+# plant, whose b is 0.61 of the model's), and the rule is meant to keep its documented gains where
+# nothing in the loop (filter, delay) takes margin away. Where FL alone (d_hat = 0) in the
+# same loop already falls short of a stated margin (lam and the period are the environment's, not the
+# PI's: lam = 12 at 10 Hz leaves FL 2.6 dB), the PI may cost at most 3 dB of its gain margin and 10 deg
+# of its phase margin there. Otherwise p <- 0.8 p (PI_LADDER) and the check is repeated, at most
+# PI_LADDER_STEPS times (down to 0.8^20 = 1.2 % of the first p); if no rung meets the margins the PI
+# is left out, k_p = k_i = 0 (FL alone), and the design says so. IntegralAction records the p used,
+# the number of steps down, whether the margins were met and the worst margins over the operating
+# points. With the true state (no sensor model, or a measured rate) the first rung meets them on
+# Table 1's plant and on the AERO 2 preset at 10 Hz (8.9 dB, 39 deg) and with an exact model
+# (4.6 dB, 37 deg), so k_p = 7, k_i = 25 there as before; with the filtered difference the first
+# rung is unstable (spectral radius 1.001 on Table 1's plant: the 0.468 rad of the old table) and the
+# rule steps down 5 times, to p = 1.64 rad/s (k_p = 0.28 1/s, k_i = 2.68 1/s^2; tests/test_margins.py).
 # Anti-windup under a voltage limit: conditional integration, the integrator holds while the
 # applied voltage sits at +-v_max and integrating would push it further (d_hat enters (4) as
 # -d_hat / b_hat, so at +v_max an eta < 0 would raise V further).
 #
 # Oracle FL is (4) with the true plant's parameters as its model: d = d_ext only, and without an
-# injected disturbance the remaining error is the zero-order hold's (the floor any compensator
-# approaches). FL with lambda retuned: the best lambda of LAM_SWEEP on the simulator (rule: the
-# smallest mean steady RMSE, t >= STEADY_AFTER at the control instants, of FL alone over
-# LAM_DESIGN_RUNS initial conditions from rho_0 drawn with the design seed LAM_DESIGN_SEED, never
-# the evaluation's; the environment's plant, voltage limit and timing, the nominal reference, no
-# injected disturbance), among the lambdas whose mean RMS voltage stays within LAM_VOLTAGE_BUDGET
-# (+10 %, about what the learned compensator spends) of FL's at the environment's own lambda.
-# Without that budget the rule would take the largest lambda: lambda = 16 cuts the steady error
-# to 2.4 mrad with an RMS voltage of 311 V and peaks of 3,600 V (measured when this rule was set).
+# injected disturbance the remaining error is the zero-order hold's. It is FL with the true model,
+# not a floor: a compensator may go below it (the learned one and FL + PI do, REPORT.md), since a
+# d_hat that anticipates the hold's residual r (aerojax/stability.py) removes error the exact
+# model leaves. FL with lambda retuned (SetLam) takes its lambda from aerojax/retune.py.
 
-LAM_SWEEP = (1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0, 16.0)
-"""The lambdas (1/s) the retuning rule tries."""
-LAM_DESIGN_RUNS = 16
-LAM_DESIGN_SEED = 2026
-LAM_VOLTAGE_BUDGET = 1.1
-"""The retuned lambda's mean RMS voltage may be at most this times FL's at the environment's lambda."""
+PI_GAIN_MARGIN_DB = 3.0
+"""The PI rule's required upper gain margin and (negated) lower gain margin, dB."""
+PI_PHASE_MARGIN_DEG = 30.0
+"""The PI rule's required phase margin at every gain crossover, degrees."""
+PI_FL_ALLOWANCE = (3.0, 10.0)
+"""Where FL alone falls short of a stated margin: how much of FL's own (dB, degrees) the PI may cost."""
+PI_LADDER = 0.8
+PI_LADDER_STEPS = 20
+PI_OPERATING_POINTS = (0.0, math.pi / 4)
+"""The pitches (rad) the PI rule's loop is linearised at."""
 
 
 @struct.dataclass
 class IntegralAction:
     """FL + PI on eta: gains k_p (1/s), k_i (1/s^2), lam (1/s) of eta, control period dt (s),
-    the amplifier limit v_max (V; inf without one) for the anti-windup."""
+    the amplifier limit v_max (V; inf without one) for the anti-windup. What the rule did (static):
+    the pole p (rad/s) of the gains, ladder_steps (times p was lowered), margins_met (False: no rung
+    met the margins, k_p = k_i = 0), and the worst margins over the operating points of the loop as
+    designed: gain_margin_db, gain_margin_low_db (dB), phase_margin_deg (|pm|; -inf: none)."""
 
     k_p: jax.Array | float
     k_i: jax.Array | float
     lam: jax.Array | float
     v_max: jax.Array | float = float("inf")
     dt: float = struct.field(pytree_node=False, default=0.1)
+    p: float = struct.field(pytree_node=False, default=5.0)
+    ladder_steps: int = struct.field(pytree_node=False, default=0)
+    margins_met: bool = struct.field(pytree_node=False, default=True)
+    gain_margin_db: float = struct.field(pytree_node=False, default=math.inf)
+    gain_margin_low_db: float = struct.field(pytree_node=False, default=-math.inf)
+    phase_margin_deg: float = struct.field(pytree_node=False, default=math.inf)
 
 
-def integral_design(lam: float = 3.0, control_dt: float = 0.1, v_max: float | None = None) -> IntegralAction:
-    """The pole-placement rule above: double pole at p = 0.5 / dt."""
+def _worst(ms: list[margins.Margins]) -> tuple[bool, float, float, float]:
+    """(all stable, worst upper gain margin, worst lower gain margin (dB), worst |pm| (deg)); a
+    margin that is NaN (unstable) reads -inf, +inf for the lower one."""
+    def clean(x, bad):
+        return bad if math.isnan(x) else x
+    return (all(m.stable for m in ms), min(clean(m.gain_margin_db, -math.inf) for m in ms),
+            max(clean(m.gain_margin_low_db, math.inf) for m in ms),
+            min(clean(abs(m.phase_margin_deg), -math.inf) for m in ms))
+
+
+def integral_design(lam: float = 3.0, control_dt: float = 0.1, v_max: float | None = None,
+                    true: plant.PlantParams | None = None, nominal: plant.PlantParams | None = None,
+                    sensor=None) -> IntegralAction:
+    """The rule above: pole placement from p = 0.5 / dt, lowered by PI_LADDER until the sampled loop
+    (simulated plant `true`, default Table 1's; the controller's model `nominal`, default Table 1's;
+    the sensor model `sensor`, a sensors.SensorModel or None) meets the margins."""
+    true = plant.true_plant() if true is None else true
+    nominal = plant.nominal_plant() if nominal is None else nominal
+
+    def loops(comp):
+        return [margins.margins(margins.sampled_loop(true, nominal, lam, control_dt, comp, sensor, a))
+                for a in PI_OPERATING_POINTS]
+
+    fl = _worst(loops(None))
+    fl_stable, fl_gm, _, fl_pm = fl
+    need_gm, need_pm = PI_GAIN_MARGIN_DB, PI_PHASE_MARGIN_DEG
+    if fl_stable:
+        need_gm = min(need_gm, fl_gm - PI_FL_ALLOWANCE[0])
+        need_pm = min(need_pm, fl_pm - PI_FL_ALLOWANCE[1])
+    v_lim = float("inf") if v_max is None else float(v_max)
     p = 0.5 / control_dt
-    return IntegralAction(k_p=max(2.0 * p - lam, 0.0), k_i=p * p, lam=lam,
-                          v_max=float("inf") if v_max is None else float(v_max), dt=control_dt)
+    for step in range(PI_LADDER_STEPS + 1):
+        k_p, k_i = max(2.0 * p - lam, 0.0), p * p
+        stable, gm, gm_low, pm = _worst(loops(margins.PI(k_p, k_i)))
+        if stable and gm >= need_gm and gm_low <= -PI_GAIN_MARGIN_DB and pm >= need_pm:
+            return IntegralAction(k_p=k_p, k_i=k_i, lam=lam, v_max=v_lim, dt=control_dt, p=p, ladder_steps=step,
+                                  gain_margin_db=gm, gain_margin_low_db=gm_low, phase_margin_deg=pm)
+        p *= PI_LADDER
+    _, gm, gm_low, pm = fl
+    return IntegralAction(k_p=0.0, k_i=0.0, lam=lam, v_max=v_lim, dt=control_dt, p=0.0, ladder_steps=PI_LADDER_STEPS,
+                          margins_met=False, gain_margin_db=gm, gain_margin_low_db=gm_low, phase_margin_deg=pm)
 
 
 def integral_for(params) -> IntegralAction:
-    """The rule for an environment (env.EnvParams): its lambda, control period and voltage limit."""
-    return integral_design(float(params.controller.lam), params.timing.control_dt, params.v_max)
+    """The rule for an environment (env.EnvParams): its simulated plant, nominal model, lambda,
+    control period, sensor model (params.sensor) and voltage limit."""
+    return integral_design(float(params.controller.lam), params.timing.control_dt, params.v_max,
+                           true=params.plant, nominal=params.controller.nominal, sensor=params.sensor)
 
 
 def _eta(p, obs: jax.Array) -> jax.Array:
@@ -245,33 +316,3 @@ class SetLam:
 
     def __call__(self, params):
         return params.replace(controller=params.controller.replace(lam=jnp.asarray(self.lam, jnp.float32)))
-
-
-def retuned_lam(params, lams=LAM_SWEEP, runs: int = LAM_DESIGN_RUNS, seed: int = LAM_DESIGN_SEED,
-                budget: float = LAM_VOLTAGE_BUDGET) -> tuple[float, dict]:
-    """The retuning rule above for an environment (env.EnvParams): (the chosen lambda, {lambda:
-    {"steady_rmse" (rad), "rms_voltage" (V), "within_budget"}}) of FL alone over the design
-    conditions; a diverging lambda scores inf. The environment's own lambda is always tried."""
-    own = float(params.controller.lam)
-    lams = tuple(sorted(set(map(float, lams)) | {own}))
-    x0s = jax.vmap(env.initial_state)(jax.random.split(jax.random.PRNGKey(seed), runs))
-    t = rollout.control_times(params.timing)
-    zeros = jnp.zeros(params.timing.steps)
-
-    def score(lam):
-        p = params.replace(controller=params.controller.replace(lam=lam))
-
-        def one(x0):
-            traj = rollout.episode(p, env.init_state(p, x0), lambda obs, xi: jnp.zeros((), obs.dtype), zeros)
-            return jnp.stack([metrics.steady_rmse(t, traj.obs[:, 0] - traj.obs[:, 2]),
-                              jnp.sqrt(jnp.mean(traj.voltage ** 2))])
-        return jnp.mean(jax.vmap(one)(x0s), axis=0)
-
-    res = np.asarray(jax.jit(jax.vmap(score))(jnp.asarray(lams, jnp.float32)), np.float64)
-    res = np.where(np.isfinite(res), res, np.inf)
-    limit = budget * res[lams.index(own), 1]
-    ok = res[:, 1] <= limit
-    table = {lam: {"steady_rmse": float(r), "rms_voltage": float(v), "within_budget": bool(o)}
-             for lam, (r, v), o in zip(lams, res, ok)}
-    best = min((i for i in range(len(lams)) if ok[i]), key=lambda i: res[i, 0])
-    return lams[best], table

@@ -12,8 +12,8 @@ lambda, control period and voltage limit.
 | fl_smc | k sat(eta / phi): the smooth sliding-mode term, baselines.smc_for |
 | fl_eso | the extended state observer's estimate, baselines.eso_for |
 | fl_int | k_p eta + k_i integral of eta: integral action (PI on the sliding variable), baselines.integral_for |
-| fl_oracle | 0, with the true plant as the law's model: the floor (the zero-order hold's error) |
-| fl_lam | 0, with lambda retuned on the simulator (baselines.retuned_lam) |
+| fl_oracle | 0, with the true plant as the law's model: FL with the true model (not a floor: a compensator may go below it) |
+| fl_lam | 0, with lambda retuned on the simulator (retune.retuned_lam) |
 
 Every classical design follows a rule written in aerojax/baselines.py before any evaluation;
 `designs` records the values it gave.
@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from aerojax import baselines
+from aerojax import baselines, retune
 
 NAMES = ("fl", "fl_rl", "fl_smc", "fl_eso", "fl_int", "fl_oracle", "fl_lam")
 
@@ -57,15 +57,18 @@ def build(names, params, policy=None) -> tuple[dict, dict]:
         elif name == "fl_int":
             pi = baselines.integral_for(params)
             controllers[name] = (baselines.INTEGRAL_COMPENSATOR, pi)
-            designs[name] = {"k_p": float(pi.k_p), "k_i": float(pi.k_i), "lam": float(pi.lam), "dt": pi.dt}
+            designs[name] = {"k_p": float(pi.k_p), "k_i": float(pi.k_i), "lam": float(pi.lam), "dt": pi.dt,
+                             "p": pi.p, "ladder_steps": pi.ladder_steps, "margins_met": pi.margins_met,
+                             "gain_margin_db": pi.gain_margin_db, "gain_margin_low_db": pi.gain_margin_low_db,
+                             "phase_margin_deg": pi.phase_margin_deg}
         elif name == "fl_oracle":
             controllers[name] = (zero_compensator, None, baselines.OracleFL())
             designs[name] = {"model": "the true plant of each run"}
         elif name == "fl_lam":
-            lam, table = baselines.retuned_lam(params)
+            lam, table = retune.retuned_lam(params)
             controllers[name] = (zero_compensator, None, baselines.SetLam(lam))
-            designs[name] = {"lam": lam, "sweep": table, "design_runs": baselines.LAM_DESIGN_RUNS,
-                             "design_seed": baselines.LAM_DESIGN_SEED}
+            designs[name] = {"lam": lam, "sweep": table, "design_runs": retune.LAM_DESIGN_RUNS,
+                             "design_seed": retune.LAM_DESIGN_SEED}
         else:
             raise ValueError(f"controller: got {name!r}; expected one of {', '.join(NAMES)}")
     return controllers, designs

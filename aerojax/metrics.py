@@ -4,6 +4,14 @@ All metrics are SI: errors in rad, IAE in rad s, voltages in V. Errors are sampl
 plant rate, including t = 0; voltages are the 10 Hz held values (each held for one control period,
 so a plain mean over them is the time average).
 
+Effort (V): `rms_voltage` and `max_abs_voltage` (the peak; transients' peak_voltage is the same
+number) over the whole episode, and the chatter measure `rms_voltage_increment`, the RMS of the
+steps V_{k+1} - V_k between consecutive held voltages (V per control period). The increment is
+taken over the whole episode because the amplifier and motor see every step, the transient's
+included (the slew of a large initial correction is part of a controller's cost); its steady-window
+twin `rms_voltage_increment_steady` isolates the steady chatter (SMC, a noisy learned term) from
+the initial transient that dominates the whole-episode value.
+
 Intervals (numpy only). Every interval says what varies under it:
 - `summarise` (the evaluate command's metrics.json): over the evaluation runs of one fixed
   controller, i.e. over the initial conditions (and the disturbances / plant parameters when
@@ -26,7 +34,7 @@ STEADY_AFTER = 10.0
 """Start of the steady window (s) of every steady-state metric: the one definition of its default."""
 
 METRIC_NAMES = ("rmse", "rmse_steady", "iae", "max_abs_error_steady", "rms_voltage", "max_abs_voltage",
-                "saturation_fraction")
+                "saturation_fraction", "rms_voltage_increment", "rms_voltage_increment_steady")
 
 
 def steady_rmse(time: jnp.ndarray, error: jnp.ndarray, steady_after: float = STEADY_AFTER) -> jnp.ndarray:
@@ -36,13 +44,37 @@ def steady_rmse(time: jnp.ndarray, error: jnp.ndarray, steady_after: float = STE
     return jnp.sqrt(jnp.sum(jnp.where(steady, error * error, 0.0)) / n_steady)
 
 
+def control_instants(time: jnp.ndarray, n_control: int) -> jnp.ndarray:
+    """t_k (s, (n_control,)): the samples of the fine grid `time` (s, (M,), from t_0 = 0 to the
+    episode's end) at the control instants k (M - 1) / n_control, k = 0..n_control - 1, i.e.
+    time[k substeps] when M - 1 = n_control substeps (the evaluation's grid): the same float32
+    clock as the fine grid, so the steady window starts at the same sample for both."""
+    m = jnp.shape(time)[0]
+    return jnp.asarray(time)[(np.arange(n_control) * (m - 1)) // max(n_control, 1)]
+
+
+def rms_voltage_increment(voltage: jnp.ndarray, mask: jnp.ndarray | None = None) -> jnp.ndarray:
+    """sqrt(mean_k (V_{k+1} - V_k)^2) (V per control period) over the T - 1 steps between the T
+    held voltages `voltage` (V, (T,)); with `mask` ((T - 1,), bool) over the steps where it is
+    True only. 0 when there is no step (T < 2 or an empty mask). The step into V_0 (from the
+    amplifier at rest before t = 0) is not counted."""
+    dv = jnp.diff(jnp.asarray(voltage))
+    mask = jnp.ones(dv.shape, bool) if mask is None else mask
+    n = jnp.maximum(jnp.sum(mask), 1)
+    return jnp.sqrt(jnp.sum(jnp.where(mask, dv * dv, 0.0)) / n)
+
+
 def episode_metrics(time: jnp.ndarray, error: jnp.ndarray, voltage: jnp.ndarray,
                     steady_after: float = STEADY_AFTER, v_max: float | None = None) -> dict[str, jnp.ndarray]:
     """Metrics of one episode from the fine time grid `time` (s, shape (M,)), the tracking error on
     it (rad, (M,)) and the held voltages applied to the plant (V, (T,)). `steady_after` (s) starts
     the steady window; `saturation_fraction` is the fraction of control periods whose voltage sits
-    at the amplifier's limit +-v_max (0 without a limit)."""
+    at the amplifier's limit +-v_max (0 without a limit); `rms_voltage_increment` is the RMS of
+    V_{k+1} - V_k over the whole episode and `rms_voltage_increment_steady` over the steps whose
+    both voltages are applied in the steady window, t_k >= steady_after (control_instants; V per
+    control period, rms_voltage_increment)."""
     steady = time >= steady_after
+    t_control = control_instants(time, jnp.shape(voltage)[0])
     abs_e = jnp.abs(error)
     dt = jnp.diff(time)
     return {
@@ -54,6 +86,8 @@ def episode_metrics(time: jnp.ndarray, error: jnp.ndarray, voltage: jnp.ndarray,
         "max_abs_voltage": jnp.max(jnp.abs(voltage)),
         "saturation_fraction": (jnp.zeros(()) if v_max is None
                                 else jnp.mean((jnp.abs(jnp.asarray(voltage)) >= v_max).astype(jnp.float32))),
+        "rms_voltage_increment": rms_voltage_increment(voltage),
+        "rms_voltage_increment_steady": rms_voltage_increment(voltage, t_control[:-1] >= steady_after),
     }
 
 

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import baselines, compensators, controller, env, evaluate, plant, rollout
+from aerojax import baselines, compensators, controller, env, evaluate, plant, retune, rollout
 from aerojax import disturbance as dist_mod
 from aerojax import reference as ref_mod
 
@@ -100,7 +100,7 @@ def test_oracle_fl_is_fl_with_the_true_model_and_leaves_the_hold_error():
 @pytest.mark.slow
 def test_lambda_retuning_takes_the_best_lambda_within_the_voltage_budget():
     params = evaluate.env_params(evaluate.EvalConfig())
-    lam, table = baselines.retuned_lam(params)
+    lam, table = retune.retuned_lam(params)
     assert 3.0 in table and table[3.0]["within_budget"]
     ok = {k: v for k, v in table.items() if v["within_budget"]}
     assert lam == min(ok, key=lambda k: ok[k]["steady_rmse"])

@@ -407,8 +407,9 @@ def test_experiments_and_benchmarks_call_the_api_not_the_command_lines():
 LAYERS = {
     "core": ["trig", "fields", "atomic", "configio", "metrics", "returns", "losses", "plant", "disturbance",
              "reference", "sensors", "controller", "networks", "stopping", "replay", "stability", "transients",
-             "curves", "plots", "progress", "checkpoint", "deploy"],
-    "environment": ["env", "episodes", "rollout", "gym_env", "gymnax_env", "baselines", "compensators"],
+             "curves", "plots", "progress", "checkpoint", "deploy", "feasibility", "margins"],
+    "environment": ["env", "episodes", "rollout", "gym_env", "gymnax_env", "baselines", "retune", "compensators",
+                    "memory"],
     "run description": ["run", "grid"],
     "learners": ["learners", "learners.base", "learners.pg", "learners.sac"],
     "engine": ["callbacks", "train", "schedule", "reuse", "tblog", "rundir", "rundir.tables", "rundir.fresh",

@@ -177,7 +177,7 @@ def simulate(params: env.EnvParams, x0s: jax.Array, dists, policy_params, mean_f
             traj = rollout.episode(p, state0, lambda obs, xi: mean_fn(policy_params, obs), jnp.zeros(spec.steps),
                                    record_substeps=True)
         states = jnp.concatenate([x0[None], traj.substates.reshape(n, 2)])
-        alpha_d, alpha_d_dot, _ = ref_mod.desired(state0.reference, time)
+        alpha_d, alpha_d_dot, alpha_d_ddot = ref_mod.desired(state0.reference, time)
         error = states[:, 0] - alpha_d
         d_ext = jnp.zeros_like(time) if dist is None else dist_mod.disturbance(dist, time)
         out = {"alpha": states[:, 0], "alpha_dot": states[:, 1], "alpha_d": alpha_d, "error": error,
@@ -185,7 +185,7 @@ def simulate(params: env.EnvParams, x0s: jax.Array, dists, policy_params, mean_f
         out.update(metrics.episode_metrics(time, error, traj.voltage, steady_after, params.v_max))
         out.update(transients.transient_metrics(time, error, traj.voltage, steady_after))
         out.update(stability.evidence(p, time, states[:, 0], states[:, 1], alpha_d, alpha_d_dot, traj.voltage,
-                                      traj.d_hat, d_ext, steady_after))
+                                      traj.d_hat, d_ext, steady_after, alpha_d_ddot=alpha_d_ddot))
         return out
 
     out = jax.vmap(one)(x0s, dists, plants, keys)
