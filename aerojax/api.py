@@ -155,7 +155,7 @@ def train(cfg: TrainConfig | None, runs: list | None, out=None, *, static: list[
     cfgs = [grid_mod.with_static(cfg, st) for st in combos] if combos else [cfg]
     for c in cfgs:  # the boundary: every program's configuration, once, before anything else
         run.validate(c)
-    run.learner(runs)
+        run.validate_runs(c, runs)
     if out is None and under is not None:
         out = rundir.fresh.unique(pathlib.Path(under))
         log(f"[{label}] output directory {out} ({under}/latest points at the newest)")

@@ -11,6 +11,11 @@ implements (read pitch and rate, write a voltage, enable, disable), with a safet
 writes 0 V when the pitch leaves its limit or anything fails; it logs t, alpha, alpha_dot, d_hat
 and V and reports deadline misses and jitter (`run_loop`).
 
+A compensator with memory (aerojax.memory: the integral of eta as an input, or learned on top of
+FL + PI) carries its integrator here: `Controller.step` integrates I once per period from the
+measured state with the file's lambda, period and limit (conditional integration at the limit,
+the applied voltage), and `reset` sets I = 0 (simulate and run_loop call it at the start).
+
 The policy file (format "aerojax-policy", FORMAT_VERSION) is an .npz holding the actor's layers
 (`layer{i}/kernel`, `layer{i}/bias`, float32) and `meta`, a JSON document with the network's
 shape and bound, the nominal model and lambda of the control law, the reference, the control
@@ -38,7 +43,10 @@ from typing import Callable, Protocol
 import numpy as np
 
 FORMAT = "aerojax-policy"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+VERSIONS = (1, 2)
+"""The versions `load` reads: 1 (no memory) and 2 (meta["memory"]: null, or the integrator of a
+compensator with memory, aerojax.memory)."""
 
 
 TABLE1_PLANT = {"I_p": 2.15e-2, "M_b": 1.075, "D_m": 7.95e-3, "K_v": 5e-3, "D_t": 158e-3, "g": 9.81}
@@ -57,10 +65,18 @@ class Policy:
     layers: tuple
     meta: dict
 
+    @property
+    def memory(self) -> dict | None:
+        """The compensator's memory (base, integral_input, integral_scale and the integrator's k_p,
+        k_i, lam, dt, v_max), or None: the paper's compensator of s alone."""
+        return self.meta.get("memory")
+
     def d_hat(self, obs: np.ndarray) -> np.ndarray:
-        """mu_theta(s) for s = (alpha, alpha_dot, alpha_d, alpha_d_dot) of shape (..., 4), rad/s^2."""
+        """mu_theta(x) for x = s = (alpha, alpha_dot, alpha_d, alpha_d_dot) of shape (..., 4), or with
+        the integral input (alpha, alpha_dot, alpha_d, alpha_d_dot, I) (..., 5), rad/s^2."""
         net = self.meta["network"]
-        x = np.asarray(obs, np.float32) / np.asarray(net["obs_scale"], np.float32)
+        scale = list(net["obs_scale"]) + ([net["integral_scale"]] if (self.memory or {}).get("integral_input") else [])
+        x = np.asarray(obs, np.float32) / np.asarray(scale, np.float32)
         for w, b in self.layers[:-1]:
             x = np.tanh(x @ w + b)
         w, b = self.layers[-1]
@@ -85,14 +101,21 @@ def load(path) -> Policy:
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise PolicyError(f"{path}: format {meta.get('format') if isinstance(meta, dict) else None!r}; "
                           f"expected {FORMAT!r}")
-    if meta.get("version") != FORMAT_VERSION:
-        raise PolicyError(f"{path}: policy format version {meta.get('version')!r}; this aerojax reads version "
-                          f"{FORMAT_VERSION} (export it again with this aerojax)")
+    if meta.get("version") not in VERSIONS:
+        raise PolicyError(f"{path}: policy format version {meta.get('version')!r}; this aerojax reads versions "
+                          f"{', '.join(map(str, VERSIONS))} (export it again with this aerojax)")
     try:
         n = len(meta["network"]["hidden"]) + 1
         layers = tuple((np.asarray(files[f"layer{i}/kernel"], np.float32), np.asarray(files[f"layer{i}/bias"], np.float32))
                        for i in range(n))
-        sizes = [4, *meta["network"]["hidden"], 1]
+        mem = meta.get("memory")
+        if mem is not None:
+            for key in ("base", "integral_input", "k_p", "k_i", "lam", "dt", "v_max"):
+                if key not in mem:
+                    raise PolicyError(f"{path}: memory has no {key!r}")
+            if mem["integral_input"]:
+                meta["network"]["integral_scale"]  # noqa: B018 (presence check)
+        sizes = [4 + int(bool(mem and mem["integral_input"])), *meta["network"]["hidden"], 1]
         for i, (w, b) in enumerate(layers):
             if w.shape != (sizes[i], sizes[i + 1]) or b.shape != (sizes[i + 1],):
                 raise PolicyError(f"{path}: layer {i} has shape {w.shape}, {b.shape}; expected "
@@ -119,6 +142,12 @@ class Controller:
         self.b_hat = 2.0 * nom["K_v"] * nom["D_t"] / nom["I_p"]
         self.amplitude, self.omega = float(m["reference"]["amplitude"]), float(m["reference"]["omega"])
         self.v_max = m["v_max"] if v_max is None else v_max
+        self.memory = policy.memory
+        self.integral = 0.0  # I, the integral of eta (rad), for a compensator with memory
+
+    def reset(self) -> None:
+        """A new episode: the integrator of a compensator with memory back to 0."""
+        self.integral = 0.0
 
     def desired(self, t):
         """(alpha_d, alpha_d_dot, alpha_d_ddot) of the file's reference A sin(omega t) at t (s), float64."""
@@ -138,14 +167,37 @@ class Controller:
         alpha, alpha_dot, a_d, ad_d = float(alpha), float(alpha_dot), float(alpha_d), float(alpha_d_dot)
         e, e_dot = alpha - a_d, alpha_dot - ad_d
         eta = e_dot + self.lam * e
+        mem = self.memory if self.compensate else None
         if d_hat is None:
-            d_hat = float(self.policy.d_hat(np.array([alpha, alpha_dot, a_d, ad_d]))) if self.compensate else 0.0
+            d_hat = self._d_hat(alpha, alpha_dot, a_d, ad_d) if self.compensate else 0.0
         self.last_d_hat = d_hat
         f_hat = -self.omega0_sq * math.sin(alpha)
         v = (-f_hat - d_hat + float(alpha_d_ddot) - self.lam * e_dot - self.lam * eta) / self.b_hat
         if self.v_max is not None:
             v = min(max(v, -self.v_max), self.v_max)
+        if mem is not None:
+            self._integrate(mem, e_dot + float(mem["lam"]) * e, v)
         return v
+
+    def _d_hat(self, alpha: float, alpha_dot: float, a_d: float, ad_d: float) -> float:
+        """The learned compensator: mu_theta(s) or, with memory, base + mu_theta(s, I) (rad/s^2)."""
+        mem, s = self.memory, [alpha, alpha_dot, a_d, ad_d]
+        if mem is None:
+            return float(self.policy.d_hat(np.array(s)))
+        x = np.array(s + ([self.integral] if mem["integral_input"] else []))
+        d_hat = float(self.policy.d_hat(x))
+        if mem["base"] == "fl_int":  # FL + PI underneath: k_p eta + k_i I with the integrator's lambda
+            d_hat += float(mem["k_p"]) * ((alpha_dot - ad_d) + float(mem["lam"]) * (alpha - a_d)) \
+                + float(mem["k_i"]) * self.integral
+        return d_hat
+
+    def _integrate(self, mem: dict, eta: float, v: float) -> None:
+        """I <- I + dt eta, held while v sits at the integrator's limit and eta would push it further
+        (the conditional integration of aerojax.baselines.integral_update)."""
+        limit = math.inf if mem["v_max"] is None else float(mem["v_max"])
+        windup = abs(v) >= limit * (1.0 - 1e-6) and math.copysign(1.0, v) * eta < 0
+        if not windup:
+            self.integral += float(mem["dt"]) * eta
 
 
 def _model(plant: dict) -> tuple[float, float]:
@@ -175,6 +227,7 @@ def simulate(ctrl: Controller, x0: tuple[float, float], plant: dict, duration: f
     w0, b = _model(plant)
     x = np.array(x0, np.float64)
     fine, volts = [x.copy()], []
+    ctrl.reset()
     for k in range(int(round(duration / dt_c))):
         v = ctrl.step(x[0], x[1], k * dt_c)
         volts.append(v)
@@ -254,6 +307,8 @@ def run_loop(ctrl: Controller, io: PlantIO, duration: float = 60.0, pitch_limit:
     dt = float(ctrl.policy.meta["control_dt"])
     steps = int(round(duration / dt))
     rows, misses, reason = [], 0, "done"
+    if isinstance(ctrl, Controller):  # the integrator of a compensator with memory starts at 0
+        ctrl.reset()
     io.enable()
     t0 = clock()
     try:

@@ -4,13 +4,15 @@ depend on how episodes are grouped into chunks or runs into programs). Every lea
 begins here (aerojax/learners).
 
 `cfg` is the run's run.TrainConfig and `h` its resolved scalars (run.resolve: every field set);
-this module reads cfg.ref_every and cfg.spec and builds the environment with env.build.
+this module reads cfg.ref_every, cfg.spec and cfg.disturbance and builds the environment with
+env.build.
 """
 
 from __future__ import annotations
 
 import jax
 
+from aerojax import disturbance as dist_mod
 from aerojax import env, plant
 from aerojax import reference as ref_mod
 
@@ -26,11 +28,14 @@ def episode_start(cfg, h, key: jax.Array, n: jax.Array) -> tuple[env.EnvParams, 
     """(environment, initial state, exploration noise xi (T,)) of episode n of a run with resolved
     scalars h. With a param_spread S (traced by a grid, or a non-zero constant) the episode's true
     plant is drawn within +-S of the preset from the episode's own key (plant.perturbed_plant); at
-    the constant 0 the program is the plain one (the preset's plant as a constant)."""
+    the constant 0 the program is the plain one (the preset's plant as a constant). With
+    cfg.disturbance the episode's injected d(t) is drawn from disturbance.DisturbanceRange() with
+    its own key (none otherwise)."""
     k_ref, k_x0, k_noise = episode_keys(key, n, cfg.ref_every)
     params = env.build(cfg, h)
     if not (isinstance(h.param_spread, float) and h.param_spread == 0.0):  # robust training: this episode's plant
         params = params.replace(plant=plant.perturbed_plant(jax.random.fold_in(k_x0, 2), h.param_spread, params.plant))
     ref = ref_mod.sample_reference(k_ref, h.ref_spread)
-    state0 = env.init_state(params, env.initial_state(k_x0), ref, sensor_key=jax.random.fold_in(k_x0, 1))
+    dist = dist_mod.sample_disturbance(jax.random.fold_in(k_x0, 3)) if cfg.disturbance else None
+    state0 = env.init_state(params, env.initial_state(k_x0), ref, dist, sensor_key=jax.random.fold_in(k_x0, 1))
     return params, state0, jax.random.normal(k_noise, (cfg.spec.steps,))

@@ -20,6 +20,9 @@ Choices the paper leaves open (each a field of `NetConfig`):
   of every step (`actor_forward`'s `hidden`) and the loss
   differentiates through them (`actor_replay`, a custom VJP: the same backward pass, no second
   forward pass over the 600 states);
+- memory (`integral_input`, off by default): the integral of eta, I (rad), divided by
+  `integral_scale` (1 rad), is a fifth input of actor and critic (aerojax/memory.py carries it);
+  `n_inputs` and `input_scale` give the input's length and divisors;
 - critic input: the state s only (the paper's V(s)); `critic_time` = True (an option against the
   late collapse, REPORT.md) adds the episode's elapsed fraction t / duration as a fifth input: the
   reward (15) depends on t explicitly and the horizon is finite, so the true value is a function of
@@ -54,6 +57,21 @@ class NetConfig:
         POSITIVE, nargs=4)
     actor_out_gain: float = param(0.01, "orthogonal-init gain of the actor's last layer (default 0.01)", POSITIVE)
     critic_time: bool = param(False, "the critic also sees t / duration (default: off, V(s) as the paper)")
+    integral_input: bool = param(False, "memory for the learner: the integral of eta (the FL + PI integrator of "
+                                        "aerojax.memory, conditional integration at a voltage limit) is a fifth "
+                                        "input of the actor and the critic (default: off, s alone as the paper)")
+    integral_scale: float = param(1.0, "divisor of the integral of eta before the networks, rad (default 1)",
+                                  POSITIVE)
+
+
+def n_inputs(cfg: NetConfig) -> int:
+    """The networks' input length: s (4) and, with integral_input, the integral of eta."""
+    return 4 + int(cfg.integral_input)
+
+
+def input_scale(cfg: NetConfig) -> tuple[float, ...]:
+    """The divisors of the networks' input: obs_scale and, with integral_input, integral_scale."""
+    return tuple(cfg.obs_scale) + ((cfg.integral_scale,) if cfg.integral_input else ())
 
 
 def _torso(x: jax.Array, hidden: tuple[int, ...]) -> jax.Array:
@@ -72,7 +90,7 @@ class Actor(nn.Module):
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
-        x = _torso(obs / jnp.asarray(self.cfg.obs_scale, obs.dtype), self.cfg.hidden)
+        x = _torso(obs / jnp.asarray(input_scale(self.cfg), obs.dtype), self.cfg.hidden)
         raw = nn.Dense(1, kernel_init=nn.initializers.orthogonal(1.0))(x)[..., 0]
         return _mean(self.cfg, raw), self.param("log_std", nn.initializers.zeros, ())
 
@@ -104,7 +122,7 @@ def init_params(key: jax.Array, cfg: NetConfig, scalars=None) -> dict:
     init with gain g is g times the gain-1 draw, bit for bit."""
     s = cfg if scalars is None else scalars
     k_a, k_c = jax.random.split(key)
-    obs = jnp.zeros((4,), jnp.float32)
+    obs = jnp.zeros((n_inputs(cfg),), jnp.float32)
     actor = plain(Actor(cfg).init(k_a, obs)["params"])
     last = f"layer_{len(cfg.hidden)}"
     kernel = actor[last]["kernel"]
@@ -139,7 +157,7 @@ def _mean(s, raw: jax.Array) -> jax.Array:
 
 
 def _inputs(cfg: NetConfig, obs: jax.Array, tau: jax.Array | None) -> jax.Array:
-    x = obs / jnp.asarray(cfg.obs_scale, obs.dtype)
+    x = obs / jnp.asarray(input_scale(cfg), obs.dtype)
     if cfg.critic_time:
         x = jnp.concatenate([x, jnp.broadcast_to(tau, x.shape[:-1])[..., None].astype(x.dtype)], axis=-1)
     return x
@@ -147,12 +165,13 @@ def _inputs(cfg: NetConfig, obs: jax.Array, tau: jax.Array | None) -> jax.Array:
 
 def actor_forward(cfg: NetConfig, actor_params, obs: jax.Array,
                   scalars=None) -> tuple[jax.Array, jax.Array, tuple[jax.Array, ...]]:
-    """THE actor forward pass: (mu (...,), log_std, hidden) for obs (..., 4); hidden are the
+    """THE actor forward pass: (mu (...,), log_std, hidden) for obs (..., n_inputs) (s, and
+    the integral of eta with integral_input); hidden are the
     outputs of the tanh layers, len(cfg.hidden) arrays (..., width), for `actor_replay`.
     `scalars` (default cfg): where mean_bound and mean_slope are read (a run's traced values)."""
     s = cfg if scalars is None else scalars
     ls = layers(actor_params)
-    x, hidden = obs / jnp.asarray(cfg.obs_scale, obs.dtype), []
+    x, hidden = obs / jnp.asarray(input_scale(cfg), obs.dtype), []
     for layer in ls[:-1]:
         x = jnp.tanh(dense(layer, x))
         hidden.append(x)
@@ -236,6 +255,6 @@ def actor_replay(cfg: NetConfig, actor_params, obs: jax.Array, hidden: tuple[jax
     matrix-vector products, a recomputation would use one matrix product over all steps)."""
     s = cfg if scalars is None else scalars
     ls = layers(actor_params)
-    x = obs / jnp.asarray(cfg.obs_scale, obs.dtype)
+    x = obs / jnp.asarray(input_scale(cfg), obs.dtype)
     h = _torso_replay(ls[:-1], x, tuple(jax.lax.stop_gradient(a) for a in hidden))
     return _mean(s, dense(ls[-1], h)[..., 0]), actor_params["log_std"]

@@ -66,7 +66,8 @@ def episode(params: env.EnvParams, state0: env.EnvState, d_hat_fn: DHatFn, xi: j
     limit: divergence is the caller's decision (train.py freezes a diverged run). with_aux: d_hat_fn
     returns (d_hat, aux) and the trajectory keeps every step's aux. observer: a compensator with a
     state carried from step to step, (c0, update) with d_hat_fn(obs, xi, c) and c_next =
-    update(c, obs, voltage applied in the period) (for example baselines.eso).
+    update(c, obs, voltage applied in the period) (for example baselines.eso; with with_aux,
+    d_hat_fn(obs, xi, c) -> (d_hat, aux): the learned compensator with memory, aerojax.memory).
     """
     steps = params.timing.steps
     key = jax.random.PRNGKey(0)  # env.step does not use its key (the sensor noise's is in state0.measured)
@@ -78,7 +79,7 @@ def episode(params: env.EnvParams, state0: env.EnvState, d_hat_fn: DHatFn, xi: j
                          reference=state0.reference, disturbance=state0.disturbance, measured=meas)
         obs = env.observe(s)
         if observer is not None:
-            d_hat, aux = d_hat_fn(obs, xi_k, c), None
+            d_hat, aux = d_hat_fn(obs, xi_k, c) if with_aux else (d_hat_fn(obs, xi_k, c), None)
         else:
             d_hat, aux = d_hat_fn(obs, xi_k) if with_aux else (d_hat_fn(obs, xi_k), None)
         d_hat = jnp.asarray(d_hat, s.alpha.dtype)

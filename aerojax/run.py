@@ -63,6 +63,9 @@ class TrainConfig:
     gamma: float = param(0.999, "discount factor gamma, Eq. (6) (paper: 0.999)", UNIT)
     gae_beta: float = param(0.98, "GAE smoothing beta, Eq. (10) (paper: 0.98)", UNIT)
     lam: float = param(ctl.LAM, "controller gain lambda, Eq. (4), 1/s (paper: 3)", POSITIVE)
+    base: str = param("fl", "what the learned compensator is added to: fl (feedback linearisation alone, the "
+                            "paper) or fl_int (the hybrid: FL + PI on eta by the rule of aerojax/baselines.py, "
+                            "d_hat = PI + learned term; aerojax/memory.py) (default fl)", one_of("fl", "fl_int"))
     max_grad_norm: float = param(0.5, "global-norm gradient clipping (paper: 0.5)", POSITIVE)
     stop: stopping.StopRule = stopping.StopRule()
     ref_every: int = param(400, "episodes between reference re-draws (paper: 400)", POSITIVE_INT)
@@ -91,6 +94,10 @@ class TrainConfig:
                                      "--param-spread does); the controller keeps its nominal model, the periodic "
                                      "evaluation the preset itself (default 0, the preset in every episode)",
                                 FRACTION)
+    disturbance: bool = param(False, "robust training against injected disturbances: each training episode draws "
+                                     "its own d(t) from the family evaluate --disturbance uses (aerojax.disturbance."
+                                     "DisturbanceRange), from the episode's key, never an evaluation's signal; the "
+                                     "periodic evaluation has none (default: off, no disturbance, as the paper)")
     eval_every: int = param(200, "every N episodes (a multiple of --chunk; 0: never) evaluate the mean policy "
                                  "deterministically (Eq. (14)) from fixed initial conditions, nominal reference "
                                  "(default 200)", NONNEG_INT)
@@ -120,13 +127,15 @@ does stays static (STATIC)."""
 HYPER = tuple(HYPER_PATHS)
 STATIC = {"hidden": "net.hidden", "duration": "spec.duration", "control_dt": "spec.control_dt",
           "substeps": "spec.substeps", "window": "stop.window", "patience": "stop.patience",
-          "critic_time": "net.critic_time", "plant": "plant", "v_max": "v_max", "reward_rate": "reward_rate",
+          "critic_time": "net.critic_time", "integral_input": "net.integral_input", "base": "base",
+          "disturbance": "disturbance", "plant": "plant", "v_max": "v_max", "reward_rate": "reward_rate",
           "delta_mode": "stop.delta_mode", "reward_eta_unit": "reward_eta_unit", "sac_batch": "sac.sac_batch",
           "sac_buffer": "sac.sac_buffer", "sac_warmup": "sac.sac_warmup", "sac_updates": "sac.sac_updates",
           "sac_every": "sac.sac_every"}
 """The values a sweep's grid may also vary that stay compile-time constants: they change array
 shapes or loop lengths (the networks' widths and the critic's inputs, the episode's length and
-steps, the stopping rule's buffers) or the program's structure (the plant preset, the voltage
+steps, the stopping rule's buffers) or the program's structure (the memory of the learned
+compensator and its base, aerojax/memory.py; the plant preset, the voltage
 limit, where the reward is collected, delta's unit). One program per combination (aerojax.grid)."""
 
 ALGOS = {"baseline": 1.0, "reinforce": 0.0, "sac": 0.0}
@@ -137,6 +146,17 @@ their own (`learner`)."""
 LEARNERS = {"baseline": "pg", "reinforce": "pg", "sac": "sac"}
 """The learner of each algorithm (aerojax.learners.get): the policy-gradient runs share one state
 layout (learners.pg.State) and may train together; SAC's state (learners.sac.SacState) is another."""
+
+
+def validate_runs(cfg: TrainConfig, runs) -> str:
+    """The checks of a training's runs against its configuration (one-line ValueErrors): one learner
+    family (`learner`, returned) and, with base fl_int, no run's lambda set by a grid (the PI of
+    the base is designed from a value, aerojax.memory)."""
+    kind = learner(runs)
+    if cfg.base == "fl_int" and any(k == "lam" for r in as_runs(runs) for k, _ in r.settings):
+        raise ValueError("lam: got a grid over lam with base fl_int; expected lam fixed per training (the PI of "
+                         "the base is designed from its value): train each lambda in a training of its own")
+    return kind
 
 
 def learner(runs) -> str:

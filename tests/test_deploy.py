@@ -96,7 +96,7 @@ def test_bad_files_get_one_line(tmp_path):
         deploy.load(broken)
     data = dict(np.load(good))
     meta = json.loads(str(data.pop("meta")))
-    for change, message in (({"version": 99}, "version 99; this aerojax reads version 1"),
+    for change, message in (({"version": 99}, "version 99; this aerojax reads versions 1, 2"),
                             ({"format": "other"}, "format 'other'")):
         np.savez(tmp_path / "v.npz", meta=np.array(json.dumps({**meta, **change})), **data)
         with pytest.raises(deploy.PolicyError, match=message) as exc:

@@ -50,3 +50,28 @@ def test_a_grid_over_the_spread_trains_in_one_program():
     assert np.all(np.isfinite(h)) and not np.array_equal(h[0], h[1])
     _, alone, _ = sweep.run(CFG, grid.grid(["baseline"], [1e-3], 1), devices=2, host=QUIET)
     np.testing.assert_allclose(h[0], alone.history[0, :, 0], rtol=1e-4)  # spread 0 in the grid = the plain run
+
+
+def test_disturbance_training_draws_each_episodes_signal_from_the_evaluation_family():
+    import dataclasses
+
+    from aerojax import disturbance as dist_mod
+    from aerojax import evaluate
+    cfg = dataclasses.replace(CFG, disturbance=True)
+    h = run.resolve(cfg, run.Hyper(kappa=1e-3, w_baseline=1.0))
+    starts = [episodes.episode_start(cfg, h, jax.random.PRNGKey(0), jnp.int32(n)) for n in range(40)]
+    dists = [s[1].disturbance for s in starts]
+    rng = dist_mod.DisturbanceRange()
+    a = np.array([float(d.A_d) for d in dists])
+    w = np.array([float(d.w_d) for d in dists])
+    assert np.all((a >= rng.A_d_min) & (a <= rng.A_d_max)) and np.all((w >= rng.w_d_min) & (w <= rng.w_d_max))
+    assert len(set(a.tolist())) == 40  # one signal per episode
+    # never an evaluation's signal: evaluate --disturbance draws its own from the evaluation seed
+    ev = evaluate.draw_conditions(evaluate.EvalConfig(runs=100, disturbance=True))[1]
+    assert not set(a.tolist()) & set(np.asarray(ev.A_d).tolist())
+    # the episode is the plain one with that disturbance added: same start, other trajectory
+    plain = episodes.episode_start(CFG, run.resolve(CFG, run.Hyper(kappa=1e-3, w_baseline=1.0)),
+                                   jax.random.PRNGKey(0), jnp.int32(3))
+    assert plain[1].disturbance is None
+    np.testing.assert_array_equal(plain[1].alpha, starts[3][1].alpha)
+    np.testing.assert_array_equal(plain[2], starts[3][2])

@@ -45,7 +45,7 @@ import numpy as np
 
 from aerojax import atomic, baselines, compensators
 from aerojax import disturbance as dist_mod
-from aerojax import env, fields, metrics, networks, plots, rundir, rollout, run, sensors, stability, transients
+from aerojax import env, fields, memory, metrics, networks, plots, rundir, rollout, run, sensors, stability, transients
 from aerojax import reference as ref_mod
 from aerojax import plant
 from aerojax.fields import FINITE, FRACTION, NONNEG, NONNEG_INT, POSITIVE, POSITIVE_INT, param, validated
@@ -302,10 +302,32 @@ def learned_mean_fn(net: networks.NetConfig) -> MeanFn:
     return functools.partial(networks.d_hat_deploy, net)
 
 
+def _memory_d_hat(net, p, obs, c):
+    actor_params, mem = p
+    return memory.act(net, mem, actor_params, obs, c)
+
+
+def _memory_init(p, obs0):
+    return memory.init(p[1], obs0)
+
+
+def _memory_update(p, c, obs, voltage):
+    return memory.update(p[1], c, obs, voltage)
+
+
+@functools.lru_cache(maxsize=16)
+def learned_memory_fn(net: networks.NetConfig) -> baselines.Stateful:
+    """The deployed compensator with memory (aerojax.memory: base + mu_theta(s[, I])) as a stateful
+    compensator of `simulate`, its params (actor params, memory.Memory); one object per
+    architecture (so `simulate` compiles once per architecture)."""
+    return baselines.Stateful(_memory_init, functools.partial(_memory_d_hat, net), _memory_update)
+
+
 @dataclasses.dataclass(frozen=True)
 class Policy:
     """A trained compensator read back from its run directory: the deployed mean (mean_fn, actor
-    params), the run's summary (runs.json) and `config`, the static configuration the run was
+    params; with memory, aerojax.memory, learned_memory_fn's and (actor params, Memory)),
+    the run's summary (runs.json) and `config`, the static configuration the run was
     trained with (run.config_of: its grid values included), from which its environment is built."""
 
     mean_fn: MeanFn
@@ -337,6 +359,9 @@ def checkpoint_policy(train_dir, index: int | None = None) -> Policy:
     own = run.config_of(cfg, runs[index])
     params = rundir.load_params(d, cfg, len(runs), run.learner(runs))
     actor = jax.tree.map(lambda x: jnp.asarray(x[index]), params["actor"])
+    mem = memory.of(own)
+    if mem is not None:  # the compensator with memory: a stateful one, its integrator the trained controller's
+        return Policy(learned_memory_fn(own.net), (actor, mem), summaries[index], own)
     return Policy(learned_mean_fn(own.net), actor, summaries[index], own)
 
 

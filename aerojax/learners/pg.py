@@ -7,7 +7,9 @@ and normalised advantages with a baseline, normalised G_t without); per network 
 clipped to global norm max_grad_norm (0.5) and an Adam step with the learning rate
 kappa (1 - u / episodes) after u updates (linear decay to 0 over the horizon). Vanilla
 REINFORCE (w_baseline = 0) trains in programs without the critic (`critic = False`), with the
-same numbers.
+same numbers. With memory (aerojax.memory: the integral of eta as an input, or the FL + PI base)
+the rollout carries the integrator, the networks see its features and the Gaussian (13) is over
+the learned term u (d_hat = base + u).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from aerojax import episodes, losses, networks, returns, rollout, run, stopping
+from aerojax import env, episodes, losses, memory, networks, returns, rollout, run, stopping
 from aerojax.learners import base
 from aerojax.run import Hyper, TrainConfig
 
@@ -69,17 +71,36 @@ def collect(cfg: TrainConfig, actor_params, key: jax.Array, n: jax.Array,
     trajectory keeps the actor's hidden activations of every step (traj.aux) for the update."""
     h = run.resolve(cfg, h)
     params, state0, xi = episodes.episode_start(cfg, h, key, n)
-    return rollout.episode(params, state0,
-                           lambda obs, xi_k: networks.d_hat_train_trace(cfg.net, actor_params, obs, xi_k, h), xi,
-                           with_aux=True)
+    mem = memory.of(cfg, h)
+    if mem is None:
+        return rollout.episode(params, state0,
+                               lambda obs, xi_k: networks.d_hat_train_trace(cfg.net, actor_params, obs, xi_k, h), xi,
+                               with_aux=True)
+
+    def act(obs, xi_k, c):  # d_hat = base + u, u ~ N(mu(features), sigma^2): the Gaussian is over u
+        x = memory.features(mem, obs, c)
+        u, hidden = networks.d_hat_train_trace(cfg.net, actor_params, x, xi_k, h)
+        return memory.base_term(mem, obs, c) + u, {"hidden": hidden, "inputs": x, "action": u}
+    observer = (memory.init(mem, env.observe(state0)), lambda c, obs, v: memory.update(mem, c, obs, v))
+    return rollout.episode(params, state0, act, xi, with_aux=True, observer=observer)
+
+
+def taken(traj: rollout.Trajectory) -> tuple[jax.Array, jax.Array, tuple | None]:
+    """(the networks' inputs (T, n_inputs), the action of the Gaussian (13) (T,), the recorded
+    hidden activations or None) of an episode: s and d_hat for the plain compensator; with memory
+    (aerojax.memory) the inputs with the integral and the learned term u = d_hat - base."""
+    if isinstance(traj.aux, dict):
+        return traj.aux["inputs"], traj.aux["action"], traj.aux["hidden"]
+    return traj.obs, traj.d_hat, traj.aux
 
 
 def _actor(cfg: TrainConfig, h: Hyper, actor_params, traj: rollout.Trajectory) -> tuple[jax.Array, jax.Array]:
     """(mu, log_std) over the episode's states: from the activations the rollout recorded (no
     second forward pass; networks.actor_replay) when it recorded them, else recomputed."""
-    if traj.aux is None:
-        return networks.actor_apply(cfg.net, actor_params, traj.obs, h)
-    return networks.actor_replay(cfg.net, actor_params, traj.obs, traj.aux, h)
+    inputs, _, hidden = taken(traj)
+    if hidden is None:
+        return networks.actor_apply(cfg.net, actor_params, inputs, h)
+    return networks.actor_replay(cfg.net, actor_params, inputs, hidden, h)
 
 
 def loss_fn(cfg: TrainConfig, params: dict, w_baseline: jax.Array, traj: rollout.Trajectory,
@@ -89,9 +110,10 @@ def loss_fn(cfg: TrainConfig, params: dict, w_baseline: jax.Array, traj: rollout
     h = run.resolve(cfg, h)
     mu, log_std = _actor(cfg, h, params["actor"], traj)
     tau = rollout.control_times(cfg.spec) / cfg.spec.duration
-    values = networks.critic_apply(cfg.net, params["critic"], traj.obs, tau, h)
+    inputs, action, _ = taken(traj)
+    values = networks.critic_apply(cfg.net, params["critic"], inputs, tau, h)
     weights, g = losses.policy_weights(traj.reward, values, w_baseline, h.gamma, h.gae_beta)
-    la = losses.actor_loss(losses.gaussian_log_prob(traj.d_hat, mu, log_std), weights)
+    la = losses.actor_loss(losses.gaussian_log_prob(action, mu, log_std), weights)
     lc = losses.critic_loss(values, g, h.value_scale)
     diag = jnp.stack([jnp.sqrt(jnp.mean((values - g) ** 2)), jnp.mean(jnp.abs(mu)), jnp.max(jnp.abs(mu))])
     return la + w_baseline * lc, (g[0], jax.lax.stop_gradient(diag))
@@ -106,7 +128,7 @@ def actor_only_loss(cfg: TrainConfig, actor_params: dict, traj: rollout.Trajecto
     h = run.resolve(cfg, h)
     mu, log_std = _actor(cfg, h, actor_params, traj)
     g = returns.discounted_returns(traj.reward, h.gamma)
-    la = losses.actor_loss(losses.gaussian_log_prob(traj.d_hat, mu, log_std),
+    la = losses.actor_loss(losses.gaussian_log_prob(taken(traj)[1], mu, log_std),
                            jax.lax.stop_gradient(returns.normalise(g)))
     diag = jnp.stack([jnp.full((), jnp.nan, g.dtype), jnp.mean(jnp.abs(mu)), jnp.max(jnp.abs(mu))])
     return la, (g[0], jax.lax.stop_gradient(diag))

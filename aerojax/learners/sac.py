@@ -20,6 +20,9 @@ reason to differ:
   temperature before its step), then the actor's (through the updated critics), then the targets;
 - the discount sac_gamma (0.99); time-limit ends are truncations (bootstrapped), not terminals.
 The logged return of an episode stays the paper's G_0 with gamma (0.999), as for REINFORCE.
+With memory (aerojax.memory) the integrator is carried through the episode, the networks' input
+(and the replay buffer's states) include the integral, and the action stored is the learned term u
+(d_hat = base + u).
 
 Losses on a minibatch (a' ~ pi(.|s') and a_pi ~ pi(.|s) reparameterised, a = mu + sigma xi):
   y = r + sac_gamma (min_j Qbar_j(s', a') - alpha ln pi(a'|s'))
@@ -38,7 +41,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from aerojax import env, episodes, losses, networks, replay, returns, rollout
+from aerojax import env, episodes, losses, memory, networks, replay, returns, rollout
 from aerojax.learners import base
 
 
@@ -57,7 +60,7 @@ class QNet(nn.Module):
 
 def q_inputs(net: networks.NetConfig, obs, action, tau, h):
     """(s / obs_scale, d_hat / mean_bound [, tau]) along the last axis."""
-    x = [obs / jnp.asarray(net.obs_scale, obs.dtype), (action / h.mean_bound)[..., None]]
+    x = [obs / jnp.asarray(networks.input_scale(net), obs.dtype), (action / h.mean_bound)[..., None]]
     if net.critic_time:
         x.append(jnp.broadcast_to(tau, action.shape)[..., None])
     return jnp.concatenate(x, axis=-1)
@@ -68,7 +71,7 @@ def networks_init(key: jax.Array, net: networks.NetConfig, scalars=None) -> dict
     leading axis of 2}."""
     k_pg, k1, k2 = jax.random.split(key, 3)
     actor = networks.init_params(k_pg, net, scalars)["actor"]
-    x = jnp.zeros((5 + int(net.critic_time),), jnp.float32)
+    x = jnp.zeros((networks.n_inputs(net) + 1 + int(net.critic_time),), jnp.float32)
     q = [networks.plain(QNet(net.hidden).init(k, x)["params"]) for k in (k1, k2)]
     return {"actor": actor, "critic": jax.tree.map(lambda a, b: jnp.stack([a, b]), *q)}
 
@@ -139,7 +142,7 @@ def init_state(cfg, params: dict, h, **common) -> SacState:
     log_alpha = jnp.asarray(math.log(cfg.sac.sac_alpha_init), jnp.float32)
     return SacState(params=params, target=params["critic"], opt_actor=opt.init(params["actor"]),
                     opt_critic=opt.init(params["critic"]), opt_alpha=opt.init(log_alpha), log_alpha=log_alpha,
-                    buffer=replay.init(cfg.sac.sac_buffer), **common)
+                    buffer=replay.init(cfg.sac.sac_buffer, networks.n_inputs(cfg.net)), **common)
 
 
 def _sample(cfg, h, actor, obs, key):
@@ -215,35 +218,41 @@ def learn_episode(cfg, h, s: SacState, params: env.EnvParams, state0: env.EnvSta
     eta_next, reward, final), diagnostics as OUTPUTS[4:])."""
     steps = params.timing.steps
     duration = params.timing.duration
+    mem = memory.of(cfg, h)
 
     def act(carry, inp):  # one control step: act, step the plant, store the transition
-        x, meas, lr = carry
+        x, meas, lr, c = carry
         k, xi_k, key_k = inp
         s_k = env.EnvState(alpha=x[0], alpha_dot=x[1], k=k, t=env.time_of(k, params.timing),
                            reference=state0.reference, disturbance=state0.disturbance, measured=meas)
         obs = env.observe(s_k)
-        mu, log_std, _ = networks.actor_forward(cfg.net, lr.params["actor"], obs, h)
-        d_hat = mu + jnp.exp(log_std) * xi_k
+        feat = obs if mem is None else memory.features(mem, obs, c)
+        mu, log_std, _ = networks.actor_forward(cfg.net, lr.params["actor"], feat, h)
+        u = mu + jnp.exp(log_std) * xi_k  # the learned term; with memory d_hat = base + u
+        d_hat = u if mem is None else memory.base_term(mem, obs, c) + u
         obs_next, s_next, r, _, info = env.step(key_k, s_k, d_hat, params)
-        buf = replay.add(lr.buffer, obs, d_hat, r, obs_next, s_k.t / duration, s_next.t / duration)
+        c_next = None if mem is None else memory.update(mem, c, obs, info["voltage"])
+        feat_next = obs_next if mem is None else memory.features(mem, obs_next, c_next)
+        buf = replay.add(lr.buffer, feat, u, r, feat_next, s_k.t / duration, s_next.t / duration)
         packed = jnp.concatenate([obs, jnp.stack([d_hat, info["voltage"], info["eta"], r.astype(obs.dtype), mu])])
-        return ((s_next.alpha, s_next.alpha_dot), s_next.measured, lr.replace(buffer=buf)), packed
+        return ((s_next.alpha, s_next.alpha_dot), s_next.measured, lr.replace(buffer=buf), c_next), packed
 
     def body(carry, inp):  # sac_every control steps, then the updates
         if every == 1:
-            (x, meas, lr), packed = act(carry, inp)
+            (x, meas, lr, c), packed = act(carry, inp)
         else:
-            (x, meas, lr), packed = jax.lax.scan(act, carry, inp)
+            (x, meas, lr, c), packed = jax.lax.scan(act, carry, inp)
         lr, diag = updates(cfg, h, lr, inp[2] if every == 1 else inp[2][-1])
-        return (x, meas, lr), (packed, diag)
+        return (x, meas, lr, c), (packed, diag)
 
     every = cfg.sac.sac_every
     ks = state0.k + jnp.arange(steps, dtype=jnp.int32)
     inputs = (ks, xi, jax.random.split(key, steps))
     if every > 1:
         inputs = jax.tree.map(lambda a: a.reshape((steps // every, every) + a.shape[1:]), inputs)
-    carry0 = ((state0.alpha, state0.alpha_dot), state0.measured, s.learner)
-    (final, _, lr), (packed, diag) = jax.lax.scan(body, carry0, inputs)
+    c0 = None if mem is None else memory.init(mem, env.observe(state0))
+    carry0 = ((state0.alpha, state0.alpha_dot), state0.measured, s.learner, c0)
+    (final, _, lr, _), (packed, diag) = jax.lax.scan(body, carry0, inputs)
     packed = packed.reshape((steps,) + packed.shape[-1:])
     mu = packed[:, 8]
     diag = jnp.concatenate([jnp.nanmean(diag, axis=0), jnp.stack([jnp.mean(jnp.abs(mu)), jnp.max(jnp.abs(mu))])])

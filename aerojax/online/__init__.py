@@ -42,7 +42,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aerojax import atomic, checkpoint, deploy, env, export, networks, plant, plots, replay, rundir, run
+from aerojax import atomic, checkpoint, deploy, env, export, memory, networks, plant, plots, replay, rundir, run
 from aerojax.learners import sac
 
 
@@ -162,6 +162,10 @@ def from_checkpoint(train_dir, index: int = 0, learn: bool = True, seed: int = 0
         raise ValueError(f"--checkpoint: got {str(d)!r} (a {runs[0]['algo'] if isinstance(runs[0], dict) else runs[0].algo} "
                          "training); expected a SAC run directory (--algo sac): online learning continues its "
                          "critics and temperature")
+    if memory.enabled(cfg):
+        raise ValueError(f"--checkpoint: got {str(d)!r} (a compensator with memory: --integral-input or --base "
+                         "fl_int); expected a SAC run of the paper's compensator (online learning carries no "
+                         "integrator)")
     if not 0 <= index < len(runs):
         raise ValueError(f"--run: got {index}; expected 0..{len(runs) - 1}")
     state = rundir.load_state(d, cfg, runs, devices)[0]

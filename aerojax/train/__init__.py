@@ -35,7 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aerojax import env, learners, metrics, networks, returns, rollout, run, stopping
+from aerojax import env, learners, memory, metrics, networks, returns, rollout, run, stopping
 from aerojax.run import Hyper, TrainConfig
 
 RUNNING, EARLY_STOP, BUDGET, DIVERGED = 0, 1, 2, 3
@@ -181,9 +181,18 @@ def evaluate_policy(cfg: TrainConfig, actor_params, hyper: Hyper | None = None) 
     zeros = jnp.zeros((cfg.spec.steps,))
     t = rollout.control_times(cfg.spec)
 
+    mem = memory.of(cfg, h)
+
     def one(x0, key):
-        traj = rollout.episode(params, env.init_state(params, x0, sensor_key=key),
-                               lambda obs, xi: networks.d_hat_deploy(cfg.net, actor_params, obs, h), zeros)
+        state0 = env.init_state(params, x0, sensor_key=key)
+        if mem is None:
+            traj = rollout.episode(params, state0,
+                                   lambda obs, xi: networks.d_hat_deploy(cfg.net, actor_params, obs, h), zeros)
+        else:  # the compensator with memory (aerojax.memory), its integrator carried through the episode
+            traj = rollout.episode(params, state0,
+                                   lambda obs, xi, c: memory.act(cfg.net, mem, actor_params, obs, c, h), zeros,
+                                   observer=(memory.init(mem, env.observe(state0)),
+                                             lambda c, obs, v: memory.update(mem, c, obs, v)))
         g0 = returns.discounted_returns(traj.reward, h.gamma)[0]
         return jnp.stack([g0, jnp.sum(traj.reward), metrics.steady_rmse(t, traj.error, h.steady_after)])
 
