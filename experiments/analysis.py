@@ -12,7 +12,9 @@ Definitions used throughout (also stated in REPORT.md):
   decay to 0 over the budget) and the final level is not worse than FL's by more than the band.
   A band of 5 % of FL's RMSE is a band of +-0.05 on the cut: between settings the final cuts
   differ by 0.01 to 0.6, and a converged run's evaluations scatter by well under 0.05.
-  A run that does not converge is censored at the budget (restricted mean).
+  A run that does not converge is censored at the budget (restricted mean). `plateau_start_eval`
+  is the plateau's start without the learning-rate condition, so the report can apply other
+  gates (claim 3 at 15, 25 and 35 %).
 - for comparison only, the older criterion (curves.convergence_episode: 90 % of the way from the
   first full window to the run's own final level) on the 100-episode trailing mean of G_0 (final
   level = mean of its last 500 values) and on the evaluations' G_0 (trailing mean of 5, final level
@@ -23,7 +25,9 @@ Definitions used throughout (also stated in REPORT.md):
   (censored at the budget).
 - collapse: the last evaluation's steady RMSE is above FL's (stats.collapse.collapsed): the
   compensator ends worse than none; counts of collapsed seeds come with exact Clopper-Pearson
-  intervals and two counts are compared by Fisher's exact test (stats.collapse.collapse_counts).
+  intervals; two counts on the same seeds are compared by the exact McNemar test (in the report),
+  counts on different seeds by Fisher's exact test (stats.collapse.collapse_counts). The
+  confirmatory test on fresh seeds is experiments/collapse.py's (`--fresh`, results/collapse_fresh.json).
 - intervals: percentile bootstrap (aerojax.metrics.bootstrap_ci, 10,000 resamples, seed 0), over
   the seeds of a setting or over the evaluation runs (initial conditions, disturbances, plants) of
   one controller, as each key says; two settings that share seeds are compared by the paired
@@ -45,7 +49,7 @@ import numpy as np  # noqa: E402
 from aerojax import compensators, curves, evaluate, metrics, plots, run, rundir, stopping, train  # noqa: E402
 from experiments import collapse, controllers, robustness  # noqa: E402
 from experiments.stats import intervals  # noqa: E402
-from experiments.stats.collapse import collapse_counts, collapsed, onset  # noqa: E402
+from experiments.stats.collapse import collapse_counts, collapsed  # noqa: E402
 
 LRS = (1e-3, 1e-4, 1e-5)
 ALGOS = ("baseline", "reinforce")
@@ -57,7 +61,8 @@ PLATEAU_MIN_LR = 0.25  # a plateau must start while the lr is above 25 % of kapp
 INTERVALS = {"method": "percentile bootstrap", "function": "aerojax.metrics.bootstrap_ci", "n_boot": 10_000,
              "seed": 0, "level": 0.95, "paired": "aerojax.metrics.paired_diff_ci",
              "counts": "Clopper-Pearson (experiments.stats.exact.clopper_pearson), Fisher exact "
-                       "(experiments.stats.exact.fisher_exact)"}
+                       "(experiments.stats.exact.fisher_exact) for counts on different seeds, exact McNemar "
+                       "(experiments.stats.exact.mcnemar) for two arms on the same seeds"}
 """How every interval in results.json is computed (experiments/report/ reads this key to know that the
 intervals over runs are bootstrap ones; a results.json without it predates the change)."""
 DEFAULT = stopping.StopRule()  # aerojax's default rule, applied to evaluations every 200 episodes
@@ -136,13 +141,15 @@ def _conv_eval(t, i):
     return None if e is None else e * EVAL_E
 
 
-def plateau(t, i) -> int | None:
+def plateau(t, i, min_lr_fraction: float = PLATEAU_MIN_LR) -> int | None:
     """Evaluation convergence episode of run i by the plateau criterion of the module docstring
-    (curves.plateau_episode on the steady RMSE; None: did not converge)."""
+    (curves.plateau_episode on the steady RMSE; None: did not converge); min_lr_fraction 0 gives the
+    plateau's start whatever the learning rate then (`plateau_start_eval`: the report applies any
+    learning-rate gate to it)."""
     ev = np.asarray(t["h"]["eval_steady_rmse"][i], np.float64)
     ep = t["h"]["eval_episode"]
     return curves.plateau_episode(ev, ep, curves.linear_lr_fraction(ep, t["cfg"].episodes),
-                                  band=PLATEAU_BAND * float(ev[0]), min_lr_fraction=PLATEAU_MIN_LR,
+                                  band=PLATEAU_BAND * float(ev[0]), min_lr_fraction=min_lr_fraction,
                                   higher_is_better=False, final=PLATEAU_FINAL)
 
 
@@ -175,6 +182,7 @@ def settings(t, with_conv: bool) -> list[dict]:
                 row["conv_eval_rmst"] = curves.restricted_mean_time([BUDGET if c is None else c for c in ce], BUDGET)
                 pe = [plateau(t, i) for i in idx]
                 row["plateau_eval"] = pe
+                row["plateau_start_eval"] = [plateau(t, i, 0.0) for i in idx]
                 row["plateau_eval_rmst"] = curves.restricted_mean_time([BUDGET if c is None else c for c in pe], BUDGET)
                 row["still_improving_15000"] = [curves.still_improving(r, 15000) for r in ret]
                 row["return_at"] = {str(n): [float(curves.smooth(r, 100)[n - 1]) for r in ret] for n in (2500, 15000, 20000)}
@@ -264,21 +272,12 @@ def collapse_seeds(dir_vs: pathlib.Path, dir_vst: pathlib.Path, algo: str = "bas
     flags, per = {}, {}
     missing = []
     for name, d in (("V(s)", pathlib.Path(dir_vs)), ("V(s, t)", pathlib.Path(dir_vst))):
-        if not rundir.is_finished(d):
+        rec = collapse.seed_records(d, algo, lr)
+        if rec is None:
             missing.append(str(d))
             continue
-        cfg, runs, _, _ = rundir.read_config(d)
-        h = rundir.read_history(d)
-        idx = [i for i, r in enumerate(runs) if r["algo"] == algo and r["lr"] == lr]
-        ev = h["eval_steady_rmse"]
-        flags[name] = [collapsed(ev[i]) for i in idx]
-        per[name] = {"dir": str(d), "critic_time": bool(cfg.net.critic_time),
-                     "budget": cfg.episodes, "eval_every": cfg.eval_every,
-                     "per_seed": [{"seed": runs[i]["seed"], "collapsed": c,
-                                   "onset_episode": onset(ev[i], h["eval_episode"]) if c else None,
-                                   "fl_eval_rmse": float(ev[i][0]),
-                                   "final_eval_rmse": float(ev[i][np.isfinite(ev[i])][-1])}
-                                  for i, c in zip(idx, flags[name])]}
+        flags[name] = [p["collapsed"] for p in rec["per_seed"]]
+        per[name] = rec
     if not flags:
         return None
     out = collapse_counts(flags)
@@ -315,7 +314,7 @@ def analyse(runs_dir: pathlib.Path, results: pathlib.Path, seeds: int) -> dict:
                                    "settings": settings(t["paper"], False)},
                          "full": {"settings": settings(full, True)}},
            "collapse": {"diagnosis": collapse.diagnose(full["dir"], "baseline", 1e-3),
-                        "contrast": counts,  # the report gives the counts exact intervals and Fisher p
+                        "contrast": counts,  # the report gives the counts exact intervals and McNemar p (shared seeds)
                         "min_grad_norm_actor": float(np.nanmin(full["h"]["grad_norm_actor"])),
                         "max_grad_norm": full["cfg"].max_grad_norm,
                         **({"seeds20": seeds20} if seeds20 is not None else {})},

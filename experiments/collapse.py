@@ -23,6 +23,17 @@ trained with periodic evaluations (`--eval-every`) and prints, per seed of that 
 `diagnose` returns the same as a list of dicts (experiments/analysis.py puts it in results.json,
 REPORT.md section 3). What a collapse is, its onset and the exact statistics of the counts of
 collapsed seeds are in experiments/stats/collapse.py and experiments/stats/exact.py.
+
+The confirmatory collapse test on fresh seeds (issue 34): `python -m experiments.collapse --fresh
+[--reuse]` trains experiments/studies.py COLLAPSE_FRESH, REINFORCE-with-baseline at lr 1e-3 for
+20,000 episodes with the critic V(s) and V(s, t), both arms on the same seeds seed0, seed0 + 1,
+... (launch.Training numbers seeds from 0, so these trainings go through `train_fresh`, not
+launch.train_all), disjoint from the seeds of every other study (`other_seeds`, computed from the
+studies' definitions); then `analyse_fresh` writes experiments/results/collapse_fresh.json: per
+arm and seed the collapse and its onset, and the paired comparison on the fresh seeds only
+(stats.collapse.paired_counts: the exact McNemar test), which REPORT.md section 3 renders
+(`python -m experiments.report`). `--analyse-only` analyses finished trainings without training.
+Cost: seeds x 2 arms x 20,000 episodes (40 seeds: 1,600,000 episodes).
 """
 
 from __future__ import annotations
@@ -35,9 +46,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+import time
+
 from aerojax import api, curves, networks, returns, rollout, run, rundir, train
 from aerojax.learners import pg
-from experiments.stats.collapse import collapsed, onset
+from experiments import launch, paths, studies
+from experiments.stats.collapse import collapsed, onset, paired_counts
 
 PHASE = 1000
 
@@ -113,13 +127,115 @@ def _lr_fraction(episode: int, budget: int) -> float:
     return float(curves.linear_lr_fraction(episode, budget))
 
 
+def seed_records(d: pathlib.Path, algo: str = "baseline", lr: float = 1e-3) -> dict | None:
+    """The collapse of every seed of (algo, lr) in the training directory d: {dir, critic_time,
+    budget, eval_every, per_seed: [{seed, collapsed, onset_episode, fl_eval_rmse,
+    final_eval_rmse}]}; None when d holds no finished training."""
+    d = pathlib.Path(d)
+    if not rundir.is_finished(d):
+        return None
+    cfg, runs, _, _ = rundir.read_config(d)
+    h = rundir.read_history(d)
+    ev = h["eval_steady_rmse"]
+    per = []
+    for i, r in enumerate(runs):
+        if r["algo"] != algo or r["lr"] != lr:
+            continue
+        c = collapsed(ev[i])
+        per.append({"seed": r["seed"], "collapsed": c, "onset_episode": onset(ev[i], h["eval_episode"]) if c else None,
+                    "fl_eval_rmse": float(ev[i][0]), "final_eval_rmse": float(ev[i][np.isfinite(ev[i])][-1])})
+    return {"dir": str(d), "critic_time": bool(cfg.net.critic_time), "budget": cfg.episodes,
+            "eval_every": cfg.eval_every, "per_seed": per}
+
+
+def study_seeds(t: launch.Training) -> set[int]:
+    """The seeds training t runs: t.seed0 .. t.seed0 + t.seeds - 1."""
+    return set(range(t.seed0, t.seed0 + t.seeds))
+
+
+def other_seeds() -> set[int]:
+    """Every seed of every other study's trainings (studies.PAPER, CONTROL and SENSITIVITY,
+    computed from their definitions): the seeds the fresh study must not use."""
+    return set().union(*(study_seeds(t) for t in [*studies.PAPER, *studies.CONTROL, studies.SENSITIVITY]))
+
+
+def fresh_seeds(study: dict = studies.COLLAPSE_FRESH) -> dict[str, set[int]]:
+    """Per arm of the fresh study, its seeds."""
+    return {name: study_seeds(t) for name, t in study.items()}
+
+
+def train_fresh(study: dict = studies.COLLAPSE_FRESH, runs_dir: pathlib.Path = paths.RUNS, reuse: bool = False,
+                host: api.HostConfig | None = None) -> dict[str, float]:
+    """Train both arms of the fresh study into runs_dir/NAME (launch.train_all; with `reuse` an arm
+    whose directory holds exactly that configuration and those runs is kept); {name: wall time
+    (s)}. ValueError, before anything is trained, when the study's seeds meet another study's or
+    its arms do not share their seeds."""
+    check_fresh(study)
+    return launch.train_all(list(study.values()), runs_dir, reuse, host)
+
+
+def check_fresh(study: dict = studies.COLLAPSE_FRESH) -> None:
+    """ValueError unless the arms share their seeds and none of them is another study's."""
+    seeds = fresh_seeds(study)
+    first = next(iter(seeds.values()))
+    if any(s != first for s in seeds.values()):
+        raise ValueError("arms: got different seeds per arm; expected the same seeds in both (a paired test)")
+    clash = sorted(first & other_seeds())
+    if clash:
+        raise ValueError(f"seed0: got seeds {clash[0]}-{clash[-1]} that other studies use; expected fresh seeds")
+
+
+def analyse_fresh(study: dict = studies.COLLAPSE_FRESH, runs_dir: pathlib.Path = paths.RUNS,
+                  exclude: set[int] | None = None, algo: str = "baseline", lr: float = 1e-3) -> dict:
+    """The fresh-seed collapse test from the arms' training directories: per arm its seed_records
+    (None: not trained; its directory is then listed in `missing`), and `paired`, the paired
+    comparison (stats.collapse.paired_counts: the counts with exact intervals and the exact
+    McNemar test) on the seeds both arms have, leaving out `exclude` (default: other_seeds(), the
+    seeds of every other study; any such seed found in the arms is listed in paired["excluded"]).
+    `paired` is None until both arms are there."""
+    exclude = other_seeds() if exclude is None else set(exclude)
+    arms, missing = {}, []
+    for name, t in study.items():
+        rec = seed_records(runs_dir / t.name, algo, lr)
+        if rec is None:
+            missing.append(str(runs_dir / t.name))
+        arms[name] = rec
+    paired = None
+    if all(a is not None for a in arms.values()):
+        paired = paired_counts({name: {p["seed"]: p["collapsed"] for p in a["per_seed"]} for name, a in arms.items()},
+                               exclude)
+    first = next(iter(study.values()))
+    return {"study": {name: t.name for name, t in study.items()}, "seed0": first.seed0,
+            "planned_seeds": first.seeds, "algo": algo, "lr": lr, "exploratory_seeds": sorted(exclude),
+            "arms": arms, "paired": paired, "missing": missing,
+            "test": "exact two-sided McNemar test of the paired outcomes (stats.exact.mcnemar), level 0.05"}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("train_dir", type=pathlib.Path)
+    p.add_argument("train_dir", type=pathlib.Path, nargs="?", help="a training directory to diagnose")
     p.add_argument("--algo", default="baseline")
     p.add_argument("--lr", type=float, default=1e-3)
     p.add_argument("--json", action="store_true", help="print the dicts as JSON")
+    p.add_argument("--fresh", action="store_true",
+                   help="train and analyse the fresh-seed collapse study (studies.COLLAPSE_FRESH) into "
+                        "results/collapse_fresh.json")
+    p.add_argument("--reuse", action="store_true", help="with --fresh: keep an arm trained with the same configuration")
+    p.add_argument("--analyse-only", action="store_true", help="with --fresh: analyse what is trained, train nothing")
     args = p.parse_args(argv)
+    if args.fresh:
+        check_fresh()
+        if not args.analyse_only:
+            api.setup()
+            train_fresh(reuse=args.reuse)
+        doc = analyse_fresh()
+        paths.RESULTS.mkdir(parents=True, exist_ok=True)
+        (paths.RESULTS / "collapse_fresh.json").write_text(json.dumps(doc, indent=1))
+        print(f"[collapse] wrote {paths.RESULTS}/collapse_fresh.json; render REPORT.md: python -m experiments.report",
+              flush=True)
+        return 0
+    if args.train_dir is None:
+        p.error("train_dir: got none; expected a training directory (or --fresh)")
     api.setup(devices=1)
     rows = diagnose(args.train_dir, args.algo, args.lr)
     if args.json:

@@ -36,7 +36,7 @@ class Training:
     named TrainConfig, run.PRESETS, or None for the defaults), `fields` (TrainConfig fields by
     dotted path, e.g. {"stop.patience": 20000}), and its runs: `algos` x `lrs` (initial learning
     rates kappa) x the settings of `grid` (run.HYPER name -> values, full factorial, in one
-    program) x `seeds` seeds (0, 1, ...)."""
+    program) x `seeds` seeds (seed0, seed0 + 1, ...; seed0 0 unless a study needs fresh seeds)."""
 
     name: str
     preset: str | None = None
@@ -45,6 +45,7 @@ class Training:
     lrs: tuple[float, ...] = PAPER_LRS
     seeds: int = 5
     grid: Mapping[str, tuple] | None = None
+    seed0: int = 0
 
 
 def config(t: Training) -> api.TrainConfig:
@@ -54,7 +55,8 @@ def config(t: Training) -> api.TrainConfig:
 
 def runs(t: Training) -> list[api.Run]:
     """The runs of training t (algorithm-major, then lr, then grid setting, then seed)."""
-    return api.runs(t.algos, t.lrs, t.seeds, grid=None if t.grid is None else {k: list(v) for k, v in t.grid.items()})
+    return api.runs(t.algos, t.lrs, t.seeds, grid=None if t.grid is None else {k: list(v) for k, v in t.grid.items()},
+                    seed0=t.seed0)
 
 
 def describe(t: Training) -> dict:

@@ -14,16 +14,26 @@ its undiscounted return (comparable across gammas, unlike the discounted G_0). E
 ratios of steady RMSE, on a log scale: per factor level the geometric mean over the other two
 factors and the seeds; against the paper's (gamma, beta) at the same lr the paired ratio over the
 5 seeds (seed s against seed s: the geometric mean of the per-seed ratios) with its 95 % percentile
-bootstrap interval (experiments.stats.intervals.ratio_ci). A choice *matters* when that interval
-excludes 1. Per setting, `rmse_ci` and `eval_return_sum_ci` are [mean, lo, hi] with the
-percentile bootstrap interval over the 5 seeds (experiments.stats.intervals.mean_ci). With 5 seeds
-a percentile bootstrap interval is narrower than its nominal 95 % (the resampled means take at
-most 126 distinct values and the interval has no small-sample correction): read it as
+bootstrap interval (experiments.stats.intervals.ratio_ci) and the exact sign test of the per-seed
+ratios against 1 (experiments.stats.exact.sign_test; with 5 seeds its smallest two-sided p is
+0.0625, so the report says "all 5 seeds agree" and never "significant"). Per setting, `rmse_ci`
+and `eval_return_sum_ci` are [mean, lo, hi] with the percentile bootstrap interval over the 5
+seeds (experiments.stats.intervals.mean_ci: 10,000 resamples, seed 0; it never leaves the range
+of the per-seed values, so no RMSE interval goes below 0 and no return interval above 0). With 5
+seeds a percentile bootstrap interval is narrower than its nominal 95 % (the resampled means take
+at most 126 distinct values and the interval has no small-sample correction): read it as
 descriptive.
+
+The intervals are computed from the per-seed values the file stores (`runs`: every run's final
+RMSE and undiscounted return) by `with_intervals`, which both the analysis and
+`python -m experiments.sensitivity --from-results` call: the latter recomputes the intervals of an
+existing results/sensitivity.json in place (no training, no figure), e.g. one written before the
+bootstrap.
 
 Outputs: experiments/runs/sensitivity (the training), experiments/results/sensitivity.json and
 sensitivity.png, which REPORT.md's section 7 is rendered from (experiments/report/sensitivity.py).
 Not part of `make reproduce`; `--reuse` keeps a finished training of exactly this configuration;
+`--from-results` only recomputes the intervals of the existing sensitivity.json (see above);
 `--set PATH=VALUE ...` changes TrainConfig fields (`host.NAME=VALUE`: HostConfig fields), e.g. for
 a short test.
 """
@@ -40,10 +50,17 @@ import numpy as np
 
 from aerojax import api, rundir
 from experiments import launch, paths, studies
+from experiments.stats.exact import sign_test
 from experiments.stats.intervals import mean_ci, ratio_ci
 
 GAMMAS, BETAS, LRS, SEEDS = studies.GAMMAS, studies.BETAS, studies.SENSITIVITY_LRS, studies.SENSITIVITY_SEEDS
 PAPER = {"gamma": 0.999, "gae_beta": 0.98}
+INTERVALS = {"method": "percentile bootstrap", "over": "the seeds of a setting (5)", "n_boot": 10_000, "seed": 0,
+             "level": 0.95, "function": "experiments.stats.intervals.mean_ci (aerojax.metrics.bootstrap_ci)",
+             "paired": "vs_paper: experiments.stats.intervals.ratio_ci, paired by seed",
+             "test": "vs_paper_signs: exact two-sided sign test of the per-seed ratios against 1 "
+                     "(experiments.stats.exact.sign_test)"}
+"""How the intervals of sensitivity.json are computed (written into it as `intervals`)."""
 
 
 def _last(x: np.ndarray) -> float:
@@ -73,25 +90,59 @@ def analyse(out: pathlib.Path) -> dict:
             for b in BETAS:
                 ps = sorted(pick(lr=lr, gamma=g, gae_beta=b), key=lambda p: p["seed"])
                 rmse = np.array([p["rmse"] for p in ps])
-                paper = sorted(pick(lr=lr, **PAPER), key=lambda p: p["seed"])
                 row = {"lr": lr, "gamma": g, "gae_beta": b, "rmse": rmse.tolist(),
                        "rmse_geo": float(np.exp(np.mean(np.log(rmse)))),
                        "seeds": [p["seed"] for p in ps],
-                       "rmse_ci": mean_ci(rmse),
-                       "eval_return_sum_ci": mean_ci([p["eval_return_sum"] for p in ps]),
                        "episodes": [p["episodes"] for p in ps], "reasons": [p["reason"] for p in ps]}
-                if (g, b) != (PAPER["gamma"], PAPER["gae_beta"]):
-                    row["vs_paper"] = ratio_ci(rmse, [p["rmse"] for p in paper])
                 settings.append(row)
     effects = {}
     for name, levels in (("gamma", GAMMAS), ("gae_beta", BETAS), ("lr", LRS)):
         effects[name] = [{"level": v, "rmse_geo": float(np.exp(np.mean(np.log([p["rmse"] for p in pick(**{name: v})]))))}
                          for v in levels]
     fl = float(np.median([p["first_rmse"] for p in per_run]))  # the untrained policy is FL plus d_hat ~ 0
-    return {"grid": {"gamma": GAMMAS, "gae_beta": BETAS, "lr": LRS, "seeds": SEEDS, "paper": PAPER},
-            "intervals": "percentile bootstrap over seeds (experiments.stats.intervals.mean_ci / ratio_ci)",
-            "runs": per_run, "settings": settings, "effects": effects, "fl_rmse": fl,
-            "earliest_stop": cfg.stop.window + cfg.stop.patience, "budget": cfg.episodes}
+    return with_intervals({"grid": {"gamma": GAMMAS, "gae_beta": BETAS, "lr": LRS, "seeds": SEEDS, "paper": PAPER},
+                           "runs": per_run, "settings": settings, "effects": effects, "fl_rmse": fl,
+                           "earliest_stop": cfg.stop.window + cfg.stop.patience, "budget": cfg.episodes})
+
+
+def _per_seed(runs: list[dict], row: dict, key: str) -> dict[int, float]:
+    """{seed: value `key`} of the runs of row's setting (lr, gamma, gae_beta)."""
+    return {int(p["seed"]): float(p[key]) for p in runs
+            if (p["lr"], p["gamma"], p["gae_beta"]) == (row["lr"], row["gamma"], row["gae_beta"])}
+
+
+def with_intervals(doc: dict) -> dict:
+    """doc (a sensitivity.json's dict) with every interval recomputed from the per-seed values in
+    doc["runs"]: per setting `rmse` and `eval_return_sum` (per seed, in the order of `seeds`),
+    `rmse_ci` and `eval_return_sum_ci` ([mean, lo, hi], the percentile bootstrap over the seeds,
+    mean_ci), and for every setting but the paper's at its lr `vs_paper` (the paired ratio to the
+    paper's setting over the seeds both have, ratio_ci) with `vs_paper_signs` (the exact sign test
+    of the per-seed ratios against 1: {positive: seeds above the paper's, negative, zero, p});
+    `intervals` says how. Nothing else changes. ValueError when a setting has no runs."""
+    doc = dict(doc)
+    paper = {r["lr"]: r for r in doc["settings"]
+             if (r["gamma"], r["gae_beta"]) == (doc["grid"]["paper"]["gamma"], doc["grid"]["paper"]["gae_beta"])}
+    out = []
+    for row in doc["settings"]:
+        row = {k: v for k, v in row.items() if k not in ("vs_paper", "vs_paper_signs")}
+        rmse, ret = _per_seed(doc["runs"], row, "rmse"), _per_seed(doc["runs"], row, "eval_return_sum")
+        if not rmse:
+            raise ValueError(f"settings: got no runs of lr {row['lr']:g}, gamma {row['gamma']}, beta {row['gae_beta']} "
+                             "in runs; expected the per-seed values the intervals are computed from")
+        seeds = sorted(rmse)
+        row.update({"seeds": seeds, "rmse": [rmse[s] for s in seeds], "eval_return_sum": [ret[s] for s in seeds],
+                    "rmse_ci": mean_ci([rmse[s] for s in seeds]),
+                    "eval_return_sum_ci": mean_ci([ret[s] for s in seeds])})
+        ref = paper.get(row["lr"])
+        if ref is not None and (row["gamma"], row["gae_beta"]) != (ref["gamma"], ref["gae_beta"]):
+            base = _per_seed(doc["runs"], ref, "rmse")
+            both = [s for s in seeds if s in base]
+            row["vs_paper"] = ratio_ci([rmse[s] for s in both], [base[s] for s in both])
+            row["vs_paper_signs"] = sign_test([np.log(rmse[s] / base[s]) for s in both])
+        out.append(row)
+    doc["settings"] = out
+    doc["intervals"] = INTERVALS
+    return doc
 
 
 def figure(doc: dict, out: pathlib.Path, runs_dir: pathlib.Path) -> None:
@@ -154,12 +205,21 @@ def main(argv=None) -> int:
     p.add_argument("--reuse", action="store_true", help="reuse a finished training of the same configuration")
     p.add_argument("--out", default=str(paths.RUNS / "sensitivity"), help="the training's output directory")
     p.add_argument("--results", default=str(paths.RESULTS), help="where sensitivity.json and the figure go")
+    p.add_argument("--from-results", action="store_true",
+                   help="train nothing: recompute the intervals of the existing RESULTS/sensitivity.json from its "
+                        "per-seed values (with_intervals) and write it back")
     p.add_argument("--set", nargs="+", default=[], metavar="PATH=VALUE",
                    help="change TrainConfig fields by dotted path (episodes=400 stop.window=200) or, as "
                         "host.NAME=VALUE, HostConfig fields (host.group=16 host.progress=false); a VALUE is JSON, "
                         "else a string")
     args = p.parse_args(argv)
     out, results = pathlib.Path(args.out), pathlib.Path(args.results)
+    if args.from_results:
+        path = results / "sensitivity.json"
+        path.write_text(json.dumps(with_intervals(json.loads(path.read_text())), indent=1))
+        print(f"[sensitivity] recomputed the intervals of {path} from its per-seed values; render REPORT.md: "
+              "python -m experiments.report", flush=True)
+        return 0
     values, host = launch.parse_fields(args.set)
     t = training(values)
     api.setup()

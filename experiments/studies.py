@@ -76,3 +76,17 @@ SENSITIVITY_LRS = (1e-3, 1e-4, 1e-5)
 SENSITIVITY_SEEDS = 5
 SENSITIVITY = Training("sensitivity", algos=("baseline",), lrs=SENSITIVITY_LRS, seeds=SENSITIVITY_SEEDS,
                        grid={"gamma": GAMMAS, "gae_beta": BETAS})
+
+FRESH_SEED0 = 1000
+COLLAPSE_FRESH = {
+    "V(s)": Training("control/collapse_fresh_vs", fields=FULL, algos=("baseline",), lrs=(1e-3,), seeds=40,
+                     seed0=FRESH_SEED0),
+    "V(s, t)": Training("control/collapse_fresh_vst", fields={**FULL, "net.critic_time": True}, algos=("baseline",),
+                        lrs=(1e-3,), seeds=40, seed0=FRESH_SEED0),
+}
+"""The confirmatory collapse test (issue 34), arm name -> training: control/collapse_vs and
+collapse_vst again (the paper's V(s) and V(s, t), REINFORCE-with-baseline at lr 1e-3, 20,000
+episodes, evaluated every 100), on 40 fresh seeds 1000-1039, disjoint from every seed of PAPER,
+CONTROL and SENSITIVITY (which run seeds 0-19) and shared by both arms, so that the exact McNemar
+test of the paired outcomes applies. Trained by `python -m experiments.collapse --fresh`, not part
+of `make reproduce`."""

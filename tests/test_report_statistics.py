@@ -236,6 +236,7 @@ def _new_doc():
         row["seeds"] = list(range(5))
         row["plateau_eval"] = plateaus[(row["algo"], row["lr"])]
         row["plateau_eval_rmst"] = float(np.mean([20000 if x is None else x for x in row["plateau_eval"]]))
+        row["plateau_start_eval"] = row["plateau_eval"]  # the new analysis's gate-free starts (none after 15,000)
     dg = doc["collapse"]["diagnosis"]
     onsets = {d["seed"]: d["onset_episode"] for d in dg if d["collapsed"]}
     for d in dg:
@@ -246,8 +247,8 @@ def _new_doc():
                                                            "V(s, t)": [True] * 2 + [False] * 18})
     doc["collapse"]["seeds20"].update(lr=1e-3, missing=[])
     for name, v in doc["collapse"]["seeds20"]["variants"].items():
-        v["per_seed"] = [{"onset_episode": 5000 if k < v["collapsed"] else None, "final_eval_rmse": 0.01}
-                         for k in range(v["seeds"])]
+        v["per_seed"] = [{"seed": k, "collapsed": k < v["collapsed"], "onset_episode": 5000 if k < v["collapsed"] else None,
+                          "final_eval_rmse": 0.01} for k in range(v["seeds"])]
     for row in doc["param_robustness"]:
         m = row["fl_rl_rmse_steady"][0]
         row["fl_rl_per_seed"] = {"rmse_steady": [m * f for f in (0.9, 0.95, 1.0, 1.05, 1.1)],
@@ -261,13 +262,17 @@ def test_render_with_the_new_keys():
     cl = {c[0][:2]: c for c in claims.claims(doc)}
     # claim 1: lower final return at 1e-3 (3 seeds collapse), so at most partly; faster everywhere else
     assert cl["1."][2] == "partly"
-    assert "paired difference" in cl["1."][3] and "(faster)" in cl["1."][3]
+    assert "paired difference" in cl["1."][3] and "(faster;" in cl["1."][3]
+    assert "baseline faster in all 5 seeds, sign test p = 0.0625" in cl["1."][3]
     assert cl["2."][2] == "reproduced" and cl["3."][2] == "reproduced"
     assert cl["4."][2] == "partly" and "hinges on the 10 % threshold by a hair" in cl["4."][3]
     assert "at 11 % it would be 'reproduced'" in cl["4."][3]
     assert cl["6."][2] == "partly" and "Student-t" not in cl["6."][3]
     assert "not in this results.json" not in text.split("## 1.")[0]
-    assert "| V(s) | 20 | 12 | 0.60 [0.36, 0.81]" in text and "two-sided Fisher exact p = 0.00" in text
+    assert "| V(s) | 20 | 12 | 0.60 [0.36, 0.81] | 7/15 [0.21, 0.73]" in text  # seeds 5-19: the fresh ones
+    # the paired test on the 15 seeds no exploratory run used: 7 collapse with V(s) only, none with V(s, t) only
+    assert "on the 15 fresh seeds, exact McNemar p = 0.0156: 7 seeds collapse with V(s) only, 0 with V(s, t) only" in text
+    assert "the critic's input matters, V(s, t) collapsing in fewer seeds" in text
     assert "at seed 0's onset" in text and "(3 against 2 seeds: a description, not a test)" in text
     assert "[95 % bootstrap CI over seeds]" in text and "predates" not in text
     assert "last 10 evaluations: median 0.004, largest 0.012" in text

@@ -18,8 +18,14 @@ paired interval of their per-seed differences (aerojax.metrics.paired_diff_ci), 
 overlapping intervals. Verdicts follow the criteria printed before them (stats.verdicts).
 Bounded or bimodal per-seed quantities (the cut, <= 1, with collapsed seeds far below) are shown
 as median and range. A quantity that does not vary over what an interval would vary over is said
-to be constant instead of getting an interval. Counts of collapsed seeds get exact
-Clopper-Pearson intervals and two counts Fisher's exact test (stats.exact). Intervals over
+to be constant instead of getting an interval. Fractions (collapsed seeds, runs that settled) get
+exact Clopper-Pearson intervals; two arms on the same seeds are compared by exact paired tests
+(McNemar for collapsed or not, the sign test for per-seed differences), two counts on different
+seeds by Fisher's exact test (stats.exact). *Significant* is written only where such a stated
+test gives p < 0.05; with 5 paired seeds none can (its smallest p is 0.0625), so the report says
+how many seeds agree in sign. Claim 3 is judged at learning-rate gates of 15, 25 and 35 % and
+flagged where the verdicts differ. No stored interval leaves its quantity's bound
+(stats.bounds, tested over every results file). Intervals over
 evaluation runs come from the analysis (aerojax.metrics.summarise); in a results.json without the
 `intervals` key (written before the analysis used the bootstrap) they are Student-t ones and the
 report says so. Keys the analysis adds (plateau convergence, matched collapse windows, the

@@ -7,6 +7,7 @@ import numpy as np
 
 from experiments.report.text import LRS, RERUN, TITLES, bound_note, counts_ci, eps, med_range, mean_of, setting_row
 from experiments.stats.collapse import COLLAPSE_DEFINITION
+from experiments.stats.exact import sign_test, smallest_sign_p
 from experiments.stats.intervals import boot, paired, paired_order
 from experiments.stats.verdicts import near, verdict
 
@@ -14,6 +15,12 @@ EFFORT = 0.10
 """Claim 4's 'similar control effort': |RMS voltage of FL + RL / FL's - 1| <= 10 % (our reading)."""
 STABLE_BY = 5000
 """Claim 2's 'stable in about 2,500 episodes': the evaluations converge by 5,000 episodes."""
+LATE_BY = 15000
+"""Claim 3's 'has not converged after 15,000 episodes'."""
+GATES = (0.15, 0.25, 0.35)
+"""The learning-rate gates claim 3 is judged at: a plateau counts only if it starts while the lr is
+still above this fraction of kappa (the criterion's own gate is doc["plateau"]["min_lr_fraction"],
+25 %; the other two show whether the verdict depends on it)."""
 
 CRITERIA = {
     1: "At each lr, over the 5 shared seeds (seed s of both algorithms starts from the same networks and sees the "
@@ -21,13 +28,17 @@ CRITERIA = {
        "return (baseline minus REINFORCE) lies above 0; *faster* = the paired 95 % bootstrap interval of the mean "
        "per-seed difference in episodes to evaluation convergence (plateau criterion; a seed that does not converge "
        "counts at the 20,000-episode budget) lies below 0. Reproduced at an lr when both hold; the claim when they "
-       "hold at all three.",
+       "hold at all three. These are descriptive orderings, not tests: beside each, how many of the 5 seeds agree in "
+       "sign and the exact two-sided sign test's p, which cannot go below 0.0625 with 5 seeds (all 5 agree), so no "
+       "ordering here is called significant.",
     2: f"Every seed's evaluations converge (plateau criterion) by episode {STABLE_BY:,} (twice the paper's 2,500) "
        "and none of the 5 seeds collapses.",
     3: "Per seed: the evaluations have not converged (plateau criterion) by episode 15,000. With the learning-rate "
        "condition of the criterion (lr still above 25 % of kappa, i.e. before episode 15,000 of the linear decay over "
        "20,000) a plateau can only start before 15,000, so this means no plateau at all. Reproduced if every seed, "
-       "partly if some.",
+       "partly if some. The verdict is the one at the 25 % gate; it is also computed at gates of 15 % and 35 % "
+       "(plateaus starting before episodes 17,000 and 13,000) and flagged as *sensitive to the gate* when the three "
+       "verdicts differ.",
     4: f"Per seed (each seed's compensator on the same 100 initial conditions as FL): *better* = its mean steady RMSE "
        f"below FL's; *similar effort* = its mean RMS voltage within +-{100 * EFFORT:.0f} % of FL's (our reading of "
        "'similar'). Per protocol: reproduced if every seed meets both, partly if some; the claim: reproduced if both "
@@ -41,6 +52,52 @@ CRITERIA = {
        "Reproduced: better at every S and strong; partly: better at every S but not strong, or better at some S.",
 }
 
+
+
+def _signs(a, b, more: str, less: str) -> str:
+    """How many paired seeds agree in sign, with the exact two-sided sign test (stats.exact.sign_test)
+    of a - b: e.g. 'baseline higher in all 5 seeds, sign test p = 0.062'. `more` names a > b
+    ('baseline higher'), `less` the opposite word ('lower'); ties (a = b) are counted apart."""
+    t = sign_test([x - y for x, y in zip(a, b)])
+    n = t["positive"] + t["negative"] + t["zero"]
+    ties = f", {t['zero']} tied" if t["zero"] else ""
+    if t["positive"] == t["negative"]:
+        return f"{t['positive']} of {n} seeds each way{ties}, sign test p = {t['p']:.3g}"
+    k, word = (t["positive"], more) if t["positive"] > t["negative"] else (t["negative"], f"{more.split()[0]} {less}")
+    agree = f"in all {n} seeds" if k == n else f"in {k} of {n} seeds{ties}"
+    return f"{word} {agree}, sign test p = {t['p']:.3g}"
+
+
+def late_at_gate(row, gate: float, stored_gate: float, budget: int, by: int) -> list[bool | None]:
+    """Per seed of a settings row: True when its evaluations have not converged (plateau criterion)
+    by episode `by` at the learning-rate gate `gate` (a plateau counts only if it starts while the
+    lr, 1 - episode / budget of kappa, is above `gate`), False when they have, None when the
+    results cannot tell. From the gate-free plateau starts (`plateau_start_eval`) when the analysis
+    wrote them; else from `plateau_eval`, computed at `stored_gate`: a start found there is the
+    start at every gate (the gate only accepts or rejects it); a seed without one at the stored gate
+    has none at a higher gate, and at a lower gate can only have one starting at or after
+    budget (1 - stored_gate), which decides `by` unless that episode is <= by."""
+    def ok(e):
+        return e is not None and 1.0 - e / budget > gate
+
+    if "plateau_start_eval" in row:
+        return [not (ok(e) and e <= by) for e in row["plateau_start_eval"]]
+    out = []
+    for e in row["plateau_eval"]:
+        if e is not None:
+            out.append(not (ok(e) and e <= by))
+        elif gate >= stored_gate or budget * (1.0 - stored_gate) > by:
+            out.append(True)
+        else:
+            out.append(None)
+    return out
+
+
+def _late_count(late) -> str:
+    """'k of n' seeds not converged (with how many the results cannot tell)."""
+    k = sum(x is True for x in late)
+    unknown = sum(x is None for x in late)
+    return f"{k} of {len(late)}" + (f" ({unknown} undecided)" if unknown else "")
 
 
 def _conv(row, budget):
@@ -63,8 +120,8 @@ def claims(doc) -> list[tuple[str, str, str, str]]:
         pb, tb = _conv(b, budget)
         pr, tr = _conv(r, budget)
         txt = (f"lr {lr:g}: final return {mean_of(b['final_return']):.1f} vs {mean_of(r['final_return']):.1f}, paired "
-               f"difference {d:+.1f} [{lo:+.1f}, {hi:+.1f}] ({'baseline ' + word if word != 'not distinguishable' else word})"
-               f"{bound_note(d, lo, hi)}")
+               f"difference {d:+.1f} [{lo:+.1f}, {hi:+.1f}] ({'baseline ' + word if word != 'not distinguishable' else word}"
+               f"; {_signs(*paired(b, r, 'final_return'), 'baseline higher', 'lower')}){bound_note(d, lo, hi)}")
         if tb is not None and tr is not None:
             if "seeds" in b and "seeds" in r:
                 tb, tr = paired({"seeds": b["seeds"], "t": tb}, {"seeds": r["seeds"], "t": tr}, "t")
@@ -72,8 +129,8 @@ def claims(doc) -> list[tuple[str, str, str, str]]:
             faster = fw == "lower"
             txt += (f"; episodes to evaluation convergence (plateau, per seed) {eps(pb)} vs {eps(pr)}, restricted "
                     f"means {sum(tb) / len(tb):.0f} vs {sum(tr) / len(tr):.0f}, paired difference {dt:+.0f} "
-                    f"[{tlo:+.0f}, {thi:+.0f}] ({'faster' if faster else ('slower' if fw == 'higher' else 'not distinguishable')})"
-                    f"{bound_note(dt, tlo, thi)}")
+                    f"[{tlo:+.0f}, {thi:+.0f}] ({'faster' if faster else ('slower' if fw == 'higher' else 'not distinguishable')}"
+                    f"; {_signs(tr, tb, 'baseline faster', 'slower')}){bound_note(dt, tlo, thi)}")
         else:
             faster = None
             txt += f"; evaluation convergence by the plateau criterion: not in this results.json ({RERUN})"
@@ -108,16 +165,37 @@ def claims(doc) -> list[tuple[str, str, str, str]]:
     # 3: REINFORCE at 1e-5 has not converged after 15,000 episodes
     r = setting_row(doc, "full", "reinforce", 1e-5)
     pr, _ = _conv(r, budget)
-    late_old = [c is None or c > 15000 for c in r["conv_eval"]]
-    late_t = [c is None or c > 15000 for c in r["conv_train"]]
+    late_old = [c is None or c > LATE_BY for c in r["conv_eval"]]
+    late_t = [c is None or c > LATE_BY for c in r["conv_train"]]
     still = r["still_improving_15000"]
+    gate0 = {**PLATEAU, **doc.get("plateau", {})}["min_lr_fraction"]
     if pr is None:
         late = [None] * len(r["conv_eval"])
         conv_txt = f"evaluation convergence by the plateau criterion: not in this results.json ({RERUN})"
+        v3 = verdict(late)
     else:
-        late = [c is None or c > 15000 for c in pr]
-        conv_txt = f"evaluation convergence (plateau) per seed: {eps(pr)} ({sum(late)} of {len(late)} not by 15,000)"
-    out.append(("3. REINFORCE at lr 1e-5 has not converged after 15,000 episodes", CRITERIA[3], verdict(late),
+        late = [c is None or c > LATE_BY for c in pr]
+        by_gate = {g: late_at_gate(r, g, gate0, budget, LATE_BY) for g in GATES}
+        v_gate = {g: verdict(v) for g, v in by_gate.items()}
+        main = v_gate.get(gate0, verdict(late))
+        decided = {g: v for g, v in v_gate.items() if not v.startswith("not judged")}
+        sensitive = len(set(decided.values())) > 1
+        undecided = [g for g in GATES if g not in decided]
+        v3 = main + (" (sensitive to the gate)" if sensitive else "") + (
+            f" (undecided at the {', '.join(f'{100 * g:.0f} %' for g in undecided)} gate)" if undecided else "")
+        conv_txt = (f"evaluation convergence (plateau, {100 * gate0:.0f} % gate) per seed: {eps(pr)} ({sum(late)} of "
+                    f"{len(late)} not by 15,000); by learning-rate gate: " + "; ".join(
+                        f"{100 * g:.0f} % (a plateau must start before episode {budget * (1 - g):,.0f}): "
+                        f"{_late_count(v)} not converged by 15,000, '{v_gate[g]}'" for g, v in by_gate.items()))
+        if sensitive:
+            conv_txt += ("; **the verdict is sensitive to the gate**: the seeds' plateaus start at episodes "
+                         f"{eps(pr)}, and the gates' limits are " + ", ".join(
+                             f"{budget * (1 - g):,.0f} ({100 * g:.0f} %)" for g in GATES))
+        if undecided:
+            conv_txt += ("; at a gate below the analysis's own a seed without a plateau there could have one "
+                         f"starting at episode {budget * (1 - gate0):,.0f} (the results hold no gate-free plateau "
+                         f"starts; {RERUN})")
+    out.append(("3. REINFORCE at lr 1e-5 has not converged after 15,000 episodes", CRITERIA[3], v3,
                 f"{conv_txt}; for comparison only, the old 90 % criterion: evaluations {eps(r['conv_eval'])} "
                 f"({sum(late_old)} after 15,000), training curve {eps(r['conv_train'])} ({sum(late_t)} after 15,000); "
                 f"still improving after 15,000 (last 1,000 episodes > 5 % better than episodes 14,001-15,000): "
@@ -227,11 +305,15 @@ def definitions(doc) -> str:
         "evaluation / FL's (at most 1; a collapsed seed's is far below 0, so cuts are summarised by median and "
         f"range). *Collapse*: {COLLAPSE_DEFINITION}. *Intervals*: 95 % percentile bootstrap of the mean "
         "(10,000 resamples) over what each header says (seeds, plants, initial conditions); two settings on the same "
-        "seeds are compared by the paired bootstrap interval of their per-seed differences; counts of collapsed seeds "
-        "by exact Clopper-Pearson intervals and Fisher's exact test. With 5 seeds a percentile bootstrap interval is "
-        "narrower than its nominal 95 % (the resampled means of 5 values take at most 126 distinct values): a paired "
-        "interval over 5 seeds excludes 0 whenever all 5 differences share a sign (and can with one small exception), "
-        "which is how it should be read.")
+        "seeds are compared by the paired bootstrap interval of their per-seed differences; fractions (collapsed "
+        "seeds, runs that settled) get exact Clopper-Pearson intervals; two counts on the same seeds are compared by "
+        "the exact McNemar test of the paired outcomes, two counts on different seeds by Fisher's exact test. With 5 "
+        "seeds a percentile bootstrap interval is narrower than its nominal 95 % (the resampled means of 5 values "
+        "take at most 126 distinct values): a paired interval over 5 seeds excludes 0 whenever all 5 differences "
+        "share a sign (and can with one small exception), which is how it should be read. *Significant* is said only "
+        "where a stated test gives p < 0.05 (two-sided). With 5 paired seeds no exact two-sided test can: the sign "
+        f"test, the McNemar test and the paired permutation test all give at least {smallest_sign_p(5):.4f} "
+        "(2 / 2^5, all 5 seeds agreeing), so 5-seed comparisons say how many seeds agree in sign instead.")
 
 
 def section(doc) -> list[str]:

@@ -1,5 +1,7 @@
 """REPORT.md section 3: the late collapse of REINFORCE-with-baseline at lr 1e-3 (diagnosis per seed,
-the counts with exact intervals, the 20-seed study of the critic's input, the remedies)."""
+the counts with exact intervals, the 20-seed study of the critic's input, the confirmatory test on
+fresh seeds, the remedies). Two arms on the same seeds are compared by the exact McNemar test of
+their paired outcomes (stats.exact), the confirmatory test on the seeds no exploratory run used."""
 
 from __future__ import annotations
 
@@ -7,9 +9,41 @@ import math
 
 import numpy as np
 
-from experiments.report.text import LRS, RERUN, counts_ci, eps
-from experiments.stats.collapse import COLLAPSE_DEFINITION
-from experiments.stats.exact import fisher_exact, fisher_flags
+from experiments import collapse as measure
+from experiments import studies
+from experiments.report.text import LRS, RERUN, counts_ci, eps, setting_row
+from experiments.stats.collapse import COLLAPSE_DEFINITION, paired_counts
+from experiments.stats.exact import mcnemar_flags, smallest_sign_p
+
+
+def exploratory_seeds(doc) -> set[int]:
+    """The seeds of the exploratory runs in results.json: every seed of the paper study's trainings
+    and of the remedies study (on them the collapse was found and V(s, t) chosen as its remedy);
+    seeds 0 .. doc["seeds"] - 1 (launch's numbering) where the rows do not list their seeds."""
+    seeds = set()
+    rows = [r for t in doc["trainings"].values() for r in t["settings"]] + list(doc["study"])
+    for r in rows:
+        seeds.update(int(x) for x in r.get("seeds", range(doc["seeds"])))
+    return seeds
+
+
+def paired_flags(a: dict, b: dict) -> dict:
+    """The exact McNemar test (stats.exact.mcnemar_flags) of two rows' `collapsed` flags paired by
+    their `seeds` (in stored order when a row lists none)."""
+    sa, sb = a.get("seeds", range(len(a["collapsed"]))), b.get("seeds", range(len(b["collapsed"])))
+    fb = dict(zip(sb, b["collapsed"]))
+    common = [x for x in sa if x in fb]
+    fa = dict(zip(sa, a["collapsed"]))
+    return mcnemar_flags([fa[x] for x in common], [fb[x] for x in common])
+
+
+def mcnemar_text(m: dict, a: str, b: str) -> str:
+    """'exact McNemar p = 0.125: 4 seeds collapse with A only, 0 with B only, of 5 shared'."""
+    def seeds(k):
+        return f"{k} seed{'' if k == 1 else 's'}"
+
+    return (f"exact McNemar p = {m['p']:.3g}: {seeds(m['a_only'])} collapse{'s' if m['a_only'] == 1 else ''} with {a} "
+            f"only, {m['b_only']} with {b} only, of {m['pairs']} shared")
 
 
 def _slope_pct(col, which) -> str:
@@ -73,14 +107,19 @@ def section(doc) -> list[str]:
     dg = c["diagnosis"]
     n = sum(d["collapsed"] for d in dg)
     con = c["contrast"]
-    p_lr = {lr: fisher_flags(con[f"baseline {lr:g}"], con[f"reinforce {lr:g}"]) for lr in LRS}
+    rows = {k: {"collapsed": v, **({"seeds": setting_row(doc, "full", *_algo_lr(k))["seeds"]}
+                                   if "seeds" in setting_row(doc, "full", *_algo_lr(k)) else {})}
+            for k, v in con.items()}
+    p_lr = {lr: paired_flags(rows[f"baseline {lr:g}"], rows[f"reinforce {lr:g}"]) for lr in LRS}
     lines = ["## 3. The late collapse of REINFORCE-with-baseline at lr 1e-3", "",
              f"*Collapse*: {COLLAPSE_DEFINITION}. In the full-horizon training {n} of {len(dg)} seeds of "
              "REINFORCE-with-baseline at lr 1e-3 collapse. Which settings collapse (collapsed seeds of 5, with the exact "
              "95 % Clopper-Pearson interval of the fraction over seeds): " +
-             "; ".join(f"{k}: {counts_ci(v)}" for k, v in con.items()) + ". Baseline against REINFORCE at the same lr "
-             "(two-sided Fisher exact test over the seeds): " + ", ".join(f"lr {lr:g} p = {p:.3f}" for lr, p in p_lr.items())
-             + f". {_fisher_floor(len(con['baseline 0.001']))}", "",
+             "; ".join(f"{k}: {counts_ci(v)}" for k, v in con.items()) + ". Baseline against REINFORCE at the same lr, "
+             "on the same seeds (seed s of both starts from the same networks), by the exact two-sided McNemar test of "
+             "the paired outcomes at the 5 % level: " + "; ".join(
+                 f"lr {lr:g}: {mcnemar_text(m, 'the baseline', 'REINFORCE')}" for lr, m in p_lr.items())
+             + f". {_paired_floor(len(con['baseline 0.001']))}", "",
              "Per seed (`python experiments/collapse.py experiments/runs/full`): the evaluations' steady RMSE, "
              "then the per-episode diagnostics averaged over windows of 1,000 episodes: before the onset (collapsed "
              "seeds); for the seeds that converge, the same episodes as each collapsed seed's pre-onset window "
@@ -116,44 +155,71 @@ def section(doc) -> list[str]:
               f"onset {min(d['last']['critic_rmse'] for d in col):.0f}-{max(d['last']['critic_rmse'] for d in col):.0f}, "
               "the size of the returns themselves. With lr 1e-3 one bad step raises |mu| and the return drops by "
               "hundreds; V(s) cannot follow, because in that regime the return-to-go depends on the time left "
-              "(r = -|eta| ln(1 + t)) and the critic sees no time (tested on 20 seeds below). The GAE advantages (beta = 0.98) then carry the "
+              "(r = -|eta| ln(1 + t)) and the critic sees no time (tested below, on 20 seeds and on fresh ones). The GAE advantages (beta = 0.98) then carry the "
               "critic's error rather than the action's effect; the normalised, clipped steps follow them further, "
               f"and the policy settles on a large constant d_hat. Vanilla REINFORCE (weights: the unbiased G_t) at "
-              f"lr 1e-3 collapsed in {counts_ci(fl_r)} seeds against {counts_ci(fl_b)}: Fisher p = "
-              f"{fisher_flags(fl_b, fl_r):.2f}, so 5 seeds are consistent with this reading but do not show a difference.", ""]
-    lines += _seeds20(c.get("seeds20"))
+              f"lr 1e-3 collapsed in {counts_ci(fl_r)} seeds against {counts_ci(fl_b)}: "
+              f"{mcnemar_text(p_lr[1e-3], 'the baseline', 'REINFORCE')}, so 5 seeds are consistent with this reading but "
+              "do not show a difference.", ""]
+    explored = exploratory_seeds(doc)
+    lines += _seeds20(c.get("seeds20"), explored)
+    lines += _fresh(doc, explored)
     lines += _remedies(doc)
     return lines
 
 
-def _fisher_floor(n: int) -> str:
-    """What n seeds per setting can show at all: the smallest Fisher p of 0 of n against k of n."""
-    need = next((k for k in range(1, n + 1) if fisher_exact(k, n, 0, n) < 0.05), None)
-    return (f"With {n} seeds per setting, a count differs from 0 of {n} at the 5 % level only from "
-            f"{need} of {n} (p = {fisher_exact(need, n, 0, n):.3f}); 3 of {n} against 0 of {n} gives "
-            f"p = {fisher_exact(min(3, n), n, 0, n):.3f}." if need else "")
+def _algo_lr(key: str) -> tuple[str, float]:
+    """('baseline', 0.001) from a contrast key 'baseline 0.001'."""
+    algo, lr = key.split()
+    return algo, float(lr)
 
 
-def _seeds20(s20) -> list[str]:
-    """The 20-seed study of V(s) against V(s, t) (doc["collapse"]["seeds20"]), or what is missing."""
+def _paired_floor(n: int) -> str:
+    """What n shared seeds can show at all: the smallest two-sided exact McNemar p (all n pairs
+    discordant the same way)."""
+    p = smallest_sign_p(n)
+    return (f"With {n} shared seeds the smallest p the exact McNemar test can give is {p:.4f} (all {n} seeds collapsing "
+            f"with one arm only), " + ("so no comparison of two settings on these seeds can reach the 5 % level."
+                                        if p >= 0.05 else f"below 0.05 from {_need(n)} discordant seeds on one side."))
+
+
+def _need(n: int) -> int:
+    """The fewest discordant pairs, all on one side, whose McNemar p is below 0.05."""
+    return next(k for k in range(1, n + 1) if smallest_sign_p(k) < 0.05)
+
+
+def _seeds20(s20, explored: set[int]) -> list[str]:
+    """The 20-seed study of V(s) against V(s, t) (doc["collapse"]["seeds20"]), or what is missing; its
+    test on the seeds no exploratory run used."""
     lines = ["### The collapse re-measured on 20 seeds: V(s) against V(s, t)", ""]
-    cmd = ("`python -m aerojax.sweep --algos baseline --lrs 1e-3 --seeds 20 --patience 20000 --eval-every 100` "
-           "[`--critic-time`] into experiments/runs/control/collapse_vs and collapse_vst")
+    cmd = ("experiments/studies.py CONTROL's control/collapse_vs and collapse_vst (`python -m aerojax.sweep --algos "
+           "baseline --lrs 1e-3 --seeds 20 --patience 20000 --eval-every 100` [`--critic-time`])")
     if s20 is None:
         return lines + [f"Missing: this results.json has no 20-seed collapse study ({cmd}); the trainings were not "
                         "there when the analysis ran.", ""]
     v0 = next(iter(s20["variants"].values()))
+    per = {name: {p["seed"]: p["collapsed"] for p in v.get("per_seed", []) if "seed" in p}
+           for name, v in s20["variants"].items()}
+    paired = (paired_counts(per, explored) if len(per) == 2 and all(per.values()) else None)
+    fresh = paired["seeds"] if paired else []
     lines += [f"REINFORCE-with-baseline at lr {s20['lr']:g}, {v0.get('budget', 20000):,} episodes without stopping, "
-              f"evaluated every {v0.get('eval_every', 100)} episodes ({cmd}). *Collapse* (the definition of "
-              f"experiments/collapse.py): {s20['definition']}. Collapsed seeds with the exact 95 % Clopper-Pearson "
-              "interval of the fraction over seeds:", "",
-              "| critic | seeds | collapsed | fraction [95 % exact CI over seeds] | onset episodes (median, range) | "
-              "final eval steady RMSE, median (rad) |", "|---|---|---|---|---|---|"]
+              f"evaluated every {v0.get('eval_every', 100)} episodes ({cmd}), both critics on the same seeds. "
+              f"*Collapse* (the definition of experiments/collapse.py): {s20['definition']}. Collapsed seeds with the "
+              "exact 95 % Clopper-Pearson interval of the fraction over seeds, on all the seeds and on the seeds no "
+              "exploratory run used" + (f" (seeds {_seed_range(fresh)}: seeds {_seed_range(sorted(explored))} are the "
+                                        "paper study's, on which the collapse was found and V(s, t) chosen)"
+                                        if paired else "") + ":", "",
+              "| critic | seeds | collapsed | fraction [95 % exact CI over seeds] | fresh seeds only: collapsed of n "
+              "[95 % exact CI] | onset episodes (median, range) | final eval steady RMSE, median (rad) |",
+              "|---|---|---|---|---|---|---|"]
     for name, v in s20["variants"].items():
         ons = [p["onset_episode"] for p in v.get("per_seed", []) if p["onset_episode"] is not None]
         fin = [p["final_eval_rmse"] for p in v.get("per_seed", [])]
+        fr = paired["variants"][name] if paired else None
+        fr_txt = (f"{fr['collapsed']}/{fr['seeds']} [{fr['ci'][0]:.2f}, {fr['ci'][1]:.2f}]" if fr and fr["seeds"]
+                  else "-")
         lines.append(f"| {name} | {v['seeds']} | {v['collapsed']} | {v['fraction']:.2f} [{v['ci'][0]:.2f}, "
-                     f"{v['ci'][1]:.2f}] | " + (f"{int(np.median(ons))} ({min(ons)}-{max(ons)})" if ons else "none")
+                     f"{v['ci'][1]:.2f}] | {fr_txt} | " + (f"{int(np.median(ons))} ({min(ons)}-{max(ons)})" if ons else "none")
                      + " | " + (f"{np.median(fin):.4f}" if fin else "") + " |")
     lines.append("")
     if s20.get("missing"):
@@ -163,22 +229,106 @@ def _seeds20(s20) -> list[str]:
     if wrong:
         lines += ["**Check the trainings**: the critic of " + ", ".join(wrong) + " does not match its label "
                   "(config.json's critic_time).", ""]
-    p = s20.get("fisher_p")
-    if p is not None:
-        (a, va), (b, vb) = sorted(s20["variants"].items(), key=lambda x: x[1]["collapsed"] / x[1]["seeds"])
-        if p < 0.05:
-            what = (f"{a} collapses in fewer seeds ({va['collapsed']} of {va['seeds']} against {vb['collapsed']} of "
-                    f"{vb['seeds']} with {b}): two-sided Fisher exact p = {p:.3f} < 0.05")
-        else:
-            what = (f"the counts ({va['collapsed']} of {va['seeds']} with {a}, {vb['collapsed']} of {vb['seeds']} with "
-                    f"{b}) do not differ at the 5 % level: two-sided Fisher exact p = {p:.3f}")
-        lines += [f"Criterion: the critic's input matters to the collapse when Fisher's exact test of the two counts "
-                  f"gives p < 0.05. Here {what}.", ""]
+    if paired is None:
+        if s20.get("fisher_p") is not None:
+            lines += [f"Without per-seed outcomes of both critics no paired test is possible; for comparison only, "
+                      f"Fisher's exact p of the two counts is {s20['fisher_p']:.3f} ({RERUN}).", ""]
+        return lines
+    a, b = paired["arms"]
+    m = paired["mcnemar"]
+    every = paired_counts(per)  # exploratory seeds included: descriptive only
+    lines += [f"Criterion, stated before the verdict: the critic's input matters to the collapse when the exact "
+              f"two-sided McNemar test of the paired outcomes (seed s of both critics), on the seeds no exploratory run "
+              f"used, gives p < 0.05; which critic collapses less is then told by the seeds that collapse with one "
+              f"only. Here, on the {m['pairs']} fresh seeds, {mcnemar_text(m, a, b)}"
+              + ("; p < 0.05: the critic's input matters, " + (f"{b} collapsing in fewer seeds" if m["a_only"] > m["b_only"]
+                                                               else f"{a} collapsing in fewer seeds")
+                 if m["p"] < 0.05 else "; p >= 0.05: the 20-seed study does not show at the 5 % level that the "
+                                       "critic's input matters")
+              + f". On all {every['mcnemar']['pairs']} seeds, the exploratory ones included (descriptive, not a test of "
+              f"the hypothesis they suggested): McNemar p = {every['mcnemar']['p']:.3g}, Fisher p = "
+              f"{every['fisher_p']:.3g}.", ""]
     return lines
+
+
+def _seed_range(seeds) -> str:
+    """'5-19' for consecutive seeds, else the list."""
+    seeds = sorted(seeds)
+    if not seeds:
+        return "none"
+    if seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else f"{seeds[0]}"
+    return ", ".join(map(str, seeds))
+
+
+def _fresh(doc, explored: set[int]) -> list[str]:
+    """The confirmatory test on fresh seeds (doc["collapse_fresh"], results/collapse_fresh.json of
+    `python -m experiments.collapse --fresh`), or how to run it and what it costs."""
+    arms = list(studies.COLLAPSE_FRESH.values())
+    n, budget = arms[0].seeds, 20000
+    seeds = f"{arms[0].seed0}-{arms[0].seed0 + n - 1}"
+    cf = doc.get("collapse_fresh")
+    s20 = doc["collapse"].get("seeds20") or {}
+    used = set(explored) | {p["seed"] for v in s20.get("variants", {}).values() for p in v.get("per_seed", []) if "seed" in p}
+    episodes = n * len(arms) * budget
+    lines = [f"### The confirmatory test: {n} fresh seeds", "",
+             f"experiments/studies.py COLLAPSE_FRESH: the 20-seed study's two trainings (V(s) and V(s, t), "
+             f"REINFORCE-with-baseline at lr 1e-3, {budget:,} episodes, evaluated every 100) on {n} seeds, {seeds}, "
+             f"shared by both critics and disjoint from every seed of the other studies ({_seed_range(measure.other_seeds())}"
+             "). Criterion, fixed before "
+             "it runs: the critic's input matters to the collapse when the exact two-sided McNemar test of the paired "
+             "outcomes on these seeds (leaving out any seed an earlier study used) gives p < 0.05; the direction is "
+             "told by the seeds that collapse with one critic only.", ""]
+    if not cf or not cf.get("paired"):
+        pace = _pace(doc)
+        lines += ["Not run yet" + (f" (missing: {', '.join(cf['missing'])})" if cf and cf.get("missing") else "")
+                  + f". Command: `python -m experiments.collapse --fresh` (then `python -m experiments.report`). Cost: "
+                  f"{n} seeds x {len(arms)} critics x {budget:,} episodes = {episodes:,} episodes" + pace + ".", ""]
+        return lines
+    per = {name: {p["seed"]: p["collapsed"] for p in a["per_seed"]} for name, a in cf["arms"].items()}
+    paired = paired_counts(per, used | set(cf.get("exploratory_seeds", [])))
+    m = paired["mcnemar"]
+    a, b = paired["arms"]
+    lines += ["| critic | fresh seeds | collapsed | fraction [95 % exact CI over seeds] | onset episodes (median, range) |",
+              "|---|---|---|---|---|"]
+    for name, v in paired["variants"].items():
+        ons = [p["onset_episode"] for p in cf["arms"][name]["per_seed"]
+               if p["seed"] in paired["seeds"] and p["onset_episode"] is not None]
+        ci = f"{v['fraction']:.2f} [{v['ci'][0]:.2f}, {v['ci'][1]:.2f}]" if v["seeds"] else "-"
+        lines.append(f"| {name} | {v['seeds']} | {v['collapsed']} | {ci} | "
+                     + (f"{int(np.median(ons))} ({min(ons)}-{max(ons)})" if ons else "none") + " |")
+    lines.append("")
+    if paired["excluded"] or paired["unpaired"]:
+        lines += [f"Left out of the test: seeds an earlier study used ({_seed_range(paired['excluded'])}) and seeds "
+                  f"only one critic has ({_seed_range(paired['unpaired'])}).", ""]
+    verdict = ("the critic's input matters: " + (f"{b} collapses in fewer seeds" if m["a_only"] > m["b_only"]
+                                                 else f"{a} collapses in fewer seeds")) if m["p"] < 0.05 else \
+        "the test does not show at the 5 % level that the critic's input matters"
+    lines += [f"Verdict on the {m['pairs']} fresh seeds, {mcnemar_text(m, a, b)}; p {'<' if m['p'] < 0.05 else '>='} "
+              f"0.05: {verdict}.", ""]
+    return lines
+
+
+def _pace(doc) -> str:
+    """', about M min at the pace of the 20-seed study here (...)' from its recorded training time."""
+    t = doc.get("timing", {}).get("train_s", {}).get("control/collapse_vs")
+    s20 = doc["collapse"].get("seeds20")
+    if not t or not s20:
+        return ""
+    v = s20["variants"].get("V(s)")
+    if not v:
+        return ""
+    done = v["seeds"] * v.get("budget", 20000)
+    total = sum(a.seeds for a in studies.COLLAPSE_FRESH.values()) * v.get("budget", 20000)
+    return (f", about {t * total / done / 60:.0f} min of training at the pace control/collapse_vs had on "
+            f"{doc.get('machine', 'the machine of the timing table')} ({v['seeds']} x {v.get('budget', 20000):,} "
+            f"episodes in {t / 60:.1f} min)")
 
 
 def _remedies(doc) -> list[str]:
     """The remedies table: collapsed seeds, episodes to a 90 % cut, final cut, the verdict at lr 1e-3."""
+    spec = {s["lr"]: s for s in doc["study"] if s["variant"] == "spec (slope 1)"}
+    n5 = len(spec[1e-3]["collapsed"])
     lines = ["### Remedies (options; the paper's specification stays the default)", "",
              "REINFORCE-with-baseline, 5 seeds, 20,000 episodes without stopping. `critic_time`: the critic sees "
              "t / duration as a fifth input (`--critic-time`); `value_scale 1000`: the critic's output scale 1000 "
@@ -186,28 +336,33 @@ def _remedies(doc) -> list[str]:
              "mu = 10 tanh(S raw / 10) (`--mean-slope S`, section 6). Collapsed seeds with the exact 95 % "
              "Clopper-Pearson interval of the fraction over the 5 seeds, the mean episode to a 90 % cut of FL's "
              "steady error (censored at 20,000), and the median final cut. Five seeds cannot show that a "
-             "remedy prevents the collapse (see the Fisher floor above); the 20-seed study above is the test of "
+             "remedy prevents the collapse (see the McNemar floor above); the fresh-seed study above is the test of "
              "`critic_time`.", "",
              "Criteria of the last column (variants at lr 1e-3): *prevents the collapse*: none of its 5 seeds "
-             "collapses; *significantly*: Fisher's exact test of its count against the specification's at lr 1e-3 "
-             "gives p < 0.05; *hurts lr 1e-4*: at lr 1e-4 a seed collapses, or the median final cut is more than 0.01 "
+             "collapses; *significantly*: the exact two-sided McNemar test of its outcomes against the "
+             f"specification's at lr 1e-3, paired by seed (both run seeds "
+             f"{_seed_range(spec[1e-3].get('seeds', range(n5)))}), gives p < 0.05" + (
+                 f", which {n5} shared seeds can never give (the smallest p is {smallest_sign_p(n5):.4f}), so no remedy "
+                 "is called significant here" if smallest_sign_p(n5) >= 0.05 else "") + "; "
+             "*hurts lr 1e-4*: at lr 1e-4 a seed collapses, or the median final cut is more than 0.01 "
              "below the specification's, or the mean episodes to a 90 % cut exceed 1.5 times the specification's.",
              "", "![collapse study](results/collapse_study.png)", "",
              "| variant | lr | collapsed [95 % exact CI over seeds] | episodes to a 90 % cut (per seed; mean) | final cut (median) | "
              "prevents the collapse without hurting lr 1e-4? |", "|---|---|---|---|---|---|"]
-    spec = {s["lr"]: s for s in doc["study"] if s["variant"] == "spec (slope 1)"}
     for s in doc["study"]:
         verdict = ""
         if s["lr"] == 1e-3 and s["variant"] != "spec (slope 1)":
             at4 = next(x for x in doc["study"] if x["variant"] == s["variant"] and x["lr"] == 1e-4)
             prevents = s["n_collapsed"] == 0
-            p = fisher_flags(s["collapsed"], spec[1e-3]["collapsed"])
+            m = paired_flags(spec[1e-3], s)
+            p = m["p"]
             hurts = at4["n_collapsed"] > 0 or at4["final_cut_median"] < spec[1e-4]["final_cut_median"] - 0.01 \
                 or at4["cut90_rmst"] > 1.5 * spec[1e-4]["cut90_rmst"]
-            test = f"Fisher p = {p:.2f} against the specification's {spec[1e-3]['n_collapsed']}/{len(spec[1e-3]['collapsed'])}"
+            test = (f"against the specification's {spec[1e-3]['n_collapsed']}/{len(spec[1e-3]['collapsed'])}, "
+                    + mcnemar_text(m, "the specification", "the variant"))
             if prevents and not hurts:
                 verdict = ("**yes**, significantly" if p < 0.05 else "no collapse in 5 seeds and no harm at lr 1e-4, "
-                           "but not significant") + f" ({test})"
+                           "not significant") + f" ({test})"
             elif prevents:
                 verdict = f"prevents it in 5 seeds, but hurts lr 1e-4 ({test})"
             else:

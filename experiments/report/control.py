@@ -6,6 +6,14 @@ from __future__ import annotations
 
 import math
 
+from experiments.stats.exact import clopper_pearson, clopper_pearson_counts, counts_consistent, sign_test
+
+RUNS = 100
+"""Initial conditions per controller in the transient study (control_study.transient_and_stability's
+`runs`; control.json does not record it, the section's text states it)."""
+SETTLED = ("settled_5", "settled_2")
+"""The 0/1 transient metrics (a run settled in the band or not), shown as fractions of runs."""
+
 NAMES = {"fl": "FL", "fl_int": "FL + PI on eta", "fl_oracle": "FL, true model", "fl_lam": "FL, lambda retuned",
          "fl_smc": "FL + SMC", "fl_eso": "FL + ESO", "fl_rl": "FL + RL"}
 
@@ -15,6 +23,15 @@ def _m(c, fmt="{:.4f}") -> str:
     if c is None or any(not math.isfinite(x) for x in c):
         return "-"
     return f"{fmt.format(c[0])} [{fmt.format(c[1])}, {fmt.format(c[2])}]"
+
+
+def _below(r: dict) -> str:
+    """'k of n (p = ...)': seeds whose RL - PI is below 0, with the exact sign test (stats.exact)."""
+    per = r.get("rl_minus_pi_per_seed")
+    if not per:
+        return "-"
+    t = sign_test(per)
+    return f"{t['negative']} of {len(per)} (p = {t['p']:.3g})"
 
 
 def _classical(c) -> list[str]:
@@ -35,12 +52,17 @@ def _classical(c) -> list[str]:
         cells = [_m(r["rmse_steady"].get(k)) + (f" (lambda {lam:g})" if k == "fl_lam" and lam else "") for k in order]
         lines.append(f"| {r['condition']} | " + " | ".join(cells) + " |")
     lines += ["", "**FL + RL against FL + PI.** Criterion: " + c["criteria"]["classical"] + ".", "",
-              "| condition | RL - PI, steady RMSE (rad) [paired 95 % bootstrap over seeds] | RL / PI | verdict |",
-              "|---|---|---|---|"]
+              "Beside it, how many seeds have RL below PI, with the exact two-sided sign test's p: with "
+              f"{_rl_seeds(c)} seeds its smallest p is {2 * 0.5 ** _rl_seeds(c):.4f} (all seeds agree), so the verdicts "
+              "are orderings of the learned compensators against the one PI design, not differences significant at "
+              "the 5 % level (PI's value does not depend on the seed: the interval varies over the learned "
+              "compensators only).", "",
+              "| condition | RL - PI, steady RMSE (rad) [paired 95 % bootstrap over seeds] | seeds with RL < PI (sign test "
+              "p) | RL / PI | verdict |", "|---|---|---|---|---|"]
     for r in rows:
         d = r["rl_minus_pi"]
-        lines.append(f"| {r['condition']} | {d[0]:+.4f} [{d[1]:+.4f}, {d[2]:+.4f}] | {r['rl_over_pi']:.2f} | "
-                     f"{r['verdict']} |")
+        lines.append(f"| {r['condition']} | {d[0]:+.4f} [{d[1]:+.4f}, {d[2]:+.4f}] | {_below(r)} | "
+                     f"{r['rl_over_pi']:.2f} | {r['verdict']} |")
     n_rl = sum(r["verdict"] == "FL + RL better" for r in rows)
     n_pi = sum(r["verdict"] == "FL + PI better" for r in rows)
     n_none = len(rows) - n_rl - n_pi
@@ -51,6 +73,33 @@ def _classical(c) -> list[str]:
     return lines
 
 
+def _rl_seeds(c) -> int:
+    """FL + RL's seeds in the control study (its classical rows record them; 5 by the study's design)."""
+    return next((r["seeds"] for r in c.get("classical", []) if "seeds" in r), 5)
+
+
+def _settled(cell: dict, key: str, n: int) -> str:
+    """A 0/1 metric as the fraction of n runs with its exact 95 % interval: from `KEY_count` ([k, n])
+    when control.json has it; else from the stored median [min, max] when it fixes the count (all
+    runs agree: k = 0 or n); else the counts it allows and the interval covering theirs."""
+    if f"{key}_count" in cell:
+        k, n = cell[f"{key}_count"]
+        lo, hi = clopper_pearson(k, n)
+        return f"{k / n:.2f} [{lo:.2f}, {hi:.2f}] ({k}/{n})"
+    c = cell[key]
+    if c is None or any(not math.isfinite(x) for x in c):
+        return "-"
+    ks = counts_consistent(*c, n)
+    if ks is None:
+        return f"{_m(c, '{:.2f}')} (not a 0/1 summary of {n} runs)"
+    k_lo, k_hi = ks
+    if k_lo == k_hi:
+        lo, hi = clopper_pearson(k_lo, n)
+        return f"{k_lo / n:.2f} [{lo:.2f}, {hi:.2f}] ({k_lo}/{n})"
+    lo, hi = clopper_pearson_counts(k_lo, k_hi, n)
+    return f"{k_lo}-{k_hi} of {n}, [{lo:.2f}, {hi:.2f}] (*count not stored*)"
+
+
 def _transients(c) -> list[str]:
     """Section 9: transient metrics and the evidence for (16)-(18) per controller."""
     ts = c["transients_stability"]
@@ -58,16 +107,24 @@ def _transients(c) -> list[str]:
             ("settling_time_5", "5 % settling (s)", "{:.2f}"), ("settled_5", "settled in 5 %", "{:.2f}"),
             ("settling_time_2", "2 % settling (s)", "{:.2f}"), ("settled_2", "settled in 2 %", "{:.2f}"),
             ("steady_band_entry", "steady band entry (s)", "{:.2f}"), ("peak_voltage", "peak |V| (V)", "{:.1f}")]
+    seeds = _rl_seeds(c)
     lines = ["## 9. Transients and the evidence for (16)-(18)", "",
-             "From alpha(0) ~ U(pi/6, pi/3): median [min, max] over the 100 initial conditions (FL + RL over 5 seeds "
-             "x 100). Definitions in aerojax/transients.py (a settling time is the episode's length when the band "
-             "is never kept; `settled` is the fraction that settled).", ""]
+             f"From alpha(0) ~ U(pi/6, pi/3): median [min, max] over the {RUNS} initial conditions (FL + RL over "
+             f"{seeds} seeds x {RUNS}). Definitions in aerojax/transients.py (a settling time is the episode's length "
+             "when the band is never kept). *Settled in 5 % / 2 %*: the fraction of the runs that settled in the band, "
+             f"with its exact (Clopper-Pearson) 95 % interval over the {RUNS} initial conditions (FL + RL: the "
+             f"{seeds * RUNS} runs of its {seeds} seeds pooled, as if independent, which runs of one seed are not: read "
+             "its interval as descriptive) and the count. Where control.json holds only the median [min, max] of the "
+             "0/1 outcome and the runs disagree, the count is not stored: the cell gives the counts that median and "
+             "range allow and the interval that covers the exact interval of each of them (marked *count not "
+             "stored*; control_study.py would have to write the count, e.g. as `settled_5_count` [k, n]).", ""]
     for cond, res in ts.items():
         have = [k for k in keys if all(k[0] in res[ctl] for ctl in res)]
         lines += [f"**{cond}**", "", "| controller | " + " | ".join(h for _, h, _ in have) + " |",
                   "|---" * (len(have) + 1) + "|"]
-        lines += [f"| {NAMES.get(ctl, ctl)} | " + " | ".join(_m(res[ctl][k], f) for k, _, f in have) + " |"
-                  for ctl in res]
+        lines += [f"| {NAMES.get(ctl, ctl)} | " + " | ".join(
+            _settled(res[ctl], k, RUNS * (seeds if ctl == "fl_rl" else 1)) if k in SETTLED else _m(res[ctl][k], f)
+            for k, _, f in have) + " |" for ctl in res]
         lines.append("")
     lines += ["The stability argument (16)-(18) bounds |eta| by epsilon / lambda where epsilon bounds "
               "d_tilde = d - d_hat. Along every evaluated run (t >= 10 s): epsilon = sup |d_tilde| (rad/s^2), the "

@@ -7,8 +7,8 @@ import json
 import pathlib
 
 from experiments import paths
-from experiments.report import (choices, claims, collapse, controllers, evaluation, readings, robustness, sensitivity,
-                                slope, training)
+from experiments.report import (choices, claims, collapse, controllers, evaluation, matched, readings, robustness,
+                                sensitivity, slope, training)
 from experiments.report import control as report_control  # a module attribute: a test may replace it
 
 FIGURES = ("fig3_paper", "fig3_full", "eval_full", "collapse_study", "fig4_paper", "fig4_full", "fig5_paper",
@@ -31,7 +31,8 @@ def _head(doc) -> list[str]:
 def render(doc: dict) -> str:
     """REPORT.md's text from results.json's dict (with doc["sensitivity"] when there is one)."""
     lines = _head(doc) + claims.section(doc) + readings.section(doc) + training.section(doc)
-    lines += collapse.section(doc) + robustness.section(doc) + controllers.section(doc) + slope.section(doc)
+    lines += collapse.section(doc) + robustness.section(doc) + controllers.section(doc) + matched.section(doc)
+    lines += slope.section(doc)
     lines += sensitivity.section(doc) + evaluation.section(doc)
     if report_control is not None and hasattr(report_control, "sections"):
         lines += list(report_control.sections(doc))  # the control study (doc["control"])
@@ -39,10 +40,22 @@ def render(doc: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+OPTIONAL = {"sensitivity": "sensitivity.json", "collapse_fresh": "collapse_fresh.json", "matched": "matched.json"}
+"""The results files `make reproduce` does not write, attached to results.json's dict under these
+keys when they exist: `make sensitivity`'s, `python -m experiments.collapse --fresh`'s and
+`python -m experiments.matched`'s."""
+
+
 def with_sensitivity(doc: dict, results: pathlib.Path = paths.RESULTS) -> dict:
-    """doc with results/sensitivity.json (when `make sensitivity` has run) as doc["sensitivity"]."""
-    sens = pathlib.Path(results) / "sensitivity.json"
-    return {**doc, "sensitivity": json.loads(sens.read_text())} if sens.is_file() else doc
+    """doc with results/sensitivity.json (when `make sensitivity` has run) as doc["sensitivity"] and
+    results/collapse_fresh.json (the fresh-seed collapse test) as doc["collapse_fresh"]: every
+    file of OPTIONAL that exists."""
+    out = dict(doc)
+    for key, name in OPTIONAL.items():
+        f = pathlib.Path(results) / name
+        if f.is_file():
+            out[key] = json.loads(f.read_text())
+    return out
 
 
 def load(results: pathlib.Path = paths.RESULTS) -> dict:

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from experiments.report.collapse import paired_flags
 from experiments.report.text import counts_ci
-from experiments.stats.exact import fisher_flags
 
 
 def section(doc) -> list[str]:
@@ -22,7 +22,7 @@ def section(doc) -> list[str]:
     best_final = all(by[(one, lr)]["final_cut_median"] >= max(by[(v, lr)]["final_cut_median"] for v in ("slope 3", "slope 10"))
                      for lr in (1e-4, 1e-5))
     fewest = by[(one, 1e-3)]["n_collapsed"] <= min(by[(v, 1e-3)]["n_collapsed"] for v in ("slope 3", "slope 10"))
-    ps = [fisher_flags(by[(one, 1e-3)]["collapsed"], by[(v, 1e-3)]["collapsed"]) for v in ("slope 3", "slope 10")]
+    ps = [paired_flags(by[(one, 1e-3)], by[(v, 1e-3)])["p"] for v in ("slope 3", "slope 10")]
     lines += ["", "A steeper slope reaches a 90 % cut sooner (lr 1e-5: "
               f"{by[(one, 1e-5)]['cut90_rmst']:.0f} episodes at slope 1, {by[('slope 3', 1e-5)]['cut90_rmst']:.0f} at 3, "
               f"{by[('slope 10', 1e-5)]['cut90_rmst']:.0f} at 10), which is why it wins short trainings, but ends "
@@ -30,8 +30,8 @@ def section(doc) -> list[str]:
               f"{by[(one, 1e-4)]['final_cut_median']:.3f}, {by[('slope 3', 1e-4)]['final_cut_median']:.3f}, "
               f"{by[('slope 10', 1e-4)]['final_cut_median']:.3f}) and does not prevent the collapse at lr 1e-3 "
               f"({by[(one, 1e-3)]['n_collapsed']}, {by[('slope 3', 1e-3)]['n_collapsed']}, "
-              f"{by[('slope 10', 1e-3)]['n_collapsed']} of 5; Fisher p of slope 1 against 3 and 10: "
-              f"{ps[0]:.2f}, {ps[1]:.2f}). "
+              f"{by[('slope 10', 1e-3)]['n_collapsed']} of 5; exact McNemar p of slope 1 against 3 and 10 on the same "
+              f"5 seeds: {ps[0]:.2f}, {ps[1]:.2f}). "
               + ("**Default: slope 1**, the best median final cut with the paper's budget and no more collapses; "
                  "`--mean-slope 10` for budgets of a few hundred episodes." if best_final and fewest else
                  "The evidence does not single out slope 1; see the table."), ""]

@@ -1,0 +1,83 @@
+"""REPORT.md section 5b: does learning pay? The matched comparison of experiments/matched.py
+(results/matched.json, doc["matched"]): feasibility first, then per feasible condition every row
+trained or designed for that condition, accuracy and effort side by side, and the verdicts by the
+criterion printed before them."""
+
+from __future__ import annotations
+
+from experiments.report.text import shown
+
+ORDER = ("fl_rl", "fl_rl_int", "fl_rl_hybrid", "fl_int", "fl_smc", "fl_eso", "fl_lam", "fl_oracle", "fl")
+LABELS = {"fl": "FL", "fl_int": "FL + PI", "fl_smc": "FL + SMC", "fl_eso": "FL + ESO", "fl_lam": "FL, lambda retuned",
+          "fl_oracle": "FL, true model (oracle)", "fl_rl": "FL + RL", "fl_rl_int": "FL + RL, integral input",
+          "fl_rl_hybrid": "FL + PI + RL (hybrid)"}
+COLUMNS = (("rmse_steady", "{:.4f}"), ("rms_voltage", "{:.1f}"), ("max_abs_voltage", "{:.1f}"),
+           ("rms_voltage_increment", "{:.2f}"), ("saturation_fraction", "{:.2f}"))
+
+
+def _verdict(key: str, row: dict) -> str:
+    v = row.get("vs_pi")
+    if key == "fl_int" or v is None:
+        return "(reference)" if key == "fl_int" else ""
+    if "sign_test" in v:  # a learned row: its seeds against the PI's mean
+        peak = "at no more peak voltage" if v["no_more_peak"] else "with more peak voltage"
+        return (f"{v['verdict']}: {v['below_pi']} of {v['seeds']} seeds below PI (sign test p = "
+                f"{v['sign_test']['p']:.4f}), {peak}")
+    d = v["diff_vs_pi"]
+    return f"{v['verdict']} ({d[0]:+.4f} [{d[1]:+.4f}, {d[2]:+.4f}] rad)"
+
+
+def section(doc) -> list[str]:
+    """Section 5b, or a line saying how to produce it when results/matched.json is missing."""
+    m = doc.get("matched")
+    head = ["## 5b. Does learning pay? Every controller trained or designed for its condition", ""]
+    if not m:
+        return head + ["Not measured yet: `python -m experiments.matched` (then `python -m experiments.report`).", ""]
+    feasible = [c for c in m["conditions"] if c["feasibility"]["feasible"]]
+    lines = head + [
+        f"`python -m experiments.matched` (experiments/matched.py; {m['date']}, {m['machine']}). Section 5 scores "
+        "compensators trained on Table 1's plant under every condition: it is the generalisation row (trained "
+        "under Table 1, evaluated under each). Here every learned row is trained under the condition it is scored "
+        f"on (REINFORCE-with-baseline, lr {m['lr']:g}, {m['seeds']} seeds, {m['budget']:,} episodes without "
+        "stopping: half the paper's horizon, a choice of cost): the disturbance as a family drawn per training "
+        "episode (never the evaluation's signal), a new plant within +-20 % per episode, the sensor model, the "
+        "preset, the limit. Three learned rows: the paper's compensator of s; the integral of eta as a fifth input "
+        "(`--integral-input`); and the hybrid, learned on top of FL + PI (`--base fl_int`). Every classical row is "
+        "designed for the condition by its written rule (aerojax/baselines.py; the PI's rule checks the margins of "
+        "the sampled loop with whatever rate filter the condition has). Every row under a condition runs in the "
+        f"same environment, the same voltage limit included, on the same {m['runs']} initial conditions.", "",
+        "**Feasibility, stated first.** A condition is feasible when the voltage the true plant needs to follow "
+        "the nominal reference exactly (aerojax.feasibility: its peak over the reference, plus the worst case of the "
+        "injected disturbance where the condition has one) is within its voltage limit. An infeasible condition "
+        "trains nothing and is left out of every tally.", "",
+        "| condition | voltage needed (V) | of which the disturbance | limit (V) | feasible |", "|---|---|---|---|---|"]
+    for c in m["conditions"]:
+        f = c["feasibility"]
+        lim = "none" if f["v_max"] is None else f"+-{f['v_max']:g}"
+        lines.append(f"| {c['condition']} | {f['peak_voltage']:.1f} | {f['disturbance_voltage']:.1f} | {lim} | "
+                     f"{'yes' if f['feasible'] else '**no**'} |")
+    lines += ["", f"**Criterion** (stated before the tables): {m['criterion']}", "",
+              "Columns: steady RMSE (rad, t >= 10 s), RMS voltage (V), peak voltage (V, the mean over runs of each "
+              "run's max |V|), RMS voltage increment (V per control period, the chatter) and the fraction of periods "
+              "at the limit. Classical rows: mean over the initial conditions [95 % bootstrap interval over them]; "
+              "learned rows: mean over seeds of each seed's mean [95 % bootstrap interval over the seeds].", ""]
+    for c in feasible:
+        lines += [f"**{c['condition']}**", "",
+                  "| controller | steady RMSE | RMS V | peak V | RMS dV | at limit | against FL + PI |",
+                  "|---|---|---|---|---|---|---|"]
+        for key in ORDER:
+            row = c["rows"].get(key)
+            if row is None:
+                continue
+            cells = [shown(*row[k], fmt) for k, fmt in COLUMNS]
+            lines.append(f"| {LABELS[key]} | " + " | ".join(cells) + f" | {_verdict(key, row)} |")
+        lines.append("")
+    lines += ["**The goal** (one learned row better than FL + PI at no more peak voltage under every feasible "
+              "condition):", ""]
+    for key, g in m["goal"].items():
+        said = "met" if g["met"] else ("not met: missed under " + ", ".join(g["conditions_missed"]))
+        if g.get("not_trained"):
+            said += f" (not trained under {', '.join(g['not_trained'])})"
+        lines.append(f"- {LABELS[key]}: {said}" + (f" (met under {', '.join(g['conditions_met'])})"
+                                                   if g["conditions_met"] and not g["met"] else ""))
+    return lines + [""]
