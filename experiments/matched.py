@@ -43,10 +43,10 @@ import time
 
 import numpy as np
 
-from aerojax import api, compensators, evaluate, feasibility, fields
+from aerojax import api, baselines, compensators, evaluate, feasibility, fields, margins, stability
 from experiments import launch, paths
 from experiments.stats.exact import sign_test
-from experiments.stats.intervals import mean_ci, paired_diff
+from experiments.stats.intervals import finite_median_range, mean_ci, paired_diff
 
 LR = 1e-4
 SEEDS = 5
@@ -84,6 +84,9 @@ VARIANTS = {"fl_rl": {}, "fl_rl_int": {"net.integral_input": True}, "fl_rl_hybri
 """The learned rows: the paper's compensator, with the integral of eta as an input, on top of FL + PI."""
 CLASSICAL = ("fl", "fl_int", "fl_smc", "fl_eso", "fl_lam", "fl_oracle")
 METRICS = ("rmse_steady", "rms_voltage", "max_abs_voltage", "rms_voltage_increment", "saturation_fraction")
+STABILITY = ("eta_bound_ratio", "eta_bound_ratio_hold", "hold_residual_sup")
+"""(16)-(18) along each run (aerojax/stability.py): sup|eta| lam / epsilon, the same with the hold's
+residual, sup|eta| lam / (epsilon + sup|r|) (<= 1 is what (18) predicts with the hold), and sup|r|."""
 LABELS = {"fl": "FL", "fl_int": "FL + PI", "fl_smc": "FL + SMC", "fl_eso": "FL + ESO", "fl_lam": "FL, lambda retuned",
           "fl_oracle": "FL, true model", "fl_rl": "FL + RL", "fl_rl_int": "FL + RL, integral input",
           "fl_rl_hybrid": "FL + PI + RL (hybrid)"}
@@ -129,7 +132,12 @@ def trainings(conditions=CONDITIONS) -> list[launch.Training]:
 
 
 def _metrics(res: dict) -> dict:
-    return {m: np.asarray(res[m], np.float64) for m in METRICS}
+    return {m: np.asarray(res[m], np.float64) for m in (*METRICS, *STABILITY)}
+
+
+def _stability(runs: dict) -> dict:
+    """Per STABILITY name, [median, min, max] over the runs given (a learned row's seeds pooled)."""
+    return {m: finite_median_range(runs[m]) for m in STABILITY}
 
 
 def verdict_learned(per_seed_rmse, per_seed_peak, pi_rmse: float, pi_peak: float) -> dict:
@@ -155,7 +163,7 @@ def measure_condition(c: Condition, runs_dir: pathlib.Path, runs: int = 100) -> 
     params = evaluate.env_params(cfg, explicit=explicit(c))
     controllers, designs = compensators.build(CLASSICAL, params)
     res = {k: _metrics(v) for k, v in evaluate.evaluate(cfg, controllers, params).items()}
-    rows = {k: {m: mean_ci(v[m]) for m in METRICS} for k, v in res.items()}
+    rows = {k: {**{m: mean_ci(v[m]) for m in METRICS}, "stability": _stability(v)} for k, v in res.items()}
     pi = res["fl_int"]
     for k in CLASSICAL:
         if k != "fl_int":
@@ -164,17 +172,55 @@ def measure_condition(c: Condition, runs_dir: pathlib.Path, runs: int = 100) -> 
         d = runs_dir / "matched" / c.key / v
         if not feas["feasible"] or not (d / "runs.json").is_file():
             continue
-        per_seed = []
+        per_seed, pooled = [], {m: [] for m in STABILITY}
         for i in range(len(api.read(d).runs)):
             fn, p, _ = evaluate.load_policy(d, i)
             r = _metrics(evaluate.evaluate(cfg, {v: (fn, p)}, params)[v])
             per_seed.append({m: float(np.mean(r[m])) for m in METRICS})
+            for m in STABILITY:
+                pooled[m].extend(r[m].tolist())
         rows[v] = {m: mean_ci([s[m] for s in per_seed]) for m in METRICS}
+        rows[v]["stability"] = _stability(pooled)
         rows[v]["per_seed"] = {m: [s[m] for s in per_seed] for m in METRICS}
         rows[v]["vs_pi"] = verdict_learned(rows[v]["per_seed"]["rmse_steady"], rows[v]["per_seed"]["max_abs_voltage"],
                                            float(np.mean(pi["rmse_steady"])), float(np.mean(pi["max_abs_voltage"])))
     return {"key": c.key, "condition": c.label, "fields": c.fields, "feasibility": feas, "designs": designs,
-            "rows": rows}
+            "a_priori": a_priori(params, cfg), "margins": loop_margins(params, designs), "rows": rows}
+
+
+def loop_margins(params, designs: dict) -> dict:
+    """Discrete margins (aerojax.margins, at alpha = 0) of the linear designs under the condition,
+    FL, FL + PI (its design here, and the pole placement's first rung, the PI of section 8) and FL +
+    ESO, each with the condition's rate filter, on the true
+    (simulated) plant and on the controller's own model: {design: {"true" | "nominal": {stable,
+    spectral_radius, gain_margin_db, phase_margin_deg, delay_margin_s}}}."""
+    pi, eso = designs["fl_int"], designs["fl_eso"]
+    lam, dt, nominal = float(params.controller.lam), params.timing.control_dt, params.controller.nominal
+    p0 = 0.5 / dt  # the pole placement's first rung: the PI of section 8, before the rule checked its loop
+    comps = {"fl": None, "fl_int": margins.PI(pi["k_p"], pi["k_i"]), "fl_int_first": margins.PI(max(2 * p0 - lam, 0.0),
+                                                                                              p0 * p0),
+             "fl_eso": margins.ESO(eso["omega_o"])}
+    out = {}
+    for name, comp in comps.items():
+        out[name] = {}
+        for model, true in (("true", params.plant), ("nominal", nominal)):
+            m = margins.margins(margins.sampled_loop(true, nominal, lam, dt, comp, params.sensor))
+            out[name][model] = {k: getattr(m, k) for k in ("stable", "spectral_radius", "gain_margin_db",
+                                                           "phase_margin_deg", "delay_margin_s")}
+    return out
+
+
+def a_priori(params, cfg: evaluate.EvalConfig) -> dict:
+    """The paper's a-priori bound (stability.a_priori_bound) under the condition, for FL alone and
+    for a learned compensator (|d_hat| <= the networks' mean bound), as dicts."""
+    v_bound = baselines.V_BOUND if params.v_max is None else min(baselines.V_BOUND, params.v_max)
+    d_ext = 1.5 * cfg.disturbance_range.A_d_max if cfg.disturbance else 0.0
+    out = {}
+    for name, bound in (("fl", 0.0), ("learned", api.TrainConfig().net.mean_bound)):
+        b = stability.a_priori_bound(params.plant, params.controller.nominal, float(params.controller.lam), v_bound,
+                                     bound, d_ext)
+        out[name] = dataclasses.asdict(b)
+    return out
 
 
 def goal(conditions: list[dict]) -> dict:

@@ -44,8 +44,15 @@ def _classical(c) -> list[str]:
              "trained on Table 1's plant). Every classical design follows a rule written in aerojax/baselines.py "
              "before any evaluation: FL + PI on eta has both poles of the eta loop at 5 rad/s (k_p = 7 1/s, "
              "k_i = 25 1/s^2 for lambda = 3 at 10 Hz, conditional integration at a voltage limit); the oracle is "
-             "(4) with the true plant as its model (the floor: the zero-order hold's error); the retuned lambda is "
-             "the best of 1 to 16 1/s on 16 design runs whose RMS voltage stays within +10 % of FL's.", "",
+             "(4) with the true plant as its model (FL with the true model; not a floor: FL + RL and FL + PI go "
+             "below it on the paper's set-up); the retuned lambda is the best of 1 to 16 1/s on 16 design runs whose "
+             "RMS voltage stays within +10 % of FL's.", "",
+             "This table is confounded, and section 5b replaces it as the comparison to deploy by: the learned "
+             "compensator is trained under Table 1 only and scored under every condition (a generalisation test, "
+             "trained under one condition and evaluated under the others), the PI's rule here predates the check of "
+             "its sampled loop (under \"sensor, difference\" it is unstable: aerojax/margins.py; the rule now steps "
+             "its gains down there), Table 1's +-24 V and +-18 V rows are infeasible (33.3 V needed), and effort is "
+             "not in the verdicts.", "",
              "| condition | " + " | ".join(NAMES[k] for k in order) + " |", "|---" * (len(order) + 1) + "|"]
     for r in rows:
         lam = r["designs"].get("fl_lam", {}).get("lam")

@@ -27,6 +27,12 @@ def _verdict(key: str, row: dict) -> str:
     return f"{v['verdict']} ({d[0]:+.4f} [{d[1]:+.4f}, {d[2]:+.4f}] rad)"
 
 
+def _margin(m: dict) -> str:
+    if not m["stable"]:
+        return f"**unstable** ({m['spectral_radius']:.3f})"
+    return f"{m['gain_margin_db']:.1f} / {m['phase_margin_deg']:.0f} / {m['delay_margin_s']:.2f}"
+
+
 def section(doc) -> list[str]:
     """Section 5b, or a line saying how to produce it when results/matched.json is missing."""
     m = doc.get("matched")
@@ -72,6 +78,42 @@ def section(doc) -> list[str]:
             cells = [shown(*row[k], fmt) for k, fmt in COLUMNS]
             lines.append(f"| {LABELS[key]} | " + " | ".join(cells) + f" | {_verdict(key, row)} |")
         lines.append("")
+    shown_keys = [k for k in ORDER if any(k in c["rows"] for c in feasible)]
+    lines += ["**(16)-(18) with the hold.** The bound (18) says |eta| ends within epsilon / lambda, epsilon = "
+              "sup |d_tilde| measured on the run (a posteriori); the zero-order hold adds its residual r to (5), so "
+              "the check is sup |eta| lambda / (epsilon + sup |r|) <= 1 (aerojax/stability.py). Median [min, max] "
+              "over the runs (a learned row's seeds pooled), t >= 10 s:", "",
+              "| condition | " + " | ".join(LABELS[k] for k in shown_keys) + " |", "|---" * (len(shown_keys) + 1) + "|"]
+    for c in feasible:
+        cells = []
+        for key in shown_keys:
+            st = c["rows"].get(key, {}).get("stability")
+            cells.append("" if not st else f"{st['eta_bound_ratio_hold'][0]:.2f} [{st['eta_bound_ratio_hold'][1]:.2f}, "
+                                           f"{st['eta_bound_ratio_hold'][2]:.2f}]")
+        lines.append(f"| {c['condition']} | " + " | ".join(cells) + " |")
+    lines += ["", "The paper's a-priori bound: |d_tilde| <= epsilon_a fixed before any run (the model mismatch over "
+              "the operating range, the disturbance's peak, and the compensator's own bound: 0 for FL, the mean "
+              "bound for a learned one; aerojax/stability.py a_priori_bound) gives |eta| <= epsilon_a / lambda. It is "
+              "*vacuous* where that exceeds sup |eta| with the pitch held at 0 (no tracking at all):", "",
+              "| condition | FL: eta bound (rad/s) | learned: eta bound (rad/s) | no tracking (rad/s) |",
+              "|---|---|---|---|"]
+    for c in feasible:
+        a = c.get("a_priori")
+        if a:
+            cells = [f"{a[k]['eta_bound']:.2f}" + (" (vacuous)" if a[k]["vacuous"] else "") for k in ("fl", "learned")]
+            lines.append(f"| {c['condition']} | " + " | ".join(cells) + f" | {a['fl']['eta_idle']:.2f} |")
+    lines.append("")
+    lines += ["**Margins of the linear designs** (aerojax/margins.py: the sampled eta loop at alpha = 0, broken at "
+              "the voltage, with the condition's rate filter, on the simulated plant; gain margin dB / phase margin "
+              "deg / delay margin s, or *unstable* with the closed loop's spectral radius). They say which linear "
+              "design the table can trust:", "",
+              "| condition | FL | FL + PI | FL + PI, first rung (section 8's) | FL + ESO |", "|---|---|---|---|---|"]
+    for c in feasible:
+        mg = c.get("margins")
+        if mg:
+            cells = [_margin(mg[k]["true"]) for k in ("fl", "fl_int", "fl_int_first", "fl_eso")]
+            lines.append(f"| {c['condition']} | " + " | ".join(cells) + " |")
+    lines.append("")
     lines += ["**The goal** (one learned row better than FL + PI at no more peak voltage under every feasible "
               "condition):", ""]
     for key, g in m["goal"].items():
