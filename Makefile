@@ -21,7 +21,7 @@ PRESET ?=
 # PROCESSES=N: make sweep as N processes on this machine (aerojax.launch; the cores split between them)
 PROCESSES ?=
 
-.PHONY: install test test-fast evaluate sweep bench reproduce sensitivity clean
+.PHONY: install test test-fast evaluate sweep bench reproduce sensitivity matched clean
 
 install: $(STAMP)
 
@@ -55,6 +55,13 @@ reproduce: $(STAMP)
 # then REPORT.md rendered again with its section 7
 sensitivity: $(STAMP)
 	$(PY) -m experiments.sensitivity $(if $(REUSE),--reuse)
+	$(PY) -m experiments.report
+
+# does learning pay? every learned compensator trained under its condition, 24 trainings of 5 runs
+# x 10,000 episodes (issue 34; about an hour on 2 cores; not part of reproduce), results/matched.json,
+# then REPORT.md rendered again with its section 5b
+matched: $(STAMP)
+	$(PY) -m experiments.matched $(if $(REUSE),--reuse)
 	$(PY) -m experiments.report
 
 bench: $(STAMP)

@@ -58,7 +58,7 @@ def build(names, params, policy=None) -> tuple[dict, dict]:
             pi = baselines.integral_for(params)
             controllers[name] = (baselines.INTEGRAL_COMPENSATOR, pi)
             designs[name] = {"k_p": float(pi.k_p), "k_i": float(pi.k_i), "lam": float(pi.lam), "dt": pi.dt,
-                             "p": pi.p, "ladder_steps": pi.ladder_steps, "margins_met": pi.margins_met,
+                             "pole": pi.p, "ladder_steps": pi.ladder_steps, "margins_met": pi.margins_met,
                              "gain_margin_db": pi.gain_margin_db, "gain_margin_low_db": pi.gain_margin_low_db,
                              "phase_margin_deg": pi.phase_margin_deg}
         elif name == "fl_oracle":

@@ -23,6 +23,13 @@ designed from the run's own environment (env.build of its configuration) and car
 into `evaluate --checkpoint`, the export file and `deploy` (whose NumPy controller integrates the
 same way). Without either option `of` returns None and every program is the plain one (nothing
 carried: the default results are unchanged bit for bit).
+
+Measured (REPORT.md section 5b, REINFORCE-with-baseline at lr 1e-4, 10,000 episodes): the hybrid
+learns on top of the PI (better than FL + PI under the filtered-difference sensor and on the AERO
+2 preset, on a par elsewhere); the integral input does not learn at that budget (0.047 rad on
+Table 1 against 0.003 without it). With integral_scale 1e6 (the input ~0) it learns as the
+paper's compensator does, with 10 it fails as with 1: the signal, not the code path, is what the
+learner cannot use (I wanders with the exploration noise; 3,000-episode runs, 2 seeds).
 """
 
 from __future__ import annotations

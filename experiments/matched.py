@@ -1,6 +1,6 @@
 """Does learning pay? Every learned compensator trained under the condition it is scored on (issue 34).
 
-    python -m experiments.matched [--reuse] [--runs 100]     # trains, measures, writes results/matched.json
+    make matched   (python -m experiments.matched [--reuse] [--runs 100]: trains, measures, writes results/matched.json)
     python -m experiments.report                              # renders REPORT.md
 
 The conditions are section 8's (experiments/controllers.py), each written ONCE as TrainConfig /
@@ -38,13 +38,12 @@ import argparse
 import dataclasses
 import json
 import pathlib
-import platform
 import time
 
 import numpy as np
 
 from aerojax import api, baselines, compensators, evaluate, feasibility, fields, margins, stability
-from experiments import launch, paths
+from experiments import launch, paths, reproduce
 from experiments.stats.exact import sign_test
 from experiments.stats.intervals import finite_median_range, mean_ci, paired_diff
 
@@ -245,7 +244,7 @@ def measure(runs_dir: pathlib.Path, runs: int = 100, log=print) -> dict:
         log(f"[matched] {c.label}: {time.perf_counter() - t0:.0f} s")
     return {"criterion": CRITERION, "lr": LR, "seeds": SEEDS, "budget": BUDGET, "runs": runs,
             "trainings": [launch.describe(t) for t in trainings()], "conditions": out, "goal": goal(out),
-            "machine": platform.processor() or platform.machine(), "date": time.strftime("%Y-%m-%d")}
+            "machine": reproduce.machine(), "date": time.strftime("%Y-%m-%d")}
 
 
 def main(argv=None) -> int:
