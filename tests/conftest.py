@@ -50,3 +50,34 @@ def x64():
     """Run the test body with float64 enabled."""
     with jax.enable_x64(True):
         yield
+
+
+def _fake_training(out, flags, critic_time=False, seed0=0, collapse_at=15):
+    """A finished run directory (config.json, runs.json, history.npz) of REINFORCE-with-baseline at
+    lr 1e-3, seeds seed0, seed0 + 1, ..., 2,000 episodes evaluated every 100, whose seeds collapse
+    as flagged (evaluation steady RMSE 0.9 from evaluation `collapse_at` on, else 0.003)."""
+    import dataclasses
+    import json
+
+    import numpy as np
+
+    from aerojax import grid, run, rundir
+
+    out.mkdir(parents=True)
+    cfg = run.TrainConfig(episodes=2000, eval_every=100)
+    cfg = dataclasses.replace(cfg, net=dataclasses.replace(cfg.net, critic_time=critic_time))
+    runs = grid.grid(["baseline"], [1e-3], len(flags), seed0)
+    rundir.write_config(out, cfg, runs, 1, 0)
+    (out / "runs.json").write_text(json.dumps([{"episodes": 2000} for _ in runs]))
+    ep = np.arange(0, 2001, 100)
+    ev = np.tile(np.where(ep == 0, 0.06, 0.003), (len(flags), 1))
+    for i, c in enumerate(flags):
+        if c:
+            ev[i, collapse_at:] = 0.9
+    np.savez(out / "history.npz", eval_episode=ep, eval_steady_rmse=ev)
+
+
+@pytest.fixture
+def fake_training():
+    """_fake_training: a finished run directory whose seeds collapse as flagged (collapse tests)."""
+    return _fake_training

@@ -9,7 +9,6 @@ import dataclasses
 import json
 import pathlib
 
-import numpy as np
 import pytest
 
 from experiments import collapse, launch, studies
@@ -63,33 +62,15 @@ def test_check_fresh_refuses_used_or_unshared_seeds():
         collapse.check_fresh(uneven)
 
 
-def _fake_training(out, flags, seed0, critic_time=False):
-    """A finished run directory whose seeds seed0, seed0 + 1, ... collapse as flagged."""
-    from aerojax import grid, run, rundir
-
-    out.mkdir(parents=True)
-    cfg = run.TrainConfig(episodes=2000, eval_every=100)
-    cfg = dataclasses.replace(cfg, net=dataclasses.replace(cfg.net, critic_time=critic_time))
-    runs = grid.grid(["baseline"], [1e-3], len(flags), seed0)
-    rundir.write_config(out, cfg, runs, 1, 0)
-    (out / "runs.json").write_text(json.dumps([{"episodes": 2000} for _ in runs]))
-    ep = np.arange(0, 2001, 100)
-    ev = np.tile(np.where(ep == 0, 0.06, 0.003), (len(flags), 1))
-    for i, c in enumerate(flags):
-        if c:
-            ev[i, 12:] = 0.9
-    np.savez(out / "history.npz", eval_episode=ep, eval_steady_rmse=ev)
-
-
 def _small_study():
     return {name: dataclasses.replace(t, seeds=6) for name, t in studies.COLLAPSE_FRESH.items()}
 
 
-def test_analyse_fresh_on_synthetic_directories(tmp_path):
+def test_analyse_fresh_on_synthetic_directories(tmp_path, fake_training):
     st = _small_study()
     vs, vst = (tmp_path / t.name for t in st.values())
-    _fake_training(vs, [True, True, False, True, True, False], 1000)
-    _fake_training(vst, [True, False, False, False, False, False], 1000, critic_time=True)
+    fake_training(vs, [True, True, False, True, True, False], seed0=1000, collapse_at=12)
+    fake_training(vst, [True, False, False, False, False, False], critic_time=True, seed0=1000, collapse_at=12)
     doc = collapse.analyse_fresh(st, tmp_path, exclude={1000})
     p = doc["paired"]
     assert p["seeds"] == [1001, 1002, 1003, 1004, 1005] and p["excluded"] == [1000]

@@ -5,7 +5,6 @@ plateau convergence and the 20-seed collapse count (experiments/analysis.py), an
 sections on a results.json that has the new keys."""
 
 import copy
-import dataclasses
 import json
 import math
 import pathlib
@@ -178,27 +177,9 @@ def test_last_evals_scatter_leaves_out_collapsed_runs(analysis):
     assert sc["max"] == pytest.approx(np.std(np.tile([0.01, -0.01], 5), ddof=1))
 
 
-def _fake_training(out, flags, critic_time=False):
-    """A finished run directory (config.json, runs.json, history.npz) whose seeds collapse as flagged."""
-    from aerojax import grid, run, rundir
-
-    out.mkdir(parents=True)
-    cfg = run.TrainConfig(episodes=2000, eval_every=100)
-    cfg = dataclasses.replace(cfg, net=dataclasses.replace(cfg.net, critic_time=critic_time))
-    runs = grid.grid(["baseline"], [1e-3], len(flags), 0)
-    rundir.write_config(out, cfg, runs, 1, 0)
-    (out / "runs.json").write_text(json.dumps([{"episodes": 2000} for _ in runs]))
-    ep = np.arange(0, 2001, 100)
-    ev = np.tile(np.where(ep == 0, 0.06, 0.003), (len(flags), 1))
-    for i, c in enumerate(flags):
-        if c:
-            ev[i, 15:] = 0.9
-    np.savez(out / "history.npz", eval_episode=ep, eval_steady_rmse=ev)
-
-
-def test_collapse_seeds_counts_both_variants(tmp_path, analysis):
-    _fake_training(tmp_path / "vs", [True] * 3 + [False] * 2)
-    _fake_training(tmp_path / "vst", [False] * 5, critic_time=True)
+def test_collapse_seeds_counts_both_variants(tmp_path, analysis, fake_training):
+    fake_training(tmp_path / "vs", [True] * 3 + [False] * 2)
+    fake_training(tmp_path / "vst", [False] * 5, critic_time=True)
     out = analysis.collapse_seeds(tmp_path / "vs", tmp_path / "vst")
     v = out["variants"]
     assert (v["V(s)"]["collapsed"], v["V(s, t)"]["collapsed"]) == (3, 0)
