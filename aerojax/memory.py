@@ -82,6 +82,23 @@ def of(cfg, scalars=None) -> Memory | None:
                   integral_scale=float(cfg.net.integral_scale), base=cfg.base)
 
 
+def at_limit(mem: Memory, v_max) -> Memory:
+    """`mem` with its integrator's anti-windup at the amplifier limit v_max (V; None: none), the limit
+    the voltage is clipped to where the compensator runs. It is the training's limit unless the
+    compensator runs under another (an evaluation under another condition, `export --v-max`):
+    integrating on at a limit the integrator does not know is wind-up (a hybrid trained at +-24 V and
+    run at +-18 V left 134 rad steady RMSE with its training's limit: issue 34's generalisation matrix)."""
+    return mem.replace(integrator=mem.integrator.replace(v_max=float("inf") if v_max is None else float(v_max)))
+
+
+def deployed(policy_params, v_max):
+    """A learned compensator's params as they run under the limit v_max (V; None: none): with memory
+    ((actor params, Memory)) its integrator at_limit(v_max), without memory unchanged."""
+    if isinstance(policy_params, tuple) and len(policy_params) == 2 and isinstance(policy_params[1], Memory):
+        return policy_params[0], at_limit(policy_params[1], v_max)
+    return policy_params
+
+
 def init(mem: Memory, obs0: jax.Array) -> jax.Array:
     """I = 0 at the start of an episode (rad)."""
     return baselines.integral_init(mem.integrator, obs0)

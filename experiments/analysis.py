@@ -40,16 +40,13 @@ from __future__ import annotations
 import json
 import pathlib
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure  # no pyplot: importing this module chooses no backend
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from aerojax import compensators, curves, evaluate, metrics, plots, run, rundir, stopping, train  # noqa: E402
-from experiments import collapse, controllers, robustness  # noqa: E402
-from experiments.stats import intervals  # noqa: E402
-from experiments.stats.collapse import collapse_counts, collapsed  # noqa: E402
+from aerojax import compensators, curves, evaluate, metrics, plots, run, rundir, stopping, train
+from experiments import collapse, controllers, robustness
+from experiments.stats import intervals
+from experiments.stats.collapse import collapse_counts, collapsed
 
 LRS = (1e-3, 1e-4, 1e-5)
 ALGOS = ("baseline", "reinforce")
@@ -221,7 +218,8 @@ def study(studies: dict[str, dict], lrs_of: dict[str, tuple]) -> list[dict]:
 
 def study_figure(studies: dict[str, dict], path: pathlib.Path) -> None:
     """Deterministic-evaluation steady RMSE of every seed at lr 1e-3 and 1e-4, one panel per variant."""
-    fig, axes = plt.subplots(2, len(studies), figsize=(3.2 * len(studies), 5.5), sharex=True, sharey=True)
+    fig = Figure(figsize=(3.2 * len(studies), 5.5))
+    axes = fig.subplots(2, len(studies), sharex=True, sharey=True)
     for j, (name, t) in enumerate(studies.items()):
         for k, lr in enumerate((1e-3, 1e-4)):
             ax = axes[k, j]
@@ -237,7 +235,6 @@ def study_figure(studies: dict[str, dict], path: pathlib.Path) -> None:
     fig.suptitle("REINFORCE-with-baseline, 5 seeds; dashed: FL alone", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def evaluate_seeds(t, disturbance: bool, figure: pathlib.Path | None) -> dict:

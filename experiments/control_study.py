@@ -36,7 +36,7 @@ import time
 
 import numpy as np
 
-from aerojax import api, compensators, env, evaluate, rundir, stability, transients
+from aerojax import api, compensators, env, evaluate, feasibility, rundir, stability, transients
 from experiments import controllers, launch, paths, studies
 from experiments.stats.intervals import finite_median_range, mean_ci, paired_diff
 
@@ -49,8 +49,19 @@ READING_CRITERION = ("a reading reproduces the paper's stop episodes when every 
                      "at lr 1e-5 trains past 15,000 episodes (the paper: not converged after 15,000)")
 READINGS = {"eta in rad/s, t in s": "paper", "eta in deg/s": "control/scale_deg",
             "t in control steps": "control/scale_steps", "eta in deg/s, t in steps": "control/scale_both"}
+EFFORT = ("rms_voltage", "max_abs_voltage", "rms_voltage_increment")
+"""The effort beside accuracy in measurement 1: RMS voltage, peak |V| (each run's max) and RMS voltage
+increment (V per control period, the chatter), each as mean_ci (classical: over the initial conditions;
+FL + RL: over its seeds' means)."""
 SPREADS = (0.0, 0.1, 0.2, 0.3)
 PERIODS = {0.05: ("control/dt005", 5), 0.1: ("full", 10), 0.2: ("control/dt02", 20)}
+
+
+NEEDED = [t for t in studies.PAPER if t.name in ("paper", "full")] + \
+    [t for t in studies.CONTROL if not t.name.startswith("control/collapse")]
+"""The trainings analyse() reads: the paper study's `paper` (the literal protocol, for the readings)
+and `full` (FL + RL), and the control study's but the collapse runs (experiments/analysis.py reads
+those, in `make reproduce`)."""
 
 
 def _seeds(d: pathlib.Path, algo="baseline", lr=1e-4, **setting) -> list[int]:
@@ -71,7 +82,9 @@ def _log(msg: str) -> None:
 
 def classical(runs_dir: pathlib.Path, conditions: dict, runs: int = 100) -> list[dict]:
     """Measurement 1, with every classical controller's steady RMSE (median [min, max] over the
-    initial conditions) beside it."""
+    initial conditions) beside it, the effort (EFFORT, with intervals) and the condition's feasibility
+    (aerojax.feasibility: the voltage the true plant needs to follow the nominal reference, with the
+    disturbance's worst case where the condition injects one, against its limit)."""
     rl_pols = _policies(runs_dir / "full")
     rows = []
     for name, cond in conditions.items():
@@ -85,12 +98,17 @@ def classical(runs_dir: pathlib.Path, conditions: dict, runs: int = 100) -> list
         diffs = np.array([r["rmse_steady"].mean() - pi.mean() for r in rl])
         d, lo, hi = paired_diff(np.array([r["rmse_steady"].mean() for r in rl]), np.full(len(rl), pi.mean()))
         verdict = "FL + RL better" if hi < 0 else "FL + PI better" if lo > 0 else "no clear difference"
+        feas = feasibility.assess(params, spread=0.0, disturbance=cfg.disturbance_range if cfg.disturbance else None)
+        effort = {c: {m: mean_ci(np.asarray(res[c][m], np.float64)) for m in EFFORT} for c in CLASSICAL}
+        effort["fl_rl"] = {m: mean_ci([float(np.mean(r[m])) for r in rl]) for m in EFFORT}
         rows.append({"condition": name, "designs": {k: v for k, v in designs.items() if k != "fl_lam"} |
                      {"fl_lam": {"lam": designs["fl_lam"]["lam"]}},
+                     "feasibility": feas.to_dict(),
                      "rmse_steady": {c: finite_median_range(res[c]["rmse_steady"]) for c in CLASSICAL} |
                      {"fl_rl": finite_median_range(np.concatenate([r["rmse_steady"] for r in rl]))},
                      "rms_voltage": {c: finite_median_range(res[c]["rms_voltage"]) for c in CLASSICAL} |
                      {"fl_rl": finite_median_range(np.concatenate([r["rms_voltage"] for r in rl]))},
+                     "effort": effort,
                      "rl_minus_pi": [d, lo, hi], "rl_minus_pi_per_seed": diffs.tolist(),
                      "rl_over_pi": float(np.mean([r["rmse_steady"].mean() for r in rl]) / pi.mean()),
                      "verdict": verdict, "seeds": len(rl)})
@@ -110,6 +128,10 @@ def transient_and_stability(runs_dir: pathlib.Path, runs: int = 100) -> dict:
         rl = [evaluate.evaluate(cfg, {"fl_rl": p}, params)["fl_rl"] for p in rl_pols]
         res["fl_rl"] = {k: np.concatenate([r[k] for r in rl]) for k in (*transients.NAMES, *stability.NAMES)}
         out[label] = {c: {k: finite_median_range(res[c][k]) for k in (*transients.NAMES, *stability.NAMES)} for c in res}
+        for c in res:  # the 0/1 outcomes as counts [k, n] (the report's exact binomial intervals need them)
+            for k in ("settled_5", "settled_2"):
+                x = np.asarray(res[c][k], np.float64)
+                out[label][c][f"{k}_count"] = [int(np.sum(x > 0.5)), int(x.size)]
         _log(f"transients and stability: {label}")
     return out
 
@@ -192,7 +214,7 @@ def analyse(runs_dir: pathlib.Path, conditions: dict) -> dict:
 
 
 def main(argv=None) -> int:
-    """Train what is missing (studies.CONTROL, launch.train_all), measure, write
+    """Train what is missing (NEEDED, launch.train_all), measure, write
     results/control.json and merge it into results/results.json as "control" (render REPORT.md
     with `python -m experiments.report`). The trainings and the measurements share this process:
     the evaluations are vmapped on one device, so the CPU devices the trainings shard over do not
@@ -201,7 +223,7 @@ def main(argv=None) -> int:
     p.add_argument("--reuse", action="store_true", help="reuse complete training outputs in experiments/runs")
     args = p.parse_args(argv)
     api.setup()
-    wall = launch.train_all(studies.CONTROL, paths.RUNS, args.reuse)
+    wall = launch.train_all(NEEDED, paths.RUNS, args.reuse)
     doc = analyse(paths.RUNS, controllers.CONDITIONS)
     doc["timing_s"]["train"] = {name.removeprefix("control/"): s for name, s in wall.items()}
     paths.RESULTS.mkdir(parents=True, exist_ok=True)

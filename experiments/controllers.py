@@ -25,6 +25,7 @@ import json
 import pathlib
 
 from aerojax import api, compensators, evaluate, rundir, sensors
+from experiments import launch, paths, studies
 from experiments.stats.intervals import mean_ci
 
 SENSOR = sensors.SensorModel(enabled=True)
@@ -40,12 +41,16 @@ CONDITIONS = {
     "aero2 (+-24 V)": {"plant": "aero2"},
     "aero2 + disturbance + sensor": {"plant": "aero2", "disturbance": True, "sensor": SENSOR},
 }
-METRICS = ("rmse_steady", "rms_voltage", "max_abs_voltage", "saturation_fraction")
+METRICS = ("rmse_steady", "rms_voltage", "max_abs_voltage", "rms_voltage_increment", "saturation_fraction")
 TRAINED_FOR = {"fl_rl_aero2": ("aero2", lambda cfg: cfg.plant == "aero2"),
                "fl_rl_sat24": ("sat24", lambda cfg: cfg.plant == "paper" and cfg.v_max == 24.0)}
 """Compensators trained for a condition (label -> (training directory, the conditions it is shown
 in)): on the AERO 2 preset (`--plant aero2`) and on Table 1's plant with the +-24 V limit
 (`--v-max 24`), REINFORCE-with-baseline at lr 1e-4, the full horizon."""
+
+
+READS = ("full", *(d for d, _ in TRAINED_FOR.values()))
+"""The trainings the table reads (experiments/studies.py PAPER names)."""
 
 
 def _seeds(train_dir: pathlib.Path, algo: str = "baseline", lr: float = 1e-4) -> list[int]:
@@ -86,9 +91,21 @@ def main(argv=None) -> int:
     p.add_argument("runs_dir", type=pathlib.Path, help="experiments/runs (with full/, aero2/ and sat24/)")
     p.add_argument("--runs", type=int, default=100)
     p.add_argument("--json", type=pathlib.Path, default=None, help="also write the rows here")
+    p.add_argument("--train", action="store_true",
+                   help="first train what the table reads (experiments/studies.py full, aero2, sat24; complete "
+                        "trainings with the same configuration are kept)")
+    p.add_argument("--merge", action="store_true",
+                   help="write the rows into experiments/results/results.json as its \"controllers\" (section 5; "
+                        "render with python -m experiments.report)")
     args = p.parse_args(argv)
-    api.setup(devices=1)
+    api.setup(devices=2 if args.train else 1)  # the evaluations run on one device either way
+    if args.train:
+        launch.train_all([t for t in studies.PAPER if t.name in READS], args.runs_dir, reuse=True)
     rows = table(args.runs_dir, args.runs)
+    if args.merge:
+        doc = json.loads((paths.RESULTS / "results.json").read_text())
+        doc["controllers"] = rows
+        (paths.RESULTS / "results.json").write_text(json.dumps(doc, indent=1))
     for r in rows:
         cells = [f"{c} {r[c]['rmse_steady'][0]:.4f}" for c in ("fl", "fl_rl", *TRAINED_FOR, "fl_smc", "fl_eso") if c in r]
         print(f"{r['condition']:32s} " + "  ".join(cells))

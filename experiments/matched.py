@@ -42,7 +42,7 @@ import time
 
 import numpy as np
 
-from aerojax import api, baselines, compensators, evaluate, feasibility, fields, margins, stability
+from aerojax import api, baselines, compensators, evaluate, feasibility, fields, margins, memory, stability
 from experiments import launch, paths, reproduce
 from experiments.stats.exact import sign_test
 from experiments.stats.intervals import finite_median_range, mean_ci, paired_diff
@@ -174,7 +174,7 @@ def measure_condition(c: Condition, runs_dir: pathlib.Path, runs: int = 100) -> 
         per_seed, pooled = [], {m: [] for m in STABILITY}
         for i in range(len(api.read(d).runs)):
             fn, p, _ = evaluate.load_policy(d, i)
-            r = _metrics(evaluate.evaluate(cfg, {v: (fn, p)}, params)[v])
+            r = _metrics(evaluate.evaluate(cfg, {v: (fn, memory.deployed(p, params.v_max))}, params)[v])
             per_seed.append({m: float(np.mean(r[m])) for m in METRICS})
             for m in STABILITY:
                 pooled[m].extend(r[m].tolist())
@@ -235,6 +235,53 @@ def goal(conditions: list[dict]) -> dict:
     return out
 
 
+def _policies(runs_dir: pathlib.Path, c: Condition, v: str) -> list:
+    """(mean_fn, params) of every seed of variant v trained under condition c ([] when not trained)."""
+    d = runs_dir / "matched" / c.key / v
+    if not (d / "runs.json").is_file():
+        return []
+    return [evaluate.load_policy(d, i)[:2] for i in range(len(api.read(d).runs))]
+
+
+def generalisation(runs_dir: pathlib.Path, runs: int = 100, log=print, conditions=CONDITIONS) -> dict:
+    """The generalisation matrix (issue 34): every learned row trained under a feasible condition X
+    (the matched trainings) scored under every feasible condition Y, on Y's 100 initial conditions.
+    Per (variant, X, Y): the mean over seeds of each seed's mean steady RMSE, peak |V| and RMS voltage
+    increment, each with its 95 % bootstrap interval over the seeds, and the verdict of CRITERION
+    against FL + PI designed for Y; per Y, FL + PI's means. The diagonal (X = Y) is the matched table's
+    row. A compensator is evaluated as it was trained (the hybrid's PI gains are X's) in Y's environment,
+    its integrator's anti-windup at Y's voltage limit, the limit it is clipped to there."""
+    feasible = [c for c in conditions if assess(c)["feasible"]]
+    pols = {(v, x.key): _policies(runs_dir, x, v) for v in VARIANTS for x in feasible}
+    cells = {v: {x.key: {} for x in feasible} for v in VARIANTS}
+    pi_ref = {}
+    for y in feasible:
+        t0 = time.perf_counter()
+        cfg = eval_config(y, runs)
+        params = evaluate.env_params(cfg, explicit=explicit(y))
+        ctrl, _ = compensators.build(("fl_int",), params)
+        pi = _metrics(evaluate.evaluate(cfg, ctrl, params)["fl_int"])
+        pi_ref[y.key] = {m: float(np.mean(pi[m])) for m in METRICS}
+        for (v, x), ps in pols.items():
+            if not ps:
+                continue
+            per_seed = []
+            for fn, p in ps:  # with memory, the integrator holds at Y's limit (memory.at_limit)
+                r = _metrics(evaluate.evaluate(cfg, {v: (fn, memory.deployed(p, params.v_max))}, params)[v])
+                per_seed.append({m: float(np.mean(r[m])) for m in METRICS})
+            col = {m: [s[m] for s in per_seed] for m in METRICS}
+            cells[v][x][y.key] = {"rmse_steady": mean_ci(col["rmse_steady"]),
+                                  "max_abs_voltage": mean_ci(col["max_abs_voltage"]),
+                                  "rms_voltage_increment": mean_ci(col["rms_voltage_increment"]),
+                                  "per_seed": col,
+                                  "vs_pi": verdict_learned(col["rmse_steady"], col["max_abs_voltage"],
+                                                           pi_ref[y.key]["rmse_steady"],
+                                                           pi_ref[y.key]["max_abs_voltage"])}
+        log(f"[matched] generalisation: evaluated under {y.label}: {time.perf_counter() - t0:.0f} s")
+    return {"conditions": [{"key": c.key, "label": c.label} for c in feasible], "fl_int": pi_ref, "cells": cells,
+            "runs": runs}
+
+
 def measure(runs_dir: pathlib.Path, runs: int = 100, log=print) -> dict:
     """Every condition (measure_condition) and the goal's tally."""
     out = []
@@ -244,6 +291,7 @@ def measure(runs_dir: pathlib.Path, runs: int = 100, log=print) -> dict:
         log(f"[matched] {c.label}: {time.perf_counter() - t0:.0f} s")
     return {"criterion": CRITERION, "lr": LR, "seeds": SEEDS, "budget": BUDGET, "runs": runs,
             "trainings": [launch.describe(t) for t in trainings()], "conditions": out, "goal": goal(out),
+            "generalisation": generalisation(runs_dir, runs, log),
             "machine": reproduce.machine(), "date": time.strftime("%Y-%m-%d")}
 
 
@@ -252,13 +300,24 @@ def main(argv=None) -> int:
     p.add_argument("--reuse", action="store_true", help="keep trainings already complete with the same configuration")
     p.add_argument("--runs", type=int, default=100, help="initial conditions per evaluation (default 100)")
     p.add_argument("--measure-only", action="store_true", help="measure the trainings there are, train nothing")
+    p.add_argument("--matrix-only", action="store_true",
+                   help="measure only the generalisation matrix of the trainings there are, into the existing "
+                        "results/matched.json")
     args = p.parse_args(argv)
     api.setup(devices=2)
+    out = paths.RESULTS / "matched.json"
+    if args.matrix_only:
+        if not out.is_file():
+            p.error(f"--matrix-only: got no {out}; expected the matched study's results (run it without the flag)")
+        doc = json.loads(out.read_text())
+        doc["generalisation"] = generalisation(paths.RUNS, args.runs)
+        out.write_text(json.dumps(doc, indent=1, default=float))
+        return 0
     wall = {} if args.measure_only else launch.train_all(trainings(), paths.RUNS, reuse=args.reuse)
     doc = measure(paths.RUNS, args.runs)
     doc["train_s"] = wall
     paths.RESULTS.mkdir(parents=True, exist_ok=True)
-    (paths.RESULTS / "matched.json").write_text(json.dumps(doc, indent=1, default=float))
+    out.write_text(json.dumps(doc, indent=1, default=float))
     return 0
 
 

@@ -73,3 +73,16 @@ def test_a_measured_condition_renders_with_its_learned_rows(tmp_path):
     assert "FL + RL, integral input" not in tables and "not trained under aero2_v18" in tally
     assert text.index("**Criterion**") < text.index("| controller |")
     assert "FL + PI + RL (hybrid): " in tally
+    # the generalisation matrix: trained under aero2 at +-18 V, scored there (its diagonal is the row
+    # above, the same evaluation) and under aero2 at +-24 V, where nothing was trained
+    other = next(c for c in matched.CONDITIONS if c.key == "aero2")
+    g = matched.generalisation(tmp_path, runs=3, log=lambda _: None, conditions=(cond, other))
+    cell = g["cells"]["fl_rl_hybrid"]["aero2_v18"]
+    assert cell["aero2_v18"]["per_seed"]["rmse_steady"] == learned["per_seed"]["rmse_steady"]
+    assert set(cell) == {"aero2_v18", "aero2"} and g["cells"]["fl_rl_int"]["aero2_v18"] == {}
+    assert g["cells"]["fl_rl"]["aero2"] == {} and set(g["fl_int"]) == {"aero2_v18", "aero2"}
+    assert cell["aero2"]["max_abs_voltage"][2] <= 24.0 + 1e-4 and cell["aero2"]["max_abs_voltage"][2] > 0
+    doc["matched"]["generalisation"] = g
+    text = "\n".join(report_matched.section(doc))
+    matrix = text.split("**Generalisation**")[1]
+    assert "| trained under aero2 at +-18 V |" in matrix and "not trained" in matrix

@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import api, baselines, deploy, env, evaluate, export, memory, networks, run, stopping, sweep
+from aerojax import api, baselines, compensators, deploy, env, evaluate, export, memory, networks, run, stopping, sweep
 from aerojax.learners import pg
 
 QUIET = sweep.HostConfig(progress=False)
@@ -144,3 +144,29 @@ def test_policy_files_of_version_1_still_load(tmp_path):
     broken = dict(meta, memory={"base": "fl_int"})
     with pytest.raises(deploy.PolicyError, match="memory has no 'integral_input'"):
         deploy.load(export.write(tmp_path / "broken.npz", json.loads(json.dumps(broken)), arrays))
+
+
+def test_the_integrator_holds_at_the_limit_it_runs_under_not_the_trainings(tmp_path):
+    """A hybrid trained at +-24 V and run at +-12 V (an evaluation under another limit, export
+    --v-max): with its training's limit its integrator winds up; at the limit it is clipped to
+    (memory.at_limit, applied by compensators.build and deploy.Controller) it is FL + PI at +-12 V."""
+    cfg24 = dataclasses.replace(_cfg("hybrid"), v_max=24.0)
+    params12 = env.build(BASE)
+    pi12, mem24 = baselines.integral_for(params12), memory.of(cfg24)
+    assert float(mem24.integrator.k_p) == float(pi12.k_p) and float(mem24.integrator.v_max) == 24.0
+    zero = networks.zero_output(networks.init_params(jax.random.PRNGKey(1), cfg24.net)["actor"])
+    fn = evaluate.learned_memory_fn(cfg24.net)
+    x0s = jnp.asarray([[0.9, 0.05], [0.6, -0.1]], jnp.float32)
+    ref = np.asarray(evaluate.simulate(params12, x0s, None, pi12, baselines.INTEGRAL_COMPENSATOR)["voltage"])
+    built, _ = compensators.build(("fl_rl",), params12, (fn, (zero, mem24)))
+    assert float(built["fl_rl"][1][1].integrator.v_max) == 12.0
+    held = np.asarray(evaluate.simulate(params12, x0s, None, built["fl_rl"][1], fn)["voltage"])
+    np.testing.assert_allclose(held, ref, rtol=1e-6, atol=1e-5)
+    wound = np.asarray(evaluate.simulate(params12, x0s, None, (zero, mem24), fn)["voltage"])
+    assert np.max(np.abs(wound - ref)) > 1.0  # the training's limit: it integrates on at the clip
+    meta, arrays = export.document(cfg24, zero, {"test": True}, v_max=12.0)
+    pol = deploy.load(export.write(tmp_path / "p.npz", meta, arrays))
+    true = {k: v for k, v in pol.meta["trained_on"].items() if k != "preset"}
+    sim = deploy.simulate(deploy.Controller(pol), tuple(np.asarray(x0s[0], np.float64)), true,
+                          duration=BASE.spec.duration)
+    np.testing.assert_allclose(sim["voltage"], ref[0], rtol=1e-3, atol=1e-3 * 12.0)

@@ -120,7 +120,7 @@ def section(doc) -> list[str]:
              "the paired outcomes at the 5 % level: " + "; ".join(
                  f"lr {lr:g}: {mcnemar_text(m, 'the baseline', 'REINFORCE')}" for lr, m in p_lr.items())
              + f". {_paired_floor(len(con['baseline 0.001']))}", "",
-             "Per seed (`python experiments/collapse.py experiments/runs/full`): the evaluations' steady RMSE, "
+             "Per seed (`python -m experiments.collapse experiments/runs/full`): the evaluations' steady RMSE, "
              "then the per-episode diagnostics averaged over windows of 1,000 episodes: before the onset (collapsed "
              "seeds); for the seeds that converge, the same episodes as each collapsed seed's pre-onset window "
              "(matched in episode, so at the same learning rate); the last 1,000 (for a converging seed at a "

@@ -47,17 +47,22 @@ def _classical(c) -> list[str]:
              "(4) with the true plant as its model (FL with the true model; not a floor: FL + RL and FL + PI go "
              "below it on the paper's set-up); the retuned lambda is the best of 1 to 16 1/s on 16 design runs whose "
              "RMS voltage stays within +10 % of FL's.", "",
-             "This table is confounded, and section 5b replaces it as the comparison to deploy by: the learned "
-             "compensator is trained under Table 1 only and scored under every condition (a generalisation test, "
-             "trained under one condition and evaluated under the others), the PI's rule here predates the check of "
-             "its sampled loop (under \"sensor, difference\" it is unstable: aerojax/margins.py; the rule now steps "
-             "its gains down there), Table 1's +-24 V and +-18 V rows are infeasible (33.3 V needed), and effort is "
-             "not in the verdicts.", "",
+             "This table is the generalisation row, not the comparison to deploy by: the learned compensator is "
+             "trained under Table 1 only and scored under every condition (trained under one condition, evaluated "
+             "under the others); section 5b trains it under each condition and has the whole matrix. "
+             + ("The PI's rule checks the margins of its sampled loop with the condition's rate filter (gains per "
+                "condition below); an infeasible condition (its reference needs more than its voltage limit, "
+                "aerojax.feasibility) is marked and left out of the tally. Effort is in the table after this one."
+                if any("feasibility" in r for r in rows) else
+                "This control.json predates the PI's rule that checks its sampled loop (under \"sensor, "
+                "difference\" that PI is unstable: aerojax/margins.py), the feasibility flags and the effort "
+                "columns: `python -m experiments.control_study` regenerates it."), "",
              "| condition | " + " | ".join(NAMES[k] for k in order) + " |", "|---" * (len(order) + 1) + "|"]
     for r in rows:
         lam = r["designs"].get("fl_lam", {}).get("lam")
         cells = [_m(r["rmse_steady"].get(k)) + (f" (lambda {lam:g})" if k == "fl_lam" and lam else "") for k in order]
         lines.append(f"| {r['condition']} | " + " | ".join(cells) + " |")
+    lines += _effort(rows)
     lines += ["", "**FL + RL against FL + PI.** Criterion: " + c["criteria"]["classical"] + ".", "",
               "Beside it, how many seeds have RL below PI, with the exact two-sided sign test's p: with "
               f"{_rl_seeds(c)} seeds its smallest p is {2 * 0.5 ** _rl_seeds(c):.4f} (all seeds agree), so the verdicts "
@@ -68,16 +73,59 @@ def _classical(c) -> list[str]:
               "p) | RL / PI | verdict |", "|---|---|---|---|---|"]
     for r in rows:
         d = r["rl_minus_pi"]
+        verdict = r["verdict"] if _feasible(r) else f"infeasible ({r['verdict']}; not tallied)"
         lines.append(f"| {r['condition']} | {d[0]:+.4f} [{d[1]:+.4f}, {d[2]:+.4f}] | {_below(r)} | "
-                     f"{r['rl_over_pi']:.2f} | {r['verdict']} |")
-    n_rl = sum(r["verdict"] == "FL + RL better" for r in rows)
-    n_pi = sum(r["verdict"] == "FL + PI better" for r in rows)
-    n_none = len(rows) - n_rl - n_pi
+                     f"{r['rl_over_pi']:.2f} | {verdict} |")
+    tallied = [r for r in rows if _feasible(r)]
+    n_rl = sum(r["verdict"] == "FL + RL better" for r in tallied)
+    n_pi = sum(r["verdict"] == "FL + PI better" for r in tallied)
+    n_none = len(tallied) - n_rl - n_pi
     rest = f", and not distinguishable under {n_none}" if n_none else " (no condition undecided)"
-    better = [r["condition"] for r in rows if r["verdict"] == "FL + RL better"]
-    lines += ["", f"In short: FL + RL is better than one line of classical control (integral action on eta) under "
-                  f"{n_rl} of {len(rows)} conditions ({'; '.join(better) or 'none'}), worse under {n_pi}{rest}.", ""]
+    better = [r["condition"] for r in tallied if r["verdict"] == "FL + RL better"]
+    left = len(rows) - len(tallied)
+    lines += ["", f"In short: trained on Table 1 alone, FL + RL is better than one line of classical control "
+                  f"(integral action on eta) under {n_rl} of {len(tallied)} feasible conditions "
+                  f"({'; '.join(better) or 'none'}), worse under {n_pi}{rest}"
+                  + (f"; {left} infeasible condition{'s' if left > 1 else ''} left out" if left else "") + ".", ""]
     return lines
+
+
+def _feasible(r: dict) -> bool:
+    """Whether a condition of section 8 is feasible (a control.json without the flag: assumed so)."""
+    return r.get("feasibility", {}).get("feasible", True)
+
+
+EFFORT = (("rms_voltage", "{:.1f}"), ("max_abs_voltage", "{:.1f}"), ("rms_voltage_increment", "{:.2f}"))
+
+
+def _effort(rows) -> list[str]:
+    """Section 8's effort: per condition and controller RMS V / peak V / RMS dV, mean [95 % bootstrap
+    interval] (classical: over the 100 initial conditions; FL + RL: over its seeds' means), with the
+    condition's feasibility; nothing for a control.json without them."""
+    if not all("effort" in r for r in rows):
+        return []
+    order = ["fl", "fl_oracle", "fl_lam", "fl_int", "fl_smc", "fl_eso", "fl_rl"]
+    lines = ["", "Effort beside the accuracy above: RMS voltage (V) / peak voltage (V, each run's max |V|) / RMS "
+                 "voltage increment (V per control period, the chatter), mean [95 % bootstrap interval over the 100 "
+                 "initial conditions; FL + RL over its seeds' means]; the voltage the reference needs on the true "
+                 "plant (aerojax.feasibility) against the condition's limit:", "",
+             "| condition | needed / limit (V) | " + " | ".join(NAMES[k] for k in order) + " |",
+             "|---" * (len(order) + 2) + "|"]
+    for r in rows:
+        f = r["feasibility"]
+        lim = "none" if f["v_max"] is None else f"+-{f['v_max']:g}"
+        need = f"{f['peak_voltage']:.1f} / {lim}" + ("" if f["feasible"] else " **infeasible**")
+        cells = ["<br>".join(_mean_ci(r["effort"][k][m], fmt) for m, fmt in EFFORT) for k in order]
+        lines.append(f"| {r['condition']} | {need} | " + " | ".join(cells) + " |")
+    pi = [f"{r['condition']}: k_p {r['designs']['fl_int']['k_p']:.2f}, k_i {r['designs']['fl_int']['k_i']:.2f}"
+          for r in rows if "k_p" in r["designs"].get("fl_int", {})]
+    if pi:
+        lines += ["", "FL + PI's gains per condition (1/s, 1/s^2): " + "; ".join(pi) + "."]
+    return lines
+
+
+def _mean_ci(c, fmt) -> str:
+    return f"{fmt.format(c[0])} [{fmt.format(c[1])}, {fmt.format(c[2])}]"
 
 
 def _rl_seeds(c) -> int:
@@ -121,10 +169,12 @@ def _transients(c) -> list[str]:
              "when the band is never kept). *Settled in 5 % / 2 %*: the fraction of the runs that settled in the band, "
              f"with its exact (Clopper-Pearson) 95 % interval over the {RUNS} initial conditions (FL + RL: the "
              f"{seeds * RUNS} runs of its {seeds} seeds pooled, as if independent, which runs of one seed are not: read "
-             "its interval as descriptive) and the count. Where control.json holds only the median [min, max] of the "
-             "0/1 outcome and the runs disagree, the count is not stored: the cell gives the counts that median and "
-             "range allow and the interval that covers the exact interval of each of them (marked *count not "
-             "stored*; control_study.py would have to write the count, e.g. as `settled_5_count` [k, n]).", ""]
+             "its interval as descriptive) and the count." + ("" if all(
+                 f"{k}_count" in cell for res in ts.values() for cell in res.values() for k in SETTLED) else
+                 " Where control.json holds only the median [min, max] of the 0/1 outcome and the runs disagree, the "
+                 "count is not stored: the cell gives the counts that median and range allow and the interval that "
+                 "covers the exact interval of each of them (marked *count not stored*; `python -m "
+                 "experiments.control_study` writes the counts)."), ""]
     for cond, res in ts.items():
         have = [k for k in keys if all(k[0] in res[ctl] for ctl in res)]
         lines += [f"**{cond}**", "", "| controller | " + " | ".join(h for _, h, _ in have) + " |",
@@ -203,7 +253,7 @@ def sections(doc: dict) -> list[str]:
     """The control study's sections, or a line saying it has not run."""
     c = doc.get("control")
     if not c:
-        return ["## 8. The control study", "", "Not run yet (`python experiments/control_study.py`).", ""]
+        return ["## 8. The control study", "", "Not run yet (`python -m experiments.control_study`).", ""]
     t = c.get("timing_s", {})
     out = _classical(c) + _transients(c) + _robust(c) + _readings(c) + _sampling(c)
     spent = ", ".join(f"{k} {v:.0f} s" for k, v in t.items() if isinstance(v, (int, float)))

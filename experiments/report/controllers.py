@@ -22,7 +22,7 @@ def section(doc) -> list[str]:
     rows = doc["controllers"]
     by = {r["condition"]: r for r in rows}
     lines = ["## 5. FL + RL against classical compensators, saturation, sensors and the AERO 2 preset", "",
-             "`python experiments/controllers.py experiments/runs`: every controller on the same 100 runs per "
+             "`python -m experiments.controllers experiments/runs`: every controller on the same 100 runs per "
              "condition (`python -m aerojax.evaluate --controller fl fl_rl fl_smc fl_eso` with the condition's flags). "
              "FL + SMC: smooth sliding-mode term, k = the bound of the lumped disturbance on the simulated plant, "
              "phi from the 10 Hz hold; FL + ESO: linear extended state observer, bandwidth 0.5 / dt = 5 rad/s; both "
@@ -45,6 +45,7 @@ def section(doc) -> list[str]:
     for r in rows:
         lines.append(f"| {r['condition']} | " + " | ".join(_cell(r[c], "rmse_steady") if c in r else "" for c in CONTROLLERS)
                      + " |")
+    lines += _effort(rows)
     sat = [r for r in rows if any(r[c]["saturation_fraction"][0] > 0 for c in CONTROLLERS if c in r)
            or r["config"].get("plant") == "aero2"]
     lines += ["", "Time at the voltage limit (fraction of the control periods, mean over runs or seeds):", "",
@@ -91,4 +92,25 @@ def section(doc) -> list[str]:
               f"{dev['fl_smc']['rmse_steady'][0]:.4f}, ESO {a2['fl_eso']['rmse_steady'][0]:.4f} -> "
               f"{dev['fl_eso']['rmse_steady'][0]:.4f}, FL + RL {a2['fl_rl_aero2']['rmse_steady'][0]:.4f} -> "
               f"{dev['fl_rl_aero2']['rmse_steady'][0]:.4f} rad).", ""]
+    return lines
+
+
+EFFORT = (("rms_voltage", "RMS V", "{:.1f}"), ("max_abs_voltage", "peak V", "{:.1f}"),
+          ("rms_voltage_increment", "RMS dV", "{:.2f}"))
+"""The effort columns (issue 34): RMS voltage, peak |V| (each run's max) and RMS voltage increment (V per
+control period, the chatter)."""
+
+
+def _effort(rows) -> list[str]:
+    """Effort beside accuracy: per condition and controller RMS V / peak V / RMS dV, each mean [95 %
+    interval] over what the RMSE's interval varies over; a results.json without the increment shows
+    the two voltages alone."""
+    have = [e for e in EFFORT if all(e[0] in r[c] for r in rows for c in CONTROLLERS if c in r)]
+    lines = ["", "Effort (" + " / ".join(f"{label} (V{' per period' if k == 'rms_voltage_increment' else ''})"
+                                         for k, label, _ in have)
+             + "; same intervals as above):", "",
+             "| condition | " + " | ".join(CONTROLLERS.values()) + " |", "|---" * (len(CONTROLLERS) + 1) + "|"]
+    for r in rows:
+        lines.append(f"| {r['condition']} | " + " | ".join(
+            "<br>".join(shown(*r[c][k], fmt) for k, _, fmt in have) if c in r else "" for c in CONTROLLERS) + " |")
     return lines

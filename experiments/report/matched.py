@@ -114,6 +114,7 @@ def section(doc) -> list[str]:
             cells = [_margin(mg[k]["true"]) for k in ("fl", "fl_int", "fl_int_first", "fl_eso")]
             lines.append(f"| {c['condition']} | " + " | ".join(cells) + " |")
     lines.append("")
+    lines += _generalisation(m.get("generalisation"))
     lines += ["**The goal** (one learned row better than FL + PI at no more peak voltage under every feasible "
               "condition):", ""]
     for key, g in m["goal"].items():
@@ -123,3 +124,49 @@ def section(doc) -> list[str]:
         lines.append(f"- {LABELS[key]}: {said}" + (f" (met under {', '.join(g['conditions_met'])})"
                                                    if g["conditions_met"] and not g["met"] else ""))
     return lines + [""]
+
+
+def _cell(c: dict) -> str:
+    r, pk, v = c["rmse_steady"], c["max_abs_voltage"], c["vs_pi"]
+    return f"{shown(*r, '{:.4f}')}<br>{shown(*pk, '{:.1f}')} V<br>{v['verdict']}"
+
+
+def _generalisation(g) -> list[str]:
+    """The generalisation matrix (trained under X, scored under Y) of every learned row, with the
+    tally on and off its diagonal."""
+    if not g:
+        return ["**Generalisation** (trained under X, scored under Y): not measured yet: `python -m "
+                "experiments.matched --matrix-only`.", ""]
+    conds = g["conditions"]
+    lines = ["**Generalisation** (trained under the row's condition X, scored under the column's Y; issue 34's "
+             "matrix). Each cell: steady RMSE (rad), the mean over seeds of each seed's mean over Y's "
+             f"{g['runs']} initial conditions [95 % bootstrap interval over the seeds]; peak voltage (V, the same); "
+             "and the verdict against FL + PI designed for Y by the criterion above (all seeds below / above its "
+             "mean). The diagonal is the matched table's learned row. The hybrid keeps the PI gains designed for X.",
+             ""]
+    for v, rows in g["cells"].items():
+        if not any(rows.values()):
+            continue
+        lines += [f"*{LABELS[v]}*", "", "| trained under \\ scored under | " + " | ".join(c["label"] for c in conds)
+                  + " |", "|---" * (len(conds) + 1) + "|"]
+        on, off = [0, 0], [0, 0]
+        for x in conds:
+            row = rows.get(x["key"], {})
+            if not row:
+                lines.append(f"| trained under {x['label']} | " + " | ".join("not trained" for _ in conds) + " |")
+                continue
+            cells = []
+            for y in conds:
+                c = row.get(y["key"])
+                cells.append(_cell(c) if c else "")
+                if c:
+                    tally = on if x["key"] == y["key"] else off
+                    tally[0] += c["vs_pi"]["verdict"] == "better"
+                    tally[1] += 1
+            lines.append(f"| trained under {x['label']} | " + " | ".join(cells) + " |")
+        pi = g["fl_int"]
+        lines.append("| FL + PI (designed for Y) | " + " | ".join(
+            f"{pi[y['key']]['rmse_steady']:.4f}<br>{pi[y['key']]['max_abs_voltage']:.1f} V" for y in conds) + " |")
+        lines += ["", f"{LABELS[v]} is better than FL + PI in {on[0]} of {on[1]} matched cells (the diagonal) and in "
+                      f"{off[0]} of {off[1]} mismatched ones (trained under another condition).", ""]
+    return lines
