@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from aerojax import baselines, retune
+from aerojax import baselines, memory, retune
 
 NAMES = ("fl", "fl_rl", "fl_smc", "fl_eso", "fl_int", "fl_oracle", "fl_lam")
 
@@ -45,7 +45,8 @@ def build(names, params, policy=None) -> tuple[dict, dict]:
         elif name == "fl_rl":
             if policy is None:
                 raise ValueError("fl_rl needs a trained policy (--checkpoint DIR)")
-            controllers[name] = tuple(policy)
+            fn, p, *tune = policy  # with memory, its integrator holds at this environment's limit
+            controllers[name] = (fn, memory.deployed(p, params.v_max), *tune)
         elif name == "fl_smc":
             smc = baselines.smc_for(params)
             controllers[name] = (baselines.smc_compensator, smc)

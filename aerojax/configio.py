@@ -31,7 +31,8 @@ def to_dict(cfg) -> dict:
 
 
 def from_dict(cls, data: dict):
-    """Rebuild `cls` from `to_dict` output; unknown keys raise ValueError, missing keys take defaults."""
+    """Rebuild `cls` from `to_dict` output (a field `X | None` of a dataclass X from its table or
+    null); unknown keys raise ValueError, missing keys take defaults."""
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     if not isinstance(data, dict):
@@ -46,10 +47,18 @@ def from_dict(cls, data: dict):
         v, t = data[f.name], hints[f.name]
         if dataclasses.is_dataclass(t):
             v = from_dict(t, v)
+        elif isinstance(v, dict) and (dc := _optional_dataclass(t)) is not None:  # X | None, given: an X
+            v = from_dict(dc, v)
         elif isinstance(v, list):
             v = tuple(v)
         kwargs[f.name] = v
     return cls(**kwargs)
+
+
+def _optional_dataclass(t):
+    """X of the hint `X | None` where X is a dataclass (a plantfile.Record), else None."""
+    args = [a for a in typing.get_args(t) if a is not type(None)]
+    return args[0] if len(args) == 1 and dataclasses.is_dataclass(args[0]) else None
 
 
 def jsonable(v):

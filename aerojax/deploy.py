@@ -5,11 +5,11 @@ learned compensator d_hat = mu_theta(s) (14), for a real AERO 2 or a simulation.
     ctrl = deploy.Controller(policy)
     v = ctrl.step(alpha, alpha_dot, t)          # once per control period (0.1 s), volts
 
-`python -m aerojax.deploy --policy FILE --sim` runs the controller in real time (10 Hz of
-wall-clock time) against a simulated plant behind `PlantIO`, the interface a hardware adapter
-implements (read pitch and rate, write a voltage, enable, disable), with a safety stop that
-writes 0 V when the pitch leaves its limit or anything fails; it logs t, alpha, alpha_dot, d_hat
-and V and reports deadline misses and jitter (`run_loop`).
+`python -m aerojax.deploy --policy FILE --sim` runs the controller in real time (10 Hz of wall-clock
+time) against a simulated plant behind `PlantIO` (read pitch and rate, write a voltage, enable,
+disable), `--device aero2` against an AERO 2 (`open_device`: aerojax.aero2_hil), with a safety stop
+that writes 0 V when the pitch leaves its limit or anything fails (SIGTERM too: aerojax.stopsignals);
+it logs t, alpha, alpha_dot, d_hat and V and reports deadline misses and jitter (`run_loop`).
 
 A compensator with memory (aerojax.memory: the integral of eta as an input, or learned on top of
 FL + PI) carries its integrator here: `Controller.step` integrates I once per period from the
@@ -22,10 +22,8 @@ shape and bound, the nominal model and lambda of the control law, the reference,
 period, the voltage limit used in training and evaluation (v_max, null for none), the units and
 where the weights came from. `load` checks all of it and raises PolicyError with one line that
 says what is wrong. The network runs in float32 as trained, the law (4) and the reference in
-float64. The tests compare with the JAX controller (float32 throughout) over whole episodes: on
-the same states and reference values the voltage agrees to 1e-5 relative; the reference itself
-agrees with aerojax.reference to float32 rounding (near a zero of sin(omega t) the float32 one is
-off by 1e-6 rad, which lam^2 / b_hat = 75 turns into 1e-4 V in `step`).
+float64: over whole episodes the voltage agrees with the JAX controller's (float32) to 1e-5
+relative on the same states, to 1e-4 V from time alone (float32 reference; tests/test_deploy.py).
 """
 
 from __future__ import annotations
@@ -41,6 +39,8 @@ from dataclasses import dataclass
 from typing import Callable, Protocol
 
 import numpy as np
+
+from aerojax import aero2_hil, npmodel, stopsignals
 
 FORMAT = "aerojax-policy"
 FORMAT_VERSION = 2
@@ -192,28 +192,13 @@ class Controller:
         return d_hat
 
     def _integrate(self, mem: dict, eta: float, v: float) -> None:
-        """I <- I + dt eta, held while v sits at the integrator's limit and eta would push it further
-        (the conditional integration of aerojax.baselines.integral_update)."""
-        limit = math.inf if mem["v_max"] is None else float(mem["v_max"])
+        """I <- I + dt eta, held while v sits at the limit it is clipped to (this controller's v_max,
+        the file's unless given: aerojax.memory.at_limit) and eta would push it further (the
+        conditional integration of aerojax.baselines.integral_update)."""
+        limit = math.inf if self.v_max is None else float(self.v_max)
         windup = abs(v) >= limit * (1.0 - 1e-6) and math.copysign(1.0, v) * eta < 0
         if not windup:
             self.integral += float(mem["dt"]) * eta
-
-
-def _model(plant: dict) -> tuple[float, float]:
-    """(omega0^2, b) of the pitch-axis model (1) from {I_p, M_b, D_m, K_v, D_t, g} (SI)."""
-    return plant["M_b"] * plant["g"] * plant["D_m"] / plant["I_p"], 2.0 * plant["K_v"] * plant["D_t"] / plant["I_p"]
-
-
-def _rk4_hold(x: np.ndarray, v: float, w0: float, b: float, dt: float) -> np.ndarray:
-    def f(y):
-        return np.array([y[1], -w0 * math.sin(y[0]) + b * v])
-
-    k1 = f(x)
-    k2 = f(x + 0.5 * dt * k1)
-    k3 = f(x + 0.5 * dt * k2)
-    k4 = f(x + dt * k3)
-    return x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def simulate(ctrl: Controller, x0: tuple[float, float], plant: dict, duration: float = 60.0,
@@ -224,7 +209,7 @@ def simulate(ctrl: Controller, x0: tuple[float, float], plant: dict, duration: f
     JAX (tests compare it with aerojax.evaluate)."""
     dt_c = float(ctrl.policy.meta["control_dt"])
     dt = dt_c / substeps
-    w0, b = _model(plant)
+    w0, b = npmodel.coefficients(plant)
     x = np.array(x0, np.float64)
     fine, volts = [x.copy()], []
     ctrl.reset()
@@ -232,14 +217,13 @@ def simulate(ctrl: Controller, x0: tuple[float, float], plant: dict, duration: f
         v = ctrl.step(x[0], x[1], k * dt_c)
         volts.append(v)
         for _ in range(substeps):
-            x = _rk4_hold(x, v, w0, b, dt)
+            x = npmodel.rk4_hold(x, v, w0, b, dt)
             fine.append(x.copy())
     return {"states": np.array(fine), "voltage": np.array(volts), "time": np.arange(len(fine)) * dt}
 
 
 class PlantIO(Protocol):
-    """What the real-time loop needs from a plant: a hardware adapter for the AERO 2 implements
-    these four methods (README: "Running on an AERO 2")."""
+    """What the real-time loop needs from a plant (SimulatedPlant, aero2_hil.Aero2HIL; docs/aero2.md)."""
 
     def enable(self) -> None:
         """Power the amplifier (after this, write() moves the rotors)."""
@@ -261,7 +245,7 @@ class SimulatedPlant:
 
     def __init__(self, plant: dict, x0=(0.5, 0.0), clock: Callable[[], float] = time.monotonic,
                  plant_dt: float = 0.01):
-        self.w0, self.b = _model(plant)
+        self.w0, self.b = npmodel.coefficients(plant)
         self.x, self.clock, self.plant_dt = np.array(x0, np.float64), clock, plant_dt
         self.t, self.v, self.enabled = None, 0.0, False
 
@@ -271,7 +255,7 @@ class SimulatedPlant:
             left = now - self.t
             while left > 1e-12:
                 h = min(self.plant_dt, left)
-                self.x = _rk4_hold(self.x, self.v if self.enabled else 0.0, self.w0, self.b, h)
+                self.x = npmodel.rk4_hold(self.x, self.v if self.enabled else 0.0, self.w0, self.b, h)
                 left -= h
         self.t = now
 
@@ -309,9 +293,9 @@ def run_loop(ctrl: Controller, io: PlantIO, duration: float = 60.0, pitch_limit:
     rows, misses, reason = [], 0, "done"
     if isinstance(ctrl, Controller):  # the integrator of a compensator with memory starts at 0
         ctrl.reset()
-    io.enable()
-    t0 = clock()
     try:
+        io.enable()
+        t0 = clock()
         k = 0
         while k < steps:
             target = t0 + k * dt
@@ -338,9 +322,11 @@ def run_loop(ctrl: Controller, io: PlantIO, duration: float = 60.0, pitch_limit:
             if hasattr(ctrl, "after_write"):  # an online learner's updates, in the rest of the period
                 ctrl.after_write()
             k += 1
-    finally:
-        io.write(0.0)
-        io.disable()
+    finally:  # 0 V and the amplifier off however the loop ends (disable even if the write fails)
+        try:
+            io.write(0.0)
+        finally:
+            io.disable()
     lateness = np.array([r[5] for r in rows]) * 1e3 if rows else np.zeros(1)
     return {"log": np.array(rows, np.float64).reshape(-1, 6), "columns": ("t", "alpha", "alpha_dot", "d_hat",
                                                                           "voltage", "lateness"),
@@ -349,35 +335,57 @@ def run_loop(ctrl: Controller, io: PlantIO, duration: float = 60.0, pitch_limit:
                           "max": float(np.max(lateness))}}
 
 
+DEVICES = ("aero2",)  # the Quanser AERO 2 on USB (aerojax.aero2_hil)
+
+
+def open_device(name: str, v_max: float | None = None, **kw) -> PlantIO:
+    """The PlantIO of hardware `name` (DEVICES) clipping at +-v_max (V; None: its default), opened by the
+    loop's enable(); aero2_hil.DeviceError (a ValueError) in one line for a bad name or limit, or no HIL API."""
+    if name not in DEVICES:
+        raise aero2_hil.DeviceError(f"--device: got {name!r}; expected one of {', '.join(DEVICES)} (or --sim)")
+    return aero2_hil.Aero2HIL(v_max, **kw)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """`python -m aerojax.deploy --policy FILE --sim [--duration S] [--log FILE.csv]`."""
+    """`python -m aerojax.deploy --policy FILE (--sim | --device aero2) [--duration S] [--log FILE.csv]`."""
     p = argparse.ArgumentParser(prog="python -m aerojax.deploy",
-                                description="Run an exported controller in real time against a simulated AERO pitch axis.")
+                                description="Run an exported controller in real time on a simulated AERO or an AERO 2.")
     p.add_argument("--policy", required=True, help="policy file written by python -m aerojax.export")
-    p.add_argument("--sim", action="store_true", required=True,
-                   help="against the simulated plant (the only plant shipped: a hardware adapter implements PlantIO)")
+    plant = p.add_mutually_exclusive_group(required=True)
+    plant.add_argument("--sim", action="store_true", help="against the simulated plant the policy was trained on")
+    plant.add_argument("--device", help="against hardware: aero2 (Quanser's HIL API; docs/aero2.md, untested here)")
+    p.add_argument("--v-max", type=float, help="clip to +-V (default: the policy's; --device: 18 V if none, 24 max)")
     p.add_argument("--duration", type=float, default=60.0, help="seconds of wall-clock time (default 60)")
     p.add_argument("--alpha0", type=float, default=0.8, help="initial pitch of the simulated plant, rad (default 0.8)")
     p.add_argument("--pitch-limit", type=float, default=1.5, help="safety stop beyond this |pitch|, rad (default 1.5)")
     p.add_argument("--log", default=None, help="write the log as CSV to this file")
     args = p.parse_args(argv)
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        print(f"error: --duration: got {args.duration!r}; expected a positive number of seconds", file=sys.stderr)
-        return 2
+    for flag, value, unit in (("--duration", args.duration, "seconds"), ("--v-max", args.v_max, "volts")):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            print(f"error: {flag}: got {value!r}; expected a positive number of {unit}", file=sys.stderr)
+            return 2
     try:
         policy = load(args.policy)
     except PolicyError as err:
         print(f"error: --policy: {err}", file=sys.stderr)
         return 2
+    v_max = policy.meta["v_max"] if args.v_max is None else args.v_max
     true = {k: v for k, v in policy.meta.get("trained_on", TABLE1_PLANT).items() if k != "preset"}
-    ctrl = Controller(policy)
-    res = run_loop(ctrl, SimulatedPlant(true, (args.alpha0, 0.0)), args.duration, args.pitch_limit)
+    try:
+        io = SimulatedPlant(true, (args.alpha0, 0.0)) if args.device is None else open_device(args.device, v_max)
+        ctrl = Controller(policy, getattr(io, "v_max", v_max))  # the device's clip: the log holds the applied V
+        with stopsignals.raised():
+            res = run_loop(ctrl, io, args.duration, args.pitch_limit)
+    except KeyboardInterrupt as exc:
+        print(f"stopped by {exc.args[0] if exc.args else 'Ctrl-C'}: 0 V written, amplifier disabled", file=sys.stderr)
+        return stopsignals.exit_status(exc)
+    except aero2_hil.DeviceError as err:  # no HIL API or board, a bad limit or voltage: one line
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     log = res["log"]
     if args.log:
         with open(args.log, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(res["columns"])
-            w.writerows(log.tolist())
+            csv.writer(fh).writerows([res["columns"], *log.tolist()])
     j = res["jitter_ms"]
     err = log[:, 1] - np.array([ctrl.desired(t)[0] for t in log[:, 0]]) if len(log) else np.zeros(1)
     steady = log[:, 0] >= 10.0 if len(log) else np.zeros(1, bool)

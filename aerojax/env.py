@@ -47,7 +47,7 @@ from flax import struct
 
 from aerojax import controller as ctl
 from aerojax import disturbance as dist_mod
-from aerojax import plant
+from aerojax import plant, plantfile
 from aerojax import reference as ref_mod
 from aerojax import sensors
 from aerojax.fields import POSITIVE, POSITIVE_INT, param, validated
@@ -143,18 +143,20 @@ def build(cfg, scalars=None) -> EnvParams:
     """THE environment of a run, from its description: `cfg` a run.TrainConfig (or anything with
     its fields plant, v_max, sensor, spec, reward_rate), `scalars` the run's values of lam (1/s),
     ref_spread, reward_time_unit (s) and alpha_limit (rad) (a resolved run.Hyper, traced inside a
-    program; default cfg's). The simulated plant of the cfg.plant preset (plant.PRESETS), the
-    paper's nominal model in the law (4) with gain lam, no injected disturbance, the voltage limit
-    cfg.v_max (else the preset's), the sensor model when enabled, the timing cfg.spec. Training,
-    the periodic evaluation, `evaluate --checkpoint`, the classical baselines and export all build
-    their environment here, so they cannot disagree."""
+    program; default cfg's). The simulated plant of cfg.plant (plantfile.of: a preset of
+    plant.PRESETS, or a plant file's values as cfg.plant_file recorded them), the paper's nominal
+    model in the law (4) with gain lam, no injected disturbance, the voltage limit cfg.v_max (else
+    the plant's), the sensor model when enabled, the timing cfg.spec. Training, the periodic
+    evaluation, `evaluate --checkpoint`, the classical baselines, export and online learning all
+    build their environment here, so they cannot disagree."""
     s = cfg if scalars is None else scalars
-    return EnvParams(plant=plant.PRESETS[cfg.plant].params(),
+    simulated = plantfile.of(cfg)
+    return EnvParams(plant=simulated.params(),
                      controller=ctl.Controller(plant.nominal_plant(), s.lam),
                      ref_spread=s.ref_spread, reward_time_unit=s.reward_time_unit,
                      alpha_limit=s.alpha_limit, timing=cfg.spec, reward_rate=cfg.reward_rate,
                      reward_eta_unit=getattr(cfg, "reward_eta_unit", "rad"),
-                     v_max=plant.preset_v_max(cfg.plant, cfg.v_max),
+                     v_max=simulated.v_max if cfg.v_max is None else cfg.v_max,
                      sensor=cfg.sensor if cfg.sensor.enabled else None)
 
 

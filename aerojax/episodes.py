@@ -13,7 +13,7 @@ from __future__ import annotations
 import jax
 
 from aerojax import disturbance as dist_mod
-from aerojax import env, plant
+from aerojax import env, plant, plantfile
 from aerojax import reference as ref_mod
 
 
@@ -27,14 +27,16 @@ def episode_keys(key: jax.Array, n: jax.Array, ref_every: int) -> tuple[jax.Arra
 def episode_start(cfg, h, key: jax.Array, n: jax.Array) -> tuple[env.EnvParams, env.EnvState, jax.Array]:
     """(environment, initial state, exploration noise xi (T,)) of episode n of a run with resolved
     scalars h. With a param_spread S (traced by a grid, or a non-zero constant) the episode's true
-    plant is drawn within +-S of the preset from the episode's own key (plant.perturbed_plant); at
-    the constant 0 the program is the plain one (the preset's plant as a constant). With
+    plant is drawn within +-S of the preset from the episode's own key (plant.perturbed_plant), with
+    spread_sigmas k from the plant file's rel_std (plantfile.spread, the same key); at the constant
+    0 and k = 0 the program is the plain one (the plant as a constant). With
     cfg.disturbance the episode's injected d(t) is drawn from disturbance.DisturbanceRange() with
     its own key (none otherwise)."""
     k_ref, k_x0, k_noise = episode_keys(key, n, cfg.ref_every)
     params = env.build(cfg, h)
-    if not (isinstance(h.param_spread, float) and h.param_spread == 0.0):  # robust training: this episode's plant
-        params = params.replace(plant=plant.perturbed_plant(jax.random.fold_in(k_x0, 2), h.param_spread, params.plant))
+    spread = plantfile.spread(cfg, h.param_spread)
+    if spread is not None:  # robust training: this episode's plant
+        params = params.replace(plant=plant.perturbed_plant(jax.random.fold_in(k_x0, 2), spread, params.plant))
     ref = ref_mod.sample_reference(k_ref, h.ref_spread)
     dist = dist_mod.sample_disturbance(jax.random.fold_in(k_x0, 3)) if cfg.disturbance else None
     state0 = env.init_state(params, env.initial_state(k_x0), ref, dist, sensor_key=jax.random.fold_in(k_x0, 1))

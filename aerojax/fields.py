@@ -24,7 +24,8 @@ import operator
 @dataclasses.dataclass(frozen=True)
 class Domain:
     """Valid values of a field: `kind` (int, float or str), bounds lo/hi (None: unbounded), open
-    or closed, floats finite; or, for strings, one of `choices`."""
+    or closed, floats finite; or, for strings, one of `choices` or (with `suffix`) any path that
+    ends in it (a file: `--plant plant.json`)."""
 
     kind: type = float
     lo: float | None = None
@@ -32,11 +33,13 @@ class Domain:
     lo_open: bool = False
     hi_open: bool = False
     choices: tuple[str, ...] | None = None
+    suffix: str | None = None
 
     def contains(self, x) -> bool:
         """Whether x is a valid value."""
         if self.choices is not None:
-            return x in self.choices
+            return x in self.choices or (self.suffix is not None and isinstance(x, str)
+                                         and len(x) > len(self.suffix) and x.lower().endswith(self.suffix))
         if isinstance(x, bool) or not isinstance(x, (int, float)):
             return False
         if self.kind is int and not isinstance(x, int):
@@ -50,7 +53,7 @@ class Domain:
     def describe(self) -> str:
         """What is allowed, in words: 'a finite float in [0, 1]', 'an int >= 1', 'one of a, b'..."""
         if self.choices is not None:
-            return "one of " + ", ".join(self.choices)
+            return "one of " + ", ".join(self.choices) + (f", or a file PATH{self.suffix}" if self.suffix else "")
         noun = "an int" if self.kind is int else "a finite float"
         if self.lo is not None and self.hi is not None:
             return f"{noun} in {'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}{')' if self.hi_open else ']'}"
@@ -70,9 +73,9 @@ FRACTION = Domain(float, lo=0.0, hi=1.0, hi_open=True)
 FINITE = Domain(float)
 
 
-def one_of(*choices: str) -> Domain:
-    """A string field with a fixed set of values."""
-    return Domain(str, choices=tuple(choices))
+def one_of(*choices: str, suffix: str | None = None) -> Domain:
+    """A string field with a fixed set of values (or, with `suffix`, a path ending in it)."""
+    return Domain(str, choices=tuple(choices), suffix=suffix)
 
 
 def param(default, help: str, domain: Domain | None = None, flag: str | None = None, **kw):

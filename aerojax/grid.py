@@ -164,5 +164,6 @@ def value_text(v) -> str:
 
 
 def program_dir(values: dict) -> str:
-    """The sub-directory of the program with these static values: hidden-64x64_plant-aero2."""
-    return "_".join(f"{k}-{value_text(v)}" for k, v in values.items())
+    """The sub-directory of the program with these static values: hidden-64x64_plant-aero2 (a plant
+    file's path with its slashes as underscores: one directory, inside the grid's)."""
+    return "_".join(f"{k}-{value_text(v)}".replace("/", "_") for k, v in values.items())

@@ -22,6 +22,7 @@ from typing import Callable
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from aerojax import trig
@@ -51,11 +52,22 @@ def true_plant() -> PlantParams:
     return PlantParams(I_p=2.15e-2, M_b=1.075, D_m=7.95e-3, K_v=5e-3, D_t=158e-3)
 
 
-def perturbed_plant(key: jax.Array, spread: float | jax.Array, base: PlantParams | None = None) -> PlantParams:
+PERTURBED = ("I_p", "M_b", "D_m", "K_v", "D_t")
+"""The fields a parameter variation draws (perturbed_plant), in the order of its factors; g never."""
+
+
+def perturbed_plant(key: jax.Array, spread: float | jax.Array | tuple, base: PlantParams | None = None) -> PlantParams:
     """`base` (default: the true plant) with each of I_p, M_b, D_m, K_v, D_t multiplied by an
-    independent U(1 - spread, 1 + spread) factor (g unchanged): a parameter variation."""
+    independent U(1 - spread, 1 + spread) factor (g unchanged): a parameter variation. `spread` is
+    one half-width for every field (a fraction, a Python float or traced) or a tuple of five, one
+    per field of PERTURBED (0: that field exactly base's); the per-field draw with five equal
+    half-widths is the scalar one, bit for bit (the same bits, the same float32 bounds)."""
     base = true_plant() if base is None else base
-    u = jax.random.uniform(key, (5,), minval=1.0 - spread, maxval=1.0 + spread)
+    if isinstance(spread, (tuple, list)):  # the bounds as the scalar's: 1 -+ s in float64, then float32
+        lo, hi = (np.asarray([1.0 + sign * float(s) for s in spread], np.float32) for sign in (-1.0, 1.0))
+    else:
+        lo, hi = 1.0 - spread, 1.0 + spread
+    u = jax.random.uniform(key, (5,), minval=lo, maxval=hi)
     return base.replace(I_p=base.I_p * u[0], M_b=base.M_b * u[1], D_m=base.D_m * u[2], K_v=base.K_v * u[3],
                         D_t=base.D_t * u[4])
 
@@ -90,23 +102,27 @@ PRESETS = {
     "aero2": Preset(aero2_plant, 24.0, "Quanser Aero 2 User Manual, Table 2.2 (K_v from Table 1: not published); "
                                        "amplifier +-24 V maximum (+-18 V recommended)"),
 }
-"""`--plant paper|aero2` of train, sweep and evaluate. The controller's nominal model stays the
-paper's Table 1 "controller" column with either (FL is designed with the model the paper gives;
-the compensator learns the mismatch); `--v-max` overrides the preset's limit."""
+"""`--plant paper|aero2` of train, sweep and evaluate (`--plant PATH.json`: a plant file,
+aerojax.plantfile.resolve). The controller's nominal model stays the paper's Table 1 "controller"
+column with either (FL is designed with the model the paper gives; the compensator learns the
+mismatch); `--v-max` overrides the preset's limit."""
 
 
 def v_max_param():
     """The `v_max` field of the training and evaluation configs (`--v-max`)."""
     return param(None, "amplifier limit, V (AERO 2: 24 max, 18 recommended): the commanded voltage of (4) is "
                        "clipped to +-V before the plant (default: the --plant preset's, none for paper, 24 for "
-                       "aero2)", POSITIVE)
+                       "aero2, a plant file's v_max)", POSITIVE)
 
 
 def preset_param():
-    """The `plant` field of the training and evaluation configs (`--plant`)."""
-    return param("paper", "the simulated plant: paper (Table 1's dynamic model) or aero2 (Quanser's published "
-                          "AERO 2 values, +-24 V amplifier; aerojax/plant.py); the controllers keep Table 1's "
-                          "controller model", one_of(*PRESETS))
+    """The `plant` field of the training and evaluation configs (`--plant`): a preset name or the
+    path of a plant file (aerojax.plantfile, resolved there)."""
+    return param("paper", "the simulated plant: paper (Table 1's dynamic model), aero2 (Quanser's published "
+                          "AERO 2 values, +-24 V amplifier; aerojax/plant.py) or PATH.json, a plant file (python "
+                          "-m aerojax.identify; its v_max is the default limit; a run records its values, and "
+                          "resume, evaluate --checkpoint and export use those); the controllers keep Table 1's "
+                          "controller model", one_of(*PRESETS, suffix=".json"), metavar="{paper,aero2,PATH.json}")
 
 
 def preset_v_max(name: str, v_max: float | None) -> float | None:

@@ -24,7 +24,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from aerojax import controller as ctl
-from aerojax import env, fields, metrics, networks, plant, sensors, stopping
+from aerojax import env, fields, metrics, networks, plant, plantfile, sensors, stopping
 from aerojax import reference as ref_mod
 from aerojax.fields import FINITE, FRACTION, NONNEG_INT, POSITIVE, POSITIVE_INT, UNIT, one_of, param
 
@@ -53,9 +53,11 @@ class SacConfig:
 
 @fields.validated
 @dataclasses.dataclass(frozen=True)
-class TrainConfig:
+class TrainConfig(plantfile.Bound):
     """Static training configuration (hashable; changing it compiles a new program). Every field's
-    help text (units, the paper's value) is also its command-line flag's (aerojax.cli)."""
+    help text (units, the paper's value) is also its command-line flag's (aerojax.cli). With
+    `--plant PATH.json`, `plant_file` holds the file's values, read when the configuration is built
+    (plantfile.Bound; None for a preset): config.json records them, and a resumed run uses them."""
 
     episodes: int = param(20_000, "episode budget = horizon of the linear learning-rate decay (paper: 20000)",
                           POSITIVE_INT)
@@ -87,6 +89,7 @@ class TrainConfig:
                                  one_of("rad", "deg"))
     v_max: float | None = plant.v_max_param()
     plant: str = plant.preset_param()
+    plant_file: plantfile.Record | None = plantfile.record_field()
     sensor: sensors.SensorModel = sensors.SensorModel()
     alpha_limit: float = param(env.ALPHA_LIMIT, "divergence bound on |alpha|, rad (default pi)", POSITIVE)
     param_spread: float = param(0.0, "robust training: draw each training episode's true I_p, M_b, D_m, K_v, D_t "
@@ -94,6 +97,8 @@ class TrainConfig:
                                      "--param-spread does); the controller keeps its nominal model, the periodic "
                                      "evaluation the preset itself (default 0, the preset in every episode)",
                                 FRACTION)
+    spread_sigmas: float = plantfile.sigmas_param("each training episode's", "; the periodic evaluation keeps the "
+                                                  "file's own values")
     disturbance: bool = param(False, "robust training against injected disturbances: each training episode draws "
                                      "its own d(t) from the family evaluate --disturbance uses (aerojax.disturbance."
                                      "DisturbanceRange), from the episode's key, never an evaluation's signal; the "
@@ -150,9 +155,13 @@ layout (learners.pg.State) and may train together; SAC's state (learners.sac.Sac
 
 def validate_runs(cfg: TrainConfig, runs) -> str:
     """The checks of a training's runs against its configuration (one-line ValueErrors): one learner
-    family (`learner`, returned) and, with base fl_int, no run's lambda set by a grid (the PI of
-    the base is designed from a value, aerojax.memory)."""
+    family (`learner`, returned), no grid over param_spread with spread_sigmas and, with base
+    fl_int, no run's lambda set by a grid (the PI of the base is designed from a value,
+    aerojax.memory)."""
     kind = learner(runs)
+    if cfg.spread_sigmas and any(k == "param_spread" for r in as_runs(runs) for k, _ in r.settings):
+        raise ValueError(f"spread_sigmas: got {cfg.spread_sigmas!r} with a grid over param_spread; expected one "
+                         "spread of the training plants: spread_sigmas 0 or no param_spread in the grid")
     if cfg.base == "fl_int" and any(k == "lam" for r in as_runs(runs) for k, _ in r.settings):
         raise ValueError("lam: got a grid over lam with base fl_int; expected lam fixed per training (the PI of "
                          "the base is designed from its value): train each lambda in a training of its own")
@@ -299,6 +308,7 @@ def hyper_batch(cfg: TrainConfig, runs: list[Run]) -> Hyper:
 def validate(cfg: TrainConfig) -> None:
     """The checks across fields that a field's domain cannot express, with the one-line messages
     `NAME: got VALUE; expected WHAT` (the CLI prefixes the flag's dashes)."""
+    plantfile.spread(cfg, cfg.param_spread)  # spread_sigmas: a plant file with rel_std, not with param_spread
     if cfg.eval_every % cfg.chunk and cfg.eval_every < cfg.episodes:
         raise ValueError(f"eval_every: got {cfg.eval_every!r}; expected a multiple of chunk ({cfg.chunk}), or 0")
     if cfg.spec.steps % cfg.sac.sac_every:

@@ -20,7 +20,7 @@ import pathlib
 import sys
 from typing import Callable
 
-from aerojax import calibrate, checkpoint, rundir, run, sweep
+from aerojax import calibrate, checkpoint, plantfile, rundir, run, sweep
 from aerojax.rundir import tables
 
 
@@ -70,7 +70,8 @@ def train(cfg: run.TrainConfig | None, runs: list[dict] | None, out, *, resume: 
     """Train `runs` with `cfg` into the run directory `out`; returns the run summaries (runs.json).
 
     resume: continue the training saved in `out` with its saved configuration, runs, devices and
-    checkpoint interval (cfg and runs are not used; pass None). host.devices None: devices_for.
+    checkpoint interval (cfg and runs are not used; pass None), a plant file's values as config.json
+    recorded them (a line to `log` when the file now differs: plantfile.changed). host.devices None: devices_for.
     callbacks: aerojax.callbacks.Callback, after the progress line and the run directory's writer.
     A new training into a directory that holds a run raises ValueError `out: got 'DIR'; expected
     a directory without a run (...)` unless `overwrite`, which removes the old run's files first
@@ -83,6 +84,8 @@ def train(cfg: run.TrainConfig | None, runs: list[dict] | None, out, *, resume: 
     if resume:
         cfg, runs, devices, every = resume_description(given)
         start = load_checkpoint(given, cfg, runs, devices)  # read once: sweep.run continues from it
+        if note := plantfile.changed(cfg.plant_file):  # the recorded plant is the one trained on
+            log(f"[{label}] {note}")
         host = dataclasses.replace(host, devices=devices, checkpoint_every=every)
     else:
         host = dataclasses.replace(host, devices=devices_for(host, runs))

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from tensorboardX.proto import event_pb2
 
+import aerojax
 from aerojax import cli, grid, run, sweep, train
 from aerojax.cli.training import parse_training, training_config, training_parser
 from aerojax.rundir import tables
@@ -119,3 +120,21 @@ def test_the_paper_preset_is_the_literal_rule_and_flags_still_override():
     p = training_parser("x", "x", "runs/x")
     cfg = training_config(parse_training(p, ["--preset", "paper", "--delta", "7", "--episodes", "900"]))
     assert cfg.stop.delta == 7.0 and cfg.stop.window == 400 and cfg.episodes == 900
+
+
+def test_evaluate_refuses_a_missing_checkpoint_before_making_anything(tmp_path, monkeypatch, capsys):
+    """`evaluate --checkpoint /nonexistent` gets one line and leaves no runs/evaluate/<stamp> or latest."""
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        cli.evaluate_main(["--checkpoint", str(tmp_path / "nonexistent")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --checkpoint: got ") and "training output directory" in err[0]
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("main", [cli.train_main, cli.sweep_main, cli.evaluate_main, cli.export_main])
+def test_every_command_line_says_its_version(main, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"aerojax {aerojax.__version__}"

@@ -52,7 +52,8 @@ def test_non_finite_and_non_numbers_are_rejected():
     assert _message(lambda: run_mod.TrainConfig(gamma=np.array(0.5))).startswith("gamma: got array(0.5);")
     assert _message(lambda: run_mod.TrainConfig(episodes=10.0)) == "episodes: got 10.0; expected an int >= 1"
     assert _message(lambda: run_mod.TrainConfig(episodes=True)) == "episodes: got True; expected an int >= 1"
-    assert _message(lambda: run_mod.TrainConfig(plant=1)) == "plant: got 1; expected one of paper, aero2"
+    assert (_message(lambda: run_mod.TrainConfig(plant=1))
+            == "plant: got 1; expected one of paper, aero2, or a file PATH.json")
 
 
 def test_tuple_and_bool_fields():

@@ -7,10 +7,10 @@ import pathlib
 import signal
 import sys
 
-from aerojax import atomic, checkpoint, compensators, configio, evaluate, export, fields, grid, rundir
+from aerojax import atomic, checkpoint, compensators, configio, evaluate, export, fields, grid, plantfile, rundir
 from aerojax.sweep import interrupt
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests,
-                               value_type, writable_dir)
+                               flag_error, value_type, writable_dir)
 from aerojax.api import setup
 
 
@@ -40,7 +40,13 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     given = explicit_dests(p, argv)
     names = args.controller or (["fl"] + (["fl_rl"] if args.checkpoint is not None else []))
-    cfg = config_from_args(evaluate.EvalConfig, args, "eval")  # its bad values end here, before any directory
+    try:  # its bad values end here (a --plant file that cannot be read too), before any directory
+        cfg = config_from_args(evaluate.EvalConfig, args, "eval")
+    except ValueError as err:
+        die(flag_error(err))
+    if args.checkpoint is not None and not rundir.is_finished(pathlib.Path(args.checkpoint)):
+        # refused before any output directory is made or runs/evaluate/latest moves
+        die(UsageError("--checkpoint", args.checkpoint, "a training output directory (with config.json and runs.json)"))
     try:
         if "fl_rl" in names and args.checkpoint is None:
             raise UsageError("--controller", "fl_rl", "fl_rl together with --checkpoint DIR")
@@ -60,6 +66,8 @@ def evaluate_main(argv: list[str] | None = None) -> int:
     try:
         with interrupt.RaiseOnSignal():  # Ctrl-C, SIGTERM, SIGHUP: stop at once, nothing written
             ev = evaluate.run_evaluation(cfg, names, args.checkpoint, args.run, explicit)
+    except plantfile.SpreadError as err:  # --spread-sigmas against the plant simulated
+        die(flag_error(err, names_in_text=True))
     except (checkpoint.CheckpointError, ValueError, KeyError, TypeError) as err:
         die(UsageError("--checkpoint", args.checkpoint, f"a training output directory ({err})"))
     except KeyboardInterrupt as exc:
@@ -72,6 +80,9 @@ def evaluate_main(argv: list[str] | None = None) -> int:
                             for k, v in ev.environment.items()}
     print("environment: " + ", ".join(_source_text(k, v) for k, v in ev.environment.items()
                                        if not k.startswith("sensor.") or ev.params.sensor is not None), file=sys.stderr)
+    if ev.policy is not None and ev.environment["plant"]["from"] == "checkpoint" and \
+            (note := plantfile.changed(ev.policy.config.plant_file)):
+        print(f"[evaluate] {note}", file=sys.stderr)
     params = ev.params
     try:
         with interrupt.InterruptGuard("evaluate") as guard:  # a signal now waits for the files to be complete
@@ -134,6 +145,8 @@ def export_main(argv: list[str] | None = None) -> int:
         path, meta = export.from_checkpoint(args.checkpoint, args.out, args.run, args.v_max)
     except (checkpoint.CheckpointError, ValueError, KeyError, TypeError) as err:
         die(UsageError("--checkpoint", args.checkpoint, f"a training output directory ({err})"))
+    if note := plantfile.changed(rundir.read_description(pathlib.Path(args.checkpoint))[0].plant_file):
+        print(f"[export] {note}", file=sys.stderr)
     info = meta["source"]
     print(f"wrote {path}: run {info.get('index')} ({info.get('algo')}, lr {info.get('lr')}, seed {info.get('seed')}), "
           f"v_max {meta['v_max']}")

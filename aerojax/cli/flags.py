@@ -19,6 +19,7 @@ import sys
 import uuid
 
 
+import aerojax
 from aerojax import distributed, evaluate, fields, run, sweep
 
 
@@ -38,7 +39,12 @@ def die(err: UsageError | str | OSError, status: int = 2) -> None:
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (status 2) instead of usage dumps."""
+    """argparse with one-line errors (status 2) instead of usage dumps, and `--version` (the
+    aerojax version, as `pip show aerojax` and a policy file's "aerojax" say it)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.add_argument("--version", action="version", version=f"aerojax {aerojax.__version__}")
 
     def error(self, message: str) -> None:  # noqa: D102
         message = message.removeprefix("argument ")

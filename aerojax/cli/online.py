@@ -6,13 +6,14 @@ import math
 import pathlib
 import sys
 
-from aerojax import checkpoint, online, rundir
+from aerojax import checkpoint, deploy, online, plantfile, rundir, stopsignals
 from aerojax.cli.flags import Parser, UsageError, die
 from aerojax.api import setup
 
 
 def online_main(argv: list[str] | None = None) -> int:
-    """`python -m aerojax.online --checkpoint DIR --sim [...]`; one line and status 2 on a bad value."""
+    """`python -m aerojax.online --checkpoint DIR (--sim | --device aero2) [...]`; one line and status 2
+    on a bad value."""
     p = Parser(prog="python -m aerojax.online",
                description="Keep training a SAC run's compensator while it controls, in real time.")
     p.add_argument("--checkpoint", default=None, help="a SAC training directory (python -m aerojax.train --algo sac; "
@@ -20,8 +21,11 @@ def online_main(argv: list[str] | None = None) -> int:
     p.add_argument("--resume", default=None, help="continue the interrupted session in this directory, with its "
                                                   "plant, episode length and clock (default: a new session)")
     p.add_argument("--run", type=int, default=0, help="which run of it (default: 0)")
-    p.add_argument("--sim", action="store_true", required=True, help="against the simulated plant, as aerojax.deploy "
-                                                                    "(default: required)")
+    plant = p.add_mutually_exclusive_group(required=True)
+    plant.add_argument("--sim", action="store_true", help="against the simulated plant, as aerojax.deploy (one of "
+                                                          "--sim, --device: required)")
+    plant.add_argument("--device", default=None, help="against hardware, as aerojax.deploy: aero2 (Quanser's HIL "
+                                                      "API; docs/aero2.md, not run on a device here)")
     p.add_argument("--episodes", type=int, default=None, help="episodes of learning in all (default: 10, or the "
                                                                "resumed session's)")
     p.add_argument("--duration", type=float, default=60.0, help="seconds per episode (default: 60)")
@@ -43,6 +47,12 @@ def online_main(argv: list[str] | None = None) -> int:
                                   ("--pitch-limit", a.pitch_limit, a.pitch_limit > 0, "a positive angle, rad")):
         if not ok:
             die(UsageError(flag, value, want))
+    if a.device is not None and a.fast:
+        die(UsageError("--fast", True, "real time with --device (a virtual clock cannot drive hardware)"))
+    try:
+        io = None if a.device is None else deploy.open_device(a.device)  # no HIL API: one line before any work
+    except ValueError as err:
+        die(err)
     setup()
     try:
         if a.resume is not None:
@@ -51,20 +61,32 @@ def online_main(argv: list[str] | None = None) -> int:
             ol, previous = online.from_checkpoint(a.checkpoint, a.run, learn=not a.no_learn), None
     except (ValueError, checkpoint.CheckpointError) as err:
         die(err)
+    if note := plantfile.changed(ol.own.plant_file):
+        print(f"[online] {note}", file=sys.stderr)
     if previous is not None:
         out, true = pathlib.Path(a.resume), previous["plant"]
         episodes = a.episodes or previous["planned"]
         duration, fast, limit = previous["duration"], previous["fast"], previous["pitch_limit"]
     else:
         out = pathlib.Path(a.out) if a.out else rundir.fresh.unique(pathlib.Path("runs") / "online")
-        true, episodes = online.sim_plant(ol, a.param_spread, a.plant_seed), a.episodes or 10
+        spread = a.param_spread if io is None else 0.0  # on a device: the run's own plant, for the model RMSE
+        true, episodes = online.sim_plant(ol, spread, a.plant_seed), a.episodes or 10
         duration, fast, limit = a.duration, a.fast, a.pitch_limit
+    if io is not None:  # the device clips at the run's limit (18 V without one), and so does the law
+        if fast:
+            die(UsageError("--resume", str(out), "a session in real time with --device (this one ran with --fast)"))
+        try:
+            io = deploy.open_device(a.device, ol.ctrl.v_max)
+        except ValueError as err:
+            die(err)
+        ol.ctrl.v_max = io.v_max
     print(f"[online] output directory {out}", flush=True)
     try:
-        online.learn_online(ol, true, episodes, duration, out, fast, limit, previous=previous)
-    except KeyboardInterrupt:
+        with stopsignals.raised():  # SIGTERM and SIGHUP stop the loop at 0 V too, as Ctrl-C
+            online.learn_online(ol, true, episodes, duration, out, fast, limit, previous=previous, io=io)
+    except KeyboardInterrupt as exc:
         print(f"[online] interrupted: 0 V written; the last completed episode is saved; continue with "
               f"--resume {out}", file=sys.stderr)
-        return 130
+        return stopsignals.exit_status(exc)
     print(f"wrote {out}/policy.npz, learner.npz, online.json, log.npz, online.png")
     return 0

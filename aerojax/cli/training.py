@@ -10,8 +10,9 @@ import dataclasses
 import json
 import os
 import pathlib
+import sys
 
-from aerojax import api, atomic, configio, distributed, fields, grid, processes, rundir, run, session, sweep
+from aerojax import api, atomic, configio, distributed, fields, grid, plantfile, processes, rundir, run, session, sweep
 from aerojax.cli.printing import print_settings, print_summaries
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests, flag_error,
                                grouped, value_type, with_default, writable_dir)
@@ -79,10 +80,15 @@ def parse_training(p: argparse.ArgumentParser, argv: list[str] | None, runs_of=N
             base = configio.read_file(run.TrainConfig, known.config)
         except ValueError as err:
             die(flag_error(err))
-    if base is not None:
+    if base is not None:  # a plant file's values as the configuration recorded them
         p.set_defaults(**{"train__" + path.replace(".", "__"): fields.get(base, path)
-                          for path, _f in fields.documented(run.TrainConfig)})
+                          for path, _f in fields.documented(run.TrainConfig)}, train__plant_file=base.plant_file)
     args = p.parse_args(argv)
+    if base is not None and base.plant_file is not None:  # --plant given: the file as it is now
+        if "train__plant" in explicit_dests(p, argv):
+            args.train__plant_file = None
+        elif note := plantfile.changed(base.plant_file):
+            print(f"[config] {note}", file=sys.stderr)
     if args.resume is not None and args.overwrite:
         die(UsageError("--overwrite", "", f"either --resume (continue the run in {args.resume}) or --overwrite "
                        "(replace the run in --out), not both"))
@@ -134,8 +140,12 @@ def _refuse_changes(p: argparse.ArgumentParser, argv: list[str] | None, resume: 
 
 
 def training_config(args: argparse.Namespace) -> run.TrainConfig:
-    """TrainConfig from validated flags (the chunk is at most the budget)."""
-    cfg = config_from_args(run.TrainConfig, args, "train")
+    """TrainConfig from validated flags (the chunk is at most the budget); a --plant file that
+    cannot be read ends the program with its one line."""
+    try:
+        cfg = config_from_args(run.TrainConfig, args, "train")
+    except ValueError as err:
+        die(flag_error(err))
     return dataclasses.replace(cfg, chunk=min(cfg.chunk, cfg.episodes))
 
 

@@ -9,9 +9,10 @@ conditions come from the paper's rho_0 with a fixed seed, unless pinned by --alp
 The reference is the paper's nominal alpha_d = pi/4 sin(pi t / 5).
 
 The environment is env.build of a run description (`environment`): with a checkpoint, the one
-the run was trained in (plant preset, lambda, voltage limit, sensor model, timing), each value
-overridden only where given explicitly (ENV_PATHS); without one, the paper's set-up with cfg's
-values. The classical compensators are designed for that same environment (aerojax.compensators).
+the run was trained in (plant: a preset or the plant file's recorded values, lambda, voltage
+limit, sensor model, timing), each value overridden only where given explicitly (ENV_PATHS);
+without one, the paper's set-up with cfg's values. The classical compensators are designed for
+that same environment (aerojax.compensators).
 
 Memory is bounded for any number of runs: runs are simulated in batches of `batch` (the last one
 padded, so one program serves all), every run's metrics are kept, the figure's mean and std bands
@@ -43,11 +44,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aerojax import atomic, baselines, compensators
+from aerojax import atomic, baselines, compensators, plant, plantfile
 from aerojax import disturbance as dist_mod
 from aerojax import env, fields, memory, metrics, networks, plots, rundir, rollout, run, sensors, stability, transients
 from aerojax import reference as ref_mod
-from aerojax import plant
 from aerojax.fields import FINITE, FRACTION, NONNEG, NONNEG_INT, POSITIVE, POSITIVE_INT, param, validated
 
 MeanFn = Callable[[object, jax.Array], jax.Array]
@@ -59,7 +59,7 @@ RUN_METRICS = (*metrics.METRIC_NAMES, *transients.NAMES, *stability.NAMES)
 
 @validated
 @dataclasses.dataclass(frozen=True)
-class EvalConfig:
+class EvalConfig(plantfile.Bound):
     """What to evaluate and how; every field with a help text is a flag of the evaluate CLI."""
 
     runs: int = param(100, "number of simulations (paper: 100)", POSITIVE_INT)
@@ -70,11 +70,13 @@ class EvalConfig:
     param_spread: float = param(0.0, "draw each run's true I_p, M_b, D_m, K_v, D_t uniformly within +-S "
                                      "(a fraction) of the --plant preset's; the controller keeps its nominal model "
                                      "(default 0, the preset itself)", FRACTION)
+    spread_sigmas: float = plantfile.sigmas_param("each run's")
     disturbance_range: dist_mod.DisturbanceRange = dataclasses.field(default=dist_mod.DisturbanceRange())
     steady_after: float = param(metrics.STEADY_AFTER, "start of the steady window of the metrics, s (default 10)",
                                 NONNEG)
     v_max: float | None = plant.v_max_param()
     plant: str = plant.preset_param()
+    plant_file: plantfile.Record | None = plantfile.record_field()  # a plant file's values (plantfile.Bound)
     lam: float = param(run.TrainConfig().lam, "controller gain lambda of the law (4), 1/s (default: the "
                                               "checkpoint's, else 3 as the paper)", POSITIVE)
     sensor: sensors.SensorModel = dataclasses.field(default=sensors.SensorModel())
@@ -100,9 +102,10 @@ def environment(cfg: EvalConfig, trained: run.TrainConfig | None = None,
     if explicit is None:
         explicit = {p for p in ENV_PATHS if fields.get(cfg, p) != fields.get(EvalConfig(), p)}
     out = run.TrainConfig() if trained is None else trained
-    for p in ENV_PATHS:
+    for p in ENV_PATHS:  # a plant given explicitly with its values as cfg read them (a plant file's now)
         if p in explicit:
-            out = fields.replace(out, p, fields.get(cfg, p))
+            out = fields.replace(out, p, fields.get(cfg, p)) if p != "plant" else \
+                dataclasses.replace(out, plant=cfg.plant, plant_file=cfg.plant_file)
     source = {p: {"value": fields.get(out, p),
                   "from": "flag" if p in explicit else "checkpoint" if trained is not None else "default"}
               for p in ENV_PATHS}
@@ -118,9 +121,9 @@ def env_params(cfg: EvalConfig, trained: run.TrainConfig | None = None, explicit
 def draw_conditions(cfg: EvalConfig, base: plant.PlantParams | None = None
                     ) -> tuple[jax.Array, dist_mod.Disturbance | None, plant.PlantParams | None]:
     """Initial states (runs, 2), with cfg.disturbance a batched Disturbance (runs,), and with
-    cfg.param_spread > 0 a batched true PlantParams (runs,) drawn around `base` (default: the
-    cfg.plant preset's); None where not drawn. The three draws use independent keys of the seed
-    (adding one leaves the others unchanged)."""
+    cfg.param_spread > 0 (or cfg.spread_sigmas > 0: plantfile.spread) a batched true PlantParams
+    (runs,) drawn around `base` (default: cfg.plant's); None where not drawn. The three draws use
+    independent keys of the seed (adding one leaves the others unchanged)."""
     k_x0, k_d = jax.random.split(jax.random.PRNGKey(cfg.seed))
     k_p = jax.random.fold_in(jax.random.PRNGKey(cfg.seed), 1)
     x0s = jax.vmap(env.initial_state)(jax.random.split(k_x0, cfg.runs))
@@ -128,20 +131,18 @@ def draw_conditions(cfg: EvalConfig, base: plant.PlantParams | None = None
         x0s = x0s.at[:, 0].set(cfg.alpha0)
     if cfg.omega0 is not None:
         x0s = x0s.at[:, 1].set(cfg.omega0)
-    dists = None
+    dists, plants, spread = None, None, plantfile.spread(cfg, cfg.param_spread)
     if cfg.disturbance:
         sample = functools.partial(dist_mod.sample_disturbance, rng=cfg.disturbance_range)
         dists = jax.vmap(sample)(jax.random.split(k_d, cfg.runs))
-    plants = None
-    if cfg.param_spread > 0:
-        base = plant.PRESETS[cfg.plant].params() if base is None else base
-        plants = jax.vmap(lambda k: plant.perturbed_plant(k, cfg.param_spread, base))(jax.random.split(k_p, cfg.runs))
+    if spread is not None:
+        base = plantfile.of(cfg).params() if base is None else base
+        plants = jax.vmap(lambda k: plant.perturbed_plant(k, spread, base))(jax.random.split(k_p, cfg.runs))
     return x0s, dists, plants
 
 
 def sensor_keys(cfg: EvalConfig) -> jax.Array | None:
-    """The per-run keys of the sensor noise (runs,), independent of the other draws; None without a
-    sensor model."""
+    """The per-run keys of the sensor noise (runs,), independent of the other draws (None: no sensor)."""
     if not cfg.sensor.enabled:
         return None
     return jax.random.split(jax.random.fold_in(jax.random.PRNGKey(cfg.seed), 2), cfg.runs)
@@ -155,11 +156,10 @@ def simulate(params: env.EnvParams, x0s: jax.Array, dists, policy_params, mean_f
     when given, true plant and sensor-noise key) with d_hat = mean_fn(policy_params, obs); `tune`
     (hashable, static): a change of each run's environment after its true plant is set (the
     controller's own model or gain: baselines.OracleFL, baselines.SetLam). Returns arrays with a
-    leading run axis: `alpha`,
-    `alpha_d`, `error` on the fine grid `time` (100 Hz incl. t = 0), `voltage` and `d_hat` at the
-    control instants `time_control`, the injected `d_ext` on the fine grid, the lumped
-    disturbance `d_lumped` and `d_tilde` on the fine grid (stability.evidence, with the run's tuned
-    environment), and every metric of RUN_METRICS."""
+    leading run axis: `alpha`, `alpha_d`, `error` on the fine grid `time` (100 Hz incl. t = 0),
+    `voltage` and `d_hat` at the control instants `time_control`, the injected `d_ext` on the fine
+    grid, the lumped disturbance `d_lumped` and `d_tilde` on the fine grid (stability.evidence,
+    with the run's tuned environment), and every metric of RUN_METRICS."""
     spec = params.timing
     dt, n = spec.plant_dt, spec.steps * spec.substeps
     time = jnp.arange(n + 1, dtype=jnp.float32) * dt
@@ -389,11 +389,12 @@ def run_evaluation(cfg: EvalConfig, names, checkpoint=None, index: int | None = 
     """The evaluation `python -m aerojax.evaluate` runs: the controllers `names` (compensators.NAMES)
     on the conditions of cfg, in the environment of run `index` of the run directory `checkpoint`
     (default: best_run) when given, with the ENV_PATHS in `explicit` taken from cfg instead
-    (default: those where cfg differs from EvalConfig()). ValueError or
-    checkpoint.CheckpointError when the checkpoint cannot be read."""
+    (default: those where cfg differs from EvalConfig()), spread_sigmas's plants drawn from its
+    plant file. ValueError or checkpoint.CheckpointError when the checkpoint cannot be read."""
     policy = None if checkpoint is None else checkpoint_policy(checkpoint, index)
     env_cfg, source = environment(cfg, None if policy is None else policy.config, explicit)
     params = env.build(env_cfg)
     controllers, designs = compensators.build(names, params,
                                               None if policy is None else (policy.mean_fn, policy.params))
-    return Evaluation(evaluate(cfg, controllers, params), source, designs, params, policy)
+    drawn = dataclasses.replace(cfg, plant=env_cfg.plant, plant_file=env_cfg.plant_file)  # the rel_std simulated
+    return Evaluation(evaluate(drawn, controllers, params), source, designs, params, policy)

@@ -5,7 +5,9 @@ The file holds everything the control law (4) with d_hat = mu_theta(s) (14) need
 layers, its shape, activation and bound, the nominal model and lambda of the training
 configuration, the reference, the control period, the voltage limit (the training's `v_max`, or
 its --plant preset's, unless overridden), the units, and the simulated plant it was trained on
-(`trained_on`: the preset's name and parameters; the plant `deploy --sim` simulates) and, for a
+(`trained_on`: the preset's name, or the plant file's path, and the parameters, as the run recorded
+them; the plant `deploy --sim` simulates; `plant_file`: a plant file's recorded content, its path,
+source and uncertainty, null for a preset) and, for a
 compensator with memory (aerojax.memory), `memory`: its base and integrator, the integral as the
 network's fifth input (null otherwise); `meta.version` is aerojax.deploy.FORMAT_VERSION. Written
 atomically (temporary file, then rename).
@@ -18,7 +20,7 @@ import pathlib
 
 import numpy as np
 
-from aerojax import __version__, atomic, deploy, env, evaluate, memory, networks, reference, rundir, run
+from aerojax import __version__, atomic, configio, deploy, env, evaluate, memory, networks, reference, rundir, run
 
 UNITS = {"alpha": "rad", "alpha_dot": "rad/s", "t": "s", "voltage": "V", "d_hat": "rad/s^2",
          "I_p": "kg m^2", "M_b": "kg", "D_m": "m", "K_v": "N/V", "D_t": "m", "g": "m/s^2", "lam": "1/s",
@@ -49,6 +51,7 @@ def document(cfg: run.TrainConfig, actor_params, source: dict, v_max: float | No
         "reference": {"amplitude": float(ref.amplitude), "omega": float(ref.omega)},
         "v_max": params.v_max if v_max is None else v_max, "units": UNITS, "source": source,
         "trained_on": {"preset": cfg.plant, **{k: float(getattr(sim, k)) for k in ("I_p", "M_b", "D_m", "K_v", "D_t", "g")}},
+        "plant_file": None if cfg.plant_file is None else configio.jsonable(cfg.plant_file),
     }
     return meta, arrays
 

@@ -1,6 +1,6 @@
 """Learning online in the real-time loop: a SAC run keeps training its compensator while it controls.
 
-    python -m aerojax.online --checkpoint DIR [--run I] --sim [--episodes 10] [--duration 60]
+    python -m aerojax.online --checkpoint DIR [--run I] (--sim | --device aero2) [--episodes 10] [--duration 60]
                              [--param-spread 0.2] [--plant-seed 1] [--fast] [--out DIR]
     python -m aerojax.online --resume OUT --sim [--episodes N]
 
@@ -28,6 +28,11 @@ lateness and update time per period), log.npz, online.png and learner.npz (with 
 counters and noise state, what `resume` continues from, transition for transition). --fast replaces the wall clock by a virtual
 one (no waiting): what is learned is what real time learns when no deadline is missed (the same
 reads, writes and updates in the same order); timing figures are then not measured.
+
+With --device aero2 (deploy.open_device, aerojax.aero2_hil; not run on a device here) the loop runs
+on the AERO 2 in real time (--fast refused), each episode from wherever the body is, clipped at
+the run's v_max (18 V without one); the deterministic steady RMSE is then simulated on the run's
+own plant without spread, not measured. SIGTERM and SIGHUP stop it at 0 V as Ctrl-C does.
 """
 
 from __future__ import annotations
@@ -178,7 +183,7 @@ def from_checkpoint(train_dir, index: int = 0, learn: bool = True, seed: int = 0
 
 def sim_plant(online: Online, spread: float, seed: int) -> dict:
     """The simulated plant: the run's preset with each parameter within +-spread (SI dict)."""
-    base = plant.PRESETS[online.own.plant].params()
+    base = env.build(online.own).plant  # the run's plant as it recorded it (a preset or a plant file's values)
     p = plant.perturbed_plant(jax.random.PRNGKey(seed), spread, base) if spread else base
     return {k: float(getattr(p, k)) for k in ("I_p", "M_b", "D_m", "K_v", "D_t", "g")}
 
@@ -200,11 +205,14 @@ def deterministic_rmse(policy: deploy.Policy | None, ctrl: deploy.Controller, tr
 
 
 def learn_online(online: Online, true: dict, episodes: int, duration: float, out: pathlib.Path | None = None,
-                 fast: bool = False, pitch_limit: float = 1.5, say=print, previous: dict | None = None) -> dict:
+                 fast: bool = False, pitch_limit: float = 1.5, say=print, previous: dict | None = None,
+                 io: deploy.PlantIO | None = None) -> dict:
     """Episodes of `duration` s of the real-time loop, learning, up to `episodes` in all; the
     report (online.json). `previous`: the report of an interrupted session in `out` (resume), whose
     episodes are kept and continued (the learner, its counters and the noise's generator restored
-    by `resume`)."""
+    by `resume`). `io`: the plant the loop runs on (deploy.open_device: hardware, each episode from
+    where it is), else deploy.SimulatedPlant of `true` from x0 ~ rho_0; `true` is always the model
+    the deterministic steady RMSE is simulated on."""
     after = online.own.steady_after
     if previous is None:
         fl = deterministic_rmse(None, online.ctrl, true, duration, after)
@@ -225,8 +233,9 @@ def learn_online(online: Online, true: dict, episodes: int, duration: float, out
         x0 = np.asarray(env.initial_state(jax.random.PRNGKey(e)), np.float64)
         online.reset()
         first = len(online.update_s)
-        res = deploy.run_loop(online, deploy.SimulatedPlant(true, tuple(x0), clock=clock), duration, pitch_limit,
-                              clock=clock, sleep=clock.sleep if fast else time.sleep)
+        plant_io = deploy.SimulatedPlant(true, tuple(x0), clock=clock) if io is None else io
+        res = deploy.run_loop(online, plant_io, duration, pitch_limit, clock=clock,
+                              sleep=clock.sleep if fast else time.sleep)
         log, upd = res["log"], np.asarray(online.update_s[first:]) * 1e3
         policy = deploy_policy(*online.document())
         rows.append({"episode": e, "acting_steady_rmse": steady_rmse(online.ctrl, log[:, 0], log[:, 1], after),
@@ -244,7 +253,8 @@ def learn_online(online: Online, true: dict, episodes: int, duration: float, out
             + ("" if fast else f"; misses {r['deadline_misses']}, lateness p99 {r['lateness_ms']['p99']:.2f} ms")
             + (f"; update {r['update_ms']['mean']:.2f} ms mean, {r['update_ms']['max']:.2f} max" if r["update_ms"] else "")
             + (f"; {online.fallback}" if online.fallback else ""))
-        report = {"plant": true, "fl_deterministic_steady_rmse": fl, "episodes": rows, "planned": episodes,
+        report = {"plant": true, "device": None if io is None else type(io).__name__,
+                  "fl_deterministic_steady_rmse": fl, "episodes": rows, "planned": episodes,
                   "duration": duration,
                   "fast": fast, "pitch_limit": pitch_limit, "source": online.source,
                   "learner": {"transitions": online.n, "update_rounds": online.rounds, "fallback": online.fallback,
