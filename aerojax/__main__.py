@@ -11,8 +11,9 @@ COMMANDS = {
     "sweep": "the paper's learning-rate sweep (and --grid, --sample) as one program",
     "evaluate": "evaluate FL, the learned compensator and the classical baselines on the same conditions",
     "export": "export a trained compensator to one portable policy file",
-    "deploy": "run an exported controller in real time (NumPy alone) against a simulated AERO",
+    "deploy": "run an exported controller in real time (NumPy alone) on a simulated AERO or an AERO 2",
     "online": "keep training a SAC run's compensator while it controls in real time",
+    "identify": "fit the pitch model (1) to a logged experiment (or run the excitation that logs one)",
     "launch": "run a multi-process sweep on this machine",
 }
 """Every command (`python -m aerojax.NAME`) and what it does."""

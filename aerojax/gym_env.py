@@ -23,6 +23,11 @@ of the paper: feedback linearisation (4) with the agent's action as the compensa
   last applied (blue, full width at 40 V), so `gymnasium.make(id, render_mode="rgb_array")` works
   with video recorders.
 
+Registered as "aerojax/AeroPitch-v0" (600 steps, the 60 s episode) by `import aerojax`, so
+`gymnasium.make("aerojax/AeroPitch-v0")` works after importing aerojax, and
+`gymnasium.make("aerojax.gym_env:aerojax/AeroPitch-v0")` (Gymnasium imports the module before the id)
+without it; `register(other_id, max_episode_steps)` adds more ids. Registering again is a no-op.
+
 Stepping this environment gives, bit for bit, the trajectory `rollout.episode` computes for the
 same initial state and actions (tests/test_gym_env.py).
 """
@@ -38,6 +43,7 @@ import jax.numpy as jnp
 import numpy as np
 from gymnasium import spaces
 
+import aerojax
 from aerojax import env
 
 ALPHA_DOT_BOUND = 100.0  # rad/s
@@ -147,10 +153,13 @@ class AeroPitchEnv(gym.Env):
         return frame(float(self._state.alpha), float(obs[2]), self._voltage)
 
 
-def register(env_id: str = "aerojax/AeroPitch-v0", max_episode_steps: int | None = None) -> str:
-    """Register AeroPitchEnv with Gymnasium's registry (call it yourself: importing aerojax
-    changes no global state), so `gymnasium.make(env_id)` works, with its time limit
-    max_episode_steps (default: the paper's episode, 600 control periods of 0.1 s); returns the id."""
+def register(env_id: str = aerojax.GYM_ENV_ID, max_episode_steps: int | None = None) -> str:
+    """Register AeroPitchEnv with Gymnasium's registry as `env_id` (aerojax.register_gym: idempotent),
+    so `gymnasium.make(env_id)` works, with its time limit max_episode_steps (default: the paper's
+    episode, 600 control periods of 0.1 s); returns the id. The default id needs no call: importing
+    aerojax (and so this module) registers it."""
     steps = env.EpisodeSpec().steps if max_episode_steps is None else max_episode_steps
-    gym.register(id=env_id, entry_point="aerojax.gym_env:AeroPitchEnv", max_episode_steps=steps)
-    return env_id
+    return aerojax.register_gym(env_id, steps)
+
+
+register()  # already done by `import aerojax`; here too, so importing this module always registers

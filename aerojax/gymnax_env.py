@@ -7,9 +7,9 @@ paper's closed loop unchanged: `AeroPitchGymnax` subclasses gymnax 0.0.9's Envir
 `step` (jitted, auto-resetting) calls the `step_env` and `reset_env` below, which are aerojax's
 pure `env.step` and `env.reset`.
 
-    from aerojax.gymnax_env import AeroPitchGymnax
-    env = AeroPitchGymnax()                  # or AeroPitchGymnax.from_config(cfg): a run's environment
-    params = env.default_params
+    from aerojax import gymnax_env
+    env, params = gymnax_env.make("AeroPitch-v0")   # as gymnax.make(env_id): the env, its default_params
+    # or AeroPitchGymnax(params, action_bound), AeroPitchGymnax.from_config(cfg): a run's environment
     obs, state = env.reset(key, params)
     obs, state, reward, done, info = env.step(key, state, env.action_space(params).sample(key), params)
 
@@ -128,3 +128,16 @@ class AeroPitchGymnax(environment.Environment):
         return spaces.Dict({"alpha": spaces.Box(-float(p.alpha_limit), float(p.alpha_limit), (), jnp.float32),
                             "alpha_dot": spaces.Box(-np.inf, np.inf, (), jnp.float32),
                             "k": spaces.Discrete(p.timing.steps + 1)})
+
+
+registered_envs = ("AeroPitch-v0",)
+"""The ids `make` knows, as gymnax.registered_envs lists gymnax's own."""
+
+
+def make(env_id: str, **env_kwargs) -> tuple[AeroPitchGymnax, GymnaxParams]:
+    """The environment `env_id` and its default parameters, as gymnax.make(env_id, **env_kwargs)
+    returns them; env_kwargs go to AeroPitchGymnax (params: env.EnvParams, action_bound)."""
+    if env_id not in registered_envs:
+        raise ValueError(f"env_id: got {env_id!r}; expected one of {', '.join(registered_envs)}")
+    env = AeroPitchGymnax(**env_kwargs)
+    return env, env.default_params

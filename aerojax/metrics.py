@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 import numpy as np
+from scipy import special
 
 STEADY_AFTER = 10.0
 """Start of the steady window (s) of every steady-state metric: the one definition of its default."""
@@ -91,15 +92,14 @@ def episode_metrics(time: jnp.ndarray, error: jnp.ndarray, voltage: jnp.ndarray,
     }
 
 
-# Two-sided 95 % quantiles of Student's t for 1..30 degrees of freedom.
-_T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
-         2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
-         2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
-
-
 def t975(dof: int) -> float:
-    """Student-t 97.5 % quantile; beyond 30 degrees of freedom 1.96 + 2.4 / dof (error < 0.003)."""
-    return _T975[dof - 1] if dof <= 30 else 1.96 + 2.4 / dof
+    """Student-t 97.5 % quantile for `dof` >= 1 degrees of freedom: scipy.special.stdtrit(dof,
+    0.975), what scipy.stats.t.ppf computes (exact to double precision; it replaced a 3-decimal table
+    up to 30 degrees of freedom and the fit 1.96 + 2.4 / dof beyond). scipy.special, not
+    scipy.stats: the lighter import on every path that imports this module."""
+    if isinstance(dof, bool) or int(dof) != dof or dof < 1:
+        raise ValueError(f"dof: got {dof!r}; expected an integer >= 1")
+    return float(special.stdtrit(int(dof), 0.975))
 
 
 def mean_ci95(values: np.ndarray) -> tuple[float, float, float, float]:
@@ -125,7 +125,17 @@ def bootstrap_ci(values, stat=np.mean, level: float = 0.95, n_boot: int = 10_000
     (indices drawn from np.random.default_rng(seed): deterministic for a fixed seed). `stat` takes
     an `axis` argument (np.mean, np.median, ...). The interval varies over whatever the sample's
     entries differ in (runs, seeds). NaNs are dropped; one value gives the value itself, an empty
-    sample NaNs. For a location statistic (mean, median) it never leaves [min, max] of the data."""
+    sample NaNs. For a location statistic (mean, median) it never leaves [min, max] of the data.
+
+    Kept rather than scipy.stats.bootstrap(..., method="percentile", batch=rows,
+    rng=np.random.default_rng(seed)): that draws the same resamples and the same bootstrap
+    distribution, but takes its quantiles with scipy.stats.quantile, whose interpolation rounds
+    differently from numpy.quantile's: for 20 or 100 values about 4 intervals in 10 differ from
+    these in the last bit (one ulp at one end; for 5 values about 1 in 100, where resampled means
+    tie). The intervals of experiments/results/*.json were written by this function and a rerun
+    must reproduce them bit for bit: the 90 that results.json and sensitivity.json let one
+    recompute from their per-seed values (5 seeds each) agree either way, but the summaries over
+    100 runs (stored without their per-run values) would not all."""
     if not 0.0 < level < 1.0:
         raise ValueError(f"level: got {level!r}; expected a probability in (0, 1)")
     if int(n_boot) < 1:

@@ -1,16 +1,23 @@
-"""Figures, from numpy arrays only (matplotlib with the Agg backend; no JAX here)."""
+"""Figures, from numpy arrays only (no JAX here).
+
+matplotlib through its object-oriented Figure alone, never pyplot: importing this module chooses
+no backend and changes nothing of matplotlib's global state (a notebook keeps its inline figures),
+and writing a PNG needs no backend. Every figure function returns its Figure (to restyle, show in a
+notebook cell or save elsewhere) and writes it to `path` when one is given.
+"""
 
 from __future__ import annotations
 
 import warnings
 
-import matplotlib
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from aerojax.curves import smooth
 
-from aerojax.curves import smooth  # noqa: E402
+DPI = 120
+"""The resolution of the PNGs the figure functions write."""
 
 LABELS = {"fl": "FL", "fl_rl": "FL + RL", "fl_smc": "FL + SMC", "fl_eso": "FL + ESO", "fl_int": "FL + PI on eta",
           "fl_oracle": "FL, true model", "fl_lam": "FL, lambda retuned"}
@@ -31,18 +38,33 @@ def controller_style(names) -> dict[str, tuple[str, str]]:
     return out
 
 
+def _save(fig: Figure, path) -> Figure:
+    """fig, written as a PNG at `path` first when a path is given (None: only returned)."""
+    if path is not None:
+        fig.savefig(path, dpi=DPI)
+    return fig
+
+
+def curve_labels(fig: Figure) -> list[str]:
+    """The labels of the curves on fig's first axes that have a finite point, in the order drawn
+    (returns_figure: one per setting with a finite smoothed return)."""
+    return [line.get_label() for line in fig.axes[0].get_lines()
+            if not line.get_label().startswith("_") and np.isfinite(np.asarray(line.get_ydata(), float)).any()]
+
+
 def _band(ax, t, m, s, colour, label):
     """A mean curve with a +-1 std band."""
     ax.plot(t, m, color=colour, lw=1.2, label=label)
     ax.fill_between(t, m - s, m + s, color=colour, alpha=0.2, lw=0)
 
 
-def response(results: dict[str, dict[str, np.ndarray]], path, title: str = "") -> None:
+def response(results: dict[str, dict[str, np.ndarray]], path=None, title: str = "") -> Figure:
     """The paper's four-panel figure (Figs. 4-5): (a) alpha vs alpha_d, (b) tracking error,
     (c) voltage, (d) d_hat; mean over runs with a +-1 std band, one colour per controller.
     `results[name]` holds `mean/<trace>` and `std/<trace>` (evaluate.evaluate), `time` and
-    `time_control`."""
-    fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    `time_control`. Returns the Figure (written to `path` when given)."""
+    fig = Figure(figsize=(8, 10))
+    axes = fig.subplots(4, 1, sharex=True)
     first = next(iter(results.values()))
     t, tc = first["time"], first["time_control"]
     axes[0].plot(t, first["mean/alpha_d"], "k--", lw=1.0, label=r"$\alpha_d$")
@@ -63,8 +85,7 @@ def response(results: dict[str, dict[str, np.ndarray]], path, title: str = "") -
     if title:
         axes[0].set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return _save(fig, path)
 
 
 def _groups(runs: list) -> dict[tuple, list[int]]:
@@ -79,7 +100,7 @@ def _groups(runs: list) -> dict[tuple, list[int]]:
 def _style(runs: list, groups: dict, key: tuple) -> tuple[str, object]:
     """(label, colour) of a setting: coloured by learning rate, or by setting in a grid."""
     algo, lr, extra = key
-    cmap = plt.get_cmap("viridis")
+    cmap = colormaps["viridis"]
     label = f"{'REINFORCE-with-baseline' if algo == 'baseline' else 'REINFORCE'}, lr {lr:g}"
     label += "".join(f", {k} {v:g}" for k, v in extra)
     if any(k[2] for k in groups):
@@ -89,16 +110,17 @@ def _style(runs: list, groups: dict, key: tuple) -> tuple[str, object]:
     return label, cmap(lrs.index(lr) / max(len(lrs) - 1, 1) * 0.85)
 
 
-def eval_figure(episodes: np.ndarray, steady_rmse: np.ndarray, runs: list[dict], path,
-                fl: np.ndarray | None = None) -> None:
+def eval_figure(episodes: np.ndarray, steady_rmse: np.ndarray, runs: list[dict], path=None,
+                fl: np.ndarray | None = None) -> Figure:
     """The periodic deterministic evaluation: steady RMSE (rad, log scale) of the mean policy
     against training episodes, per (algorithm, learning rate): the median over seeds (one collapsed
     seed would dominate a mean on this log scale) with a min-max band. `fl` (runs,): feedback
     linearisation alone's steady RMSE in the same evaluation, drawn as a black dotted line (the
     median over runs; the runs of a grid over lam or the plant have different ones, shown as a grey
-    band from the smallest to the largest)."""
+    band from the smallest to the largest). Returns the Figure (written to `path` when given)."""
     groups = _groups(runs)
-    fig, ax = plt.subplots(figsize=(9, 5))
+    fig = Figure(figsize=(9, 5))
+    ax = fig.subplots()
     for key, idx in sorted(groups.items()):
         algo = key[0]
         v = steady_rmse[idx]
@@ -111,9 +133,7 @@ def eval_figure(episodes: np.ndarray, steady_rmse: np.ndarray, runs: list[dict],
             ax.fill_between(episodes, lo, hi, color=colour, alpha=0.15, lw=0)
     if not (np.isfinite(steady_rmse) & (steady_rmse > 0)).any():
         ax.text(0.5, 0.5, "no periodic evaluation yet", ha="center", va="center", transform=ax.transAxes)
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
-        return
+        return _save(fig, path)
     if fl is not None and np.isfinite(fl).any():
         lo, mid, hi = np.nanmin(fl), np.nanmedian(fl), np.nanmax(fl)
         ax.axhline(mid, color="black", ls=":", lw=1.2, label=f"FL alone (d_hat = 0): {mid:.4f} rad")
@@ -127,18 +147,18 @@ def eval_figure(episodes: np.ndarray, steady_rmse: np.ndarray, runs: list[dict],
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return _save(fig, path)
 
 
-def returns_figure(returns: np.ndarray, runs: list[dict], path, width: int = 100, inset: int = 7500) -> list[str]:
+def returns_figure(returns: np.ndarray, runs: list[dict], path=None, width: int = 100, inset: int = 7500) -> Figure:
     """The paper's Fig. 3: smoothed return per (algorithm, learning rate), mean over seeds with a
     min-max band where there are several, and an inset of the first `inset` episodes. The moving
     average is over `width` episodes, at most a quarter of those trained (a short training still
-    shows a curve); with nothing trained the axis says so. Returns the labels of the curves drawn
-    (one per setting with a finite smoothed return)."""
+    shows a curve); with nothing trained the axis says so. Returns the Figure (written to `path`
+    when given); curve_labels(fig) lists the settings with a finite smoothed return."""
     groups = _groups(runs)
-    fig, ax = plt.subplots(figsize=(9, 5))
+    fig = Figure(figsize=(9, 5))
+    ax = fig.subplots()
     n_ep = returns.shape[1]
     trained = np.nonzero(np.isfinite(returns).any(axis=0))[0]
     last = int(trained[-1]) + 1 if trained.size else 1  # the x range ends where the last run stopped
@@ -147,7 +167,6 @@ def returns_figure(returns: np.ndarray, runs: list[dict], path, width: int = 100
         ax.text(0.5, 0.5, "no episode trained yet", ha="center", va="center", transform=ax.transAxes)
     ins = ax.inset_axes([0.45, 0.08, 0.5, 0.45]) if last > 1.5 * inset else None
     styles = {"baseline": "-", "reinforce": "--"}
-    drawn = []
     for key, idx in sorted(groups.items()):
         algo = key[0]
         curves = np.stack([smooth(returns[i], width) for i in idx])
@@ -159,8 +178,6 @@ def returns_figure(returns: np.ndarray, runs: list[dict], path, width: int = 100
         label, colour = _style(runs, groups, key)
         if len(idx) > 1:
             label += f" ({len(idx)} seeds)"
-        if np.isfinite(m).any():
-            drawn.append(label)
         for a in (ax, ins) if ins is not None else (ax,):
             a.plot(t, m, styles.get(algo, "-"), color=colour, lw=1.2, label=label if a is ax else None)
             if len(idx) > 1:
@@ -175,16 +192,16 @@ def returns_figure(returns: np.ndarray, runs: list[dict], path, width: int = 100
         ins.grid(alpha=0.3)
         ins.tick_params(labelsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return drawn
+    return _save(fig, path)
 
 
-def online_figure(rows: list[dict], fl: float, path) -> None:
+def online_figure(rows: list[dict], fl: float, path=None) -> Figure:
     """Learning online (aerojax.online): steady RMSE (rad, log scale) per episode of the acting
     (stochastic) policy and of the deterministic mean simulated from alpha(0) = pi/4 (episode 0:
-    the run's compensator before learning online), with FL alone on the same plant."""
-    fig, ax = plt.subplots(figsize=(7, 4))
+    the run's compensator before learning online), with FL alone on the same plant. Returns the
+    Figure (written to `path` when given)."""
+    fig = Figure(figsize=(7, 4))
+    ax = fig.subplots()
     ep = [r["episode"] for r in rows]
     ax.plot(ep, [r["deterministic_steady_rmse"] for r in rows], "o-", color="C0", label="deterministic mean (14)")
     acting = [(r["episode"], r["acting_steady_rmse"]) for r in rows if "acting_steady_rmse" in r]
@@ -198,5 +215,4 @@ def online_figure(rows: list[dict], fl: float, path) -> None:
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return _save(fig, path)

@@ -9,7 +9,13 @@ train.OUTPUTS (step: the episode, from 1), `eval/return`, `eval/return_sum`, `ev
 the periodic deterministic evaluation (step: the episodes trained before it, 0 for the untrained
 policy) and `eval/fl_steady_rmse`, feedback linearisation alone in the same evaluation (the same
 value at every step: the reference line). The hparams plugin gets each run's algo, lr, seed and
-grid settings (run.Run.setting) with the metrics eval/steady_rmse, eval/return and train/return.
+grid settings (run.Run.setting) with the metrics eval/steady_rmse, eval/return and train/return:
+its three records (experiment, session start, session end: tensorboardX.summary.hparams) go into
+the run's own event file through tensorboardX's public API, SummaryWriter.file_writer (the run's
+FileWriter, the attribute tensorboardX's own add_hparams writes through) and FileWriter.add_summary.
+Not SummaryWriter.add_hparams: it opens a second log directory under the run (DIR/run.../<time>/),
+which TensorBoard lists as one more run, and writes the metrics there as scalars of the values it
+is given (no value is known when a training starts).
 A grid over compile-time values writes DIR/<program>/run..., a multi-process sweep numbers the runs
 as the whole grid does. tensorboardX (the optional `tensorboard` extra) is imported only when a
 training asks for TensorBoard.
@@ -39,7 +45,10 @@ def summary_writer(logdir: str):
     return SummaryWriter(logdir)
 
 
-def _hparams_summaries(hparams: dict, metrics: tuple[str, ...]):
+def hparams_summaries(hparams: dict, metrics: tuple[str, ...] = METRICS) -> tuple:
+    """The hparams plugin's three Summary records (experiment, session start, session end) of a
+    run with settings `hparams`, the metrics being the scalar tags `metrics` (their values are
+    the scalars the run writes; the 0.0 here is only the required placeholder)."""
     from tensorboardX.summary import hparams as hp  # lazy: optional dependency
     return hp(hparams, {m: 0.0 for m in metrics})
 
@@ -66,10 +75,11 @@ class RunLogs:
         self.writers = [make(str(pathlib.Path(logdir) / run_name(i, r))) for i, r in zip(index, self.runs)]
 
     def hparams(self) -> None:
-        """The hparams plugin's records (experiment, session start and end) in every run's log."""
+        """The hparams plugin's records (experiment, session start and end) in every run's own
+        event file (public API: SummaryWriter.file_writer.add_summary)."""
         for w, r in zip(self.writers, self.runs):
-            for s in _hparams_summaries(hparams_of(r), METRICS):
-                w._get_file_writer().add_summary(s)
+            for s in hparams_summaries(hparams_of(r), METRICS):
+                w.file_writer.add_summary(s)
 
     def episodes(self, e0: int, outs: np.ndarray) -> None:
         """train/NAME of the trained episodes of a chunk, outs (runs, episodes, len(OUTPUTS))."""

@@ -118,12 +118,10 @@ def protocol(quick: bool) -> dict:
 
 
 def plot(points: list[dict], path: pathlib.Path) -> None:
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: drawing chooses no backend
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4))
+    fig = Figure(figsize=(6.4, 4))
+    ax = fig.subplots()
     for label, sel in (("sweep scheduler, 2 devices", lambda p: p["devices"] == 2 and p["scheduler"] == "packed"),
                        ("sweep scheduler, 1 device", lambda p: p["devices"] == 1),
                        ("one program over all runs, 2 devices", lambda p: p["scheduler"] == "plain")):
@@ -139,7 +137,6 @@ def plot(points: list[dict], path: pathlib.Path) -> None:
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def _pt(points, runs, devices=2, scheduler="packed"):

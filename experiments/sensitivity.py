@@ -47,6 +47,8 @@ import pathlib
 import time
 
 import numpy as np
+from matplotlib.colors import LogNorm
+from matplotlib.figure import Figure  # no pyplot: drawing chooses no backend
 
 from aerojax import api, rundir
 from experiments import launch, paths, studies
@@ -148,16 +150,10 @@ def with_intervals(doc: dict) -> dict:
 def figure(doc: dict, out: pathlib.Path, runs_dir: pathlib.Path) -> None:
     """Heat maps of the geometric-mean final steady RMSE (gamma x beta) per lr, and the evaluation
     curves at lr 1e-4 for the three gammas (beta 0.98)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.colors import LogNorm
-
     vals = np.array([s["rmse_geo"] for s in doc["settings"]])
     norm = LogNorm(vmin=vals.min(), vmax=max(vals.max(), doc["fl_rmse"]))
-    fig, axes = plt.subplots(1, 4, figsize=(19, 4.6), gridspec_kw={"width_ratios": [1, 1, 1, 1.5]},
-                             layout="constrained")
+    fig = Figure(figsize=(19, 4.6), layout="constrained")
+    axes = fig.subplots(1, 4, gridspec_kw={"width_ratios": [1, 1, 1, 1.5]})
     for ax, lr in zip(axes, LRS):
         m = np.array([[next(s["rmse_geo"] for s in doc["settings"] if (s["lr"], s["gamma"], s["gae_beta"]) == (lr, g, b))
                        for b in BETAS] for g in GAMMAS])
@@ -188,7 +184,6 @@ def figure(doc: dict, out: pathlib.Path, runs_dir: pathlib.Path) -> None:
     ax.set_title("lr 1e-4, beta 0.98, every seed (a curve ends at its stop)")
     ax.legend(fontsize=8)
     fig.savefig(out, dpi=110, bbox_inches="tight")
-    plt.close(fig)
 
 
 def training(values: dict) -> launch.Training:

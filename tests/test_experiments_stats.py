@@ -65,6 +65,18 @@ def test_sign_test_drops_ties_and_permutation_floor():
         exact.permutation_paired(np.ones(17))
 
 
+def test_the_permutation_test_takes_a_mean_zero_up_to_rounding_as_zero():
+    """Decimal differences that cancel: mean 0 up to rounding, so p = 1 (scipy.stats.permutation_test,
+    whose tie tolerance is relative to the observed mean, gives 0.984 here: why it is not used)."""
+    stats = pytest.importorskip("scipy.stats")
+    d = [0.0, -0.1, -0.1, -0.1, -0.2, 0.2, 0.0, 0.1, -0.1, 0.3]
+    assert abs(np.mean(d)) < 1e-15 and exact.permutation_paired(d) == 1.0
+    res = stats.permutation_test((np.array(d),), np.mean, permutation_type="samples", vectorized=True,
+                                 n_resamples=np.inf, alternative="two-sided")
+    assert res.pvalue < 0.99
+    assert exact.permutation_paired([2.0]) == 1.0 and exact.permutation_paired([]) == 1.0
+
+
 def test_counts_a_median_and_range_allow():
     # numpy's median of 100 values of 0/1: 0 up to 49 ones, 0.5 at 50, 1 from 51
     assert exact.counts_consistent(0.0, 0.0, 1.0, 100) == (1, 49)

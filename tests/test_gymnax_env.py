@@ -12,6 +12,7 @@ gymnax = pytest.importorskip("gymnax")
 from gymnax.wrappers.purerl import LogWrapper  # noqa: E402
 
 from aerojax import env, run  # noqa: E402
+from aerojax import gymnax_env  # noqa: E402
 from aerojax.gymnax_env import AeroPitchGymnax  # noqa: E402
 
 
@@ -84,3 +85,24 @@ def test_a_purejaxrl_style_scan_over_a_batch_of_environments():
     box = base.observation_space(one)
     assert bool(jnp.all(jax.vmap(jax.vmap(box.contains))(seen)))
     assert space.shape == (1,) and float(space.low) == -1.0 and base.num_actions == 1
+
+
+def test_make_returns_the_env_and_its_default_params_as_gymnax_make_does():
+    g, params = gymnax_env.make("AeroPitch-v0")
+    assert isinstance(g, AeroPitchGymnax) and _same(params, g.default_params) and g.name == "AeroPitch-v0"
+    assert params.max_steps_in_episode == 600 and params.action_bound == 10.0
+    obs, state = g.reset(jax.random.PRNGKey(0), params)
+    assert g.observation_space(params).contains(obs)
+    obs, state, reward, done, info = g.step(jax.random.PRNGKey(1), state, g.action_space(params).sample(jax.random.PRNGKey(2)),
+                                            params)
+    assert obs.shape == (5,) and float(reward) <= 0.0 and not bool(done) and float(state.t) == pytest.approx(0.1)
+    lighter, p2 = gymnax_env.make("AeroPitch-v0", params=env.paper_params(alpha_limit=0.6), action_bound=5.0)
+    assert p2.action_bound == 5.0 and float(p2.env.alpha_limit) == 0.6 and lighter.action_bound == 5.0
+    assert gymnax_env.registered_envs == ("AeroPitch-v0",)
+
+
+@pytest.mark.parametrize("bad", ["Pendulum-v1", "aerojax/AeroPitch-v0", ""])
+def test_make_of_an_unknown_id_is_one_line_listing_the_ids(bad):
+    with pytest.raises(ValueError) as exc:
+        gymnax_env.make(bad)
+    assert str(exc.value) == f"env_id: got {bad!r}; expected one of AeroPitch-v0"

@@ -37,9 +37,9 @@ def test_a_short_training_draws_its_curve_and_an_untrained_one_says_so(tmp_path)
     runs = [run.Run("baseline", 1e-4, 0), run.Run("baseline", 1e-4, 1), run.Run("reinforce", 1e-4, 0)]
     rng = np.random.default_rng(0)
     returns = -100.0 + rng.normal(size=(3, 20))
-    drawn = plots.returns_figure(returns, runs, tmp_path / "r.png")
+    drawn = plots.curve_labels(plots.returns_figure(returns, runs, tmp_path / "r.png"))
     assert len(drawn) == 2 and (tmp_path / "r.png").stat().st_size > 10_000
-    assert plots.returns_figure(np.full((3, 20), np.nan), runs, tmp_path / "empty.png") == []
+    assert plots.curve_labels(plots.returns_figure(np.full((3, 20), np.nan), runs, tmp_path / "empty.png")) == []
 
 
 def test_the_progress_line_shows_the_last_periodic_evaluation():

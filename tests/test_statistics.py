@@ -22,6 +22,21 @@ def test_bimodal_rmse_t_interval_goes_negative_bootstrap_does_not():
     assert m == pytest.approx(np.mean(x))
 
 
+def test_t975_is_the_exact_student_t_quantile():
+    """scipy.stats.t.ppf against the closed forms at 1 and 2 degrees of freedom (Cauchy: tan(0.475 pi);
+    (2p - 1) / sqrt(2 p (1 - p)) at p = 0.975) and the normal limit; the old fit beyond 30 degrees of
+    freedom (1.96 + 2.4 / dof) was 2e-3 low at 31."""
+    assert metrics.t975(1) == pytest.approx(np.tan(0.475 * np.pi), rel=1e-12)
+    assert metrics.t975(2) == pytest.approx(0.95 / np.sqrt(2 * 0.975 * 0.025), rel=1e-12)
+    assert metrics.t975(4) == pytest.approx(2.7764451051977934, rel=1e-12)
+    assert metrics.t975(10 ** 7) == pytest.approx(1.959963984540054, rel=1e-6)
+    assert metrics.t975(31) == pytest.approx(2.039513446396408, rel=1e-12)
+    assert metrics.t975(31) - (1.96 + 2.4 / 31) > 2e-3
+    for bad in (0, -1, 2.5, True):
+        with pytest.raises(ValueError, match="^dof: got"):
+            metrics.t975(bad)
+
+
 def test_cut_fraction_t_interval_exceeds_one_bootstrap_does_not():
     x = np.array([1.0] * 8 + [0.5, 0.55])  # cuts <= 1
     _, _, _, t_hi = metrics.mean_ci95(x)

@@ -14,8 +14,9 @@ from aerojax.cli import flags
 from aerojax.cli import training as cli_training
 
 ROOT = pathlib.Path(aerojax.__file__).parent
-LAZY_ALLOWED = {("aerojax.tblog", "tensorboardX")}
-"""Function-level imports that must stay lazy: tensorboardX is an optional extra."""
+LAZY_ALLOWED = {("aerojax.tblog", "tensorboardX"), ("aerojax.aero2_hil", "quanser")}
+"""Function-level imports that must stay lazy: tensorboardX is an optional extra, Quanser's HIL API
+(quanser.hardware) is there only where an AERO 2 is."""
 
 
 def _module_name(path: pathlib.Path) -> str:
@@ -287,7 +288,7 @@ def test_training_help_is_in_sections(main):
     groups = [g for g in p._action_groups if g.title in flags.GROUPS]
     assert [g.title for g in groups] == list(flags.GROUPS)
     placed = {a.dest for g in groups for a in g._group_actions}
-    assert {a.dest for a in p._actions} - placed == {"help"}
+    assert {a.dest for a in p._actions} - placed == {"help", "version"}  # argparse's own two, as every tool has
     section = {a.option_strings[0]: g.title for g in groups for a in g._group_actions}
     assert section["--lam"] == "episode" and section["--window"] == "stopping" and section["--hidden"] == "network"
     assert section["--gamma"] == "algorithm" and section["--eval-every"] == "evaluation"
@@ -407,17 +408,20 @@ def test_experiments_and_benchmarks_call_the_api_not_the_command_lines():
 LAYERS = {
     "core": ["trig", "fields", "atomic", "configio", "metrics", "returns", "losses", "plant", "disturbance",
              "reference", "sensors", "controller", "networks", "stopping", "replay", "stability", "transients",
-             "curves", "plots", "progress", "checkpoint", "deploy", "feasibility", "margins"],
+             "curves", "plots", "progress", "checkpoint", "npmodel", "stopsignals", "aero2_hil", "deploy", "feasibility",
+             "margins", "plantfile"],
     "environment": ["env", "episodes", "rollout", "gym_env", "gymnax_env", "baselines", "retune", "compensators",
                     "memory"],
     "run description": ["run", "grid"],
     "learners": ["learners", "learners.base", "learners.pg", "learners.sac"],
     "engine": ["callbacks", "train", "schedule", "reuse", "tblog", "rundir", "rundir.tables", "rundir.fresh",
                "rundir.lock", "calibrate", "sweep", "sweep.interrupt", "session", "programs", "processes",
-               "distributed", "evaluate", "export", "online"],
+               "distributed", "evaluate", "export", "online", "identify", "identify.logs", "identify.fit",
+               "identify.excite", "identify.figure"],
     "api": ["api"],
     "cli": ["cli", "cli.flags", "cli.printing", "cli.training", "cli.evaluation", "cli.online", "launch",
-            "__main__", "train.__main__", "sweep.__main__", "evaluate.__main__", "export.__main__", "online.__main__"],
+            "__main__", "train.__main__", "sweep.__main__", "evaluate.__main__", "export.__main__", "online.__main__",
+            "identify.__main__"],
 }
 """The package's layers, lowest first: each module imports only from its own layer or those below
 (docs/layout.md). The run description imports no learner; the entry points' `__main__` stubs sit in

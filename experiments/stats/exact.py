@@ -1,25 +1,19 @@
-"""Exact tests for small counts (5, 20 or 40 seeds per setting), in pure Python (math.comb): the
-Clopper-Pearson interval of a binomial proportion; the two-sided Fisher exact test of two counts
-on different seeds; for two arms on the same seeds, the exact McNemar test of paired 0/1 outcomes
-(collapsed or not), the exact sign test and the exact paired permutation test of paired
-differences. With n pairs none of the paired tests can give a two-sided p below 2 / 2^n
+"""Exact tests for small counts (5, 20 or 40 seeds per setting), from scipy.stats: the
+Clopper-Pearson interval of a binomial proportion (binomtest(...).proportion_ci(method="exact"));
+the two-sided Fisher exact test of two counts on different seeds (fisher_exact); for two arms on
+the same seeds, the exact McNemar test of paired 0/1 outcomes (collapsed or not) and the exact sign
+test of paired differences (both binomtest at 1/2 on the discordant or nonzero pairs); and, in
+numpy, the exact paired permutation test (every sign flip; permutation_paired says why not
+scipy's). With n pairs none of the paired tests can give a two-sided p below 2 / 2^n
 (smallest_sign_p): 0.0625 for 5 seeds, so with 5 seeds the report says "all 5 seeds agree in sign"
-and never "significant"."""
+and never "significant". What scipy has no counterpart of stays here too: the input checks, the p
+of no pair (1), the counts a stored median [min, max] of a 0/1 value allows and the interval of a
+range of counts."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-
-
-def _binom_cdf(k: int, n: int, p: float) -> float:
-    """P(X <= k) for X ~ Binomial(n, p)."""
-    if k < 0:
-        return 0.0
-    if k >= n:
-        return 1.0
-    return min(1.0, sum(math.comb(n, i) * p ** i * (1.0 - p) ** (n - i) for i in range(k + 1)))
+from scipy import stats
 
 
 def _count(k, n) -> tuple[int, int]:
@@ -33,43 +27,27 @@ def _count(k, n) -> tuple[int, int]:
     return int(k), int(n)
 
 
-def _bisect(f, lo: float = 0.0, hi: float = 1.0, iters: int = 200) -> float:
-    """The root of f on [lo, hi] by bisection, for f(lo) > 0 > f(hi) (decreasing)."""
-    for _ in range(iters):
-        mid = 0.5 * (lo + hi)
-        if f(mid) > 0:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
-
-
 def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
-    """Exact (Clopper-Pearson) interval at `level` of a binomial proportion, k successes of n: lo
-    solves P(X >= k | lo) = (1 - level) / 2 (lo = 0 for k = 0), hi solves P(X <= k | hi) =
-    (1 - level) / 2 (hi = 1 for k = n). Its coverage is at least `level` for every true p. E.g.
-    0 of 5: [0, 0.522]; 3 of 5: [0.147, 0.947]."""
+    """Exact (Clopper-Pearson) interval at `level` of a binomial proportion, k successes of n
+    (scipy.stats.binomtest(k, n).proportion_ci(level, method="exact")): lo solves
+    P(X >= k | lo) = (1 - level) / 2 (lo = 0 for k = 0), hi solves P(X <= k | hi) =
+    (1 - level) / 2 (hi = 1 for k = n), each to about 1e-12 (scipy's root finder). Its coverage is
+    at least `level` for every true p. E.g. 0 of 5: [0, 0.522]; 3 of 5: [0.147, 0.947]."""
     k, n = _count(k, n)
     if not 0.0 < level < 1.0:
         raise ValueError(f"level: got {level!r}; expected a probability in (0, 1)")
-    a = (1.0 - level) / 2
-    lo = 0.0 if k == 0 else _bisect(lambda p: a - (1.0 - _binom_cdf(k - 1, n, p)))
-    hi = 1.0 if k == n else _bisect(lambda p: _binom_cdf(k, n, p) - a)
-    return lo, hi
+    ci = stats.binomtest(k, n).proportion_ci(confidence_level=level, method="exact")
+    return float(ci.low), float(ci.high)
 
 
 def fisher_exact(k1: int, n1: int, k2: int, n2: int) -> float:
-    """Two-sided p of Fisher's exact test that k1 of n1 and k2 of n2 come from the same proportion:
-    conditional on the margins, the number of successes in the first group is hypergeometric; p
-    is the total probability of the tables no more likely than the observed one (relative
-    tolerance 1e-7, as R's fisher.test). E.g. 3 of 5 against 0 of 5: p = 42 / 252 = 0.167."""
+    """Two-sided p of Fisher's exact test that k1 of n1 and k2 of n2 come from the same proportion
+    (scipy.stats.fisher_exact of the 2 x 2 table): conditional on the margins, the number of
+    successes in the first group is hypergeometric; p is the total probability of the tables no
+    more likely than the observed one (relative tolerance 1e-7, as R's fisher.test). E.g. 3 of 5
+    against 0 of 5: p = 42 / 252 = 0.167."""
     (k1, n1), (k2, n2) = _count(k1, n1), _count(k2, n2)
-    total, succ = n1 + n2, k1 + k2
-    denom = math.comb(total, n1)
-    lo, hi = max(0, succ - n2), min(succ, n1)
-    prob = {x: math.comb(succ, x) * math.comb(total - succ, n1 - x) / denom for x in range(lo, hi + 1)}
-    p_obs = prob[k1]
-    return min(1.0, sum(q for q in prob.values() if q <= p_obs * (1.0 + 1e-7)))
+    return float(stats.fisher_exact([[k1, n1 - k1], [k2, n2 - k2]], alternative="two-sided").pvalue)
 
 
 def fisher_flags(flags_a, flags_b) -> float:
@@ -78,20 +56,18 @@ def fisher_flags(flags_a, flags_b) -> float:
 
 
 def _two_sided_half(k: int, n: int) -> float:
-    """Two-sided exact p of k successes in n trials against p = 1/2: twice the smaller tail,
-    at most 1 (the binomial at 1/2 is symmetric, so this is also the sum of the outcomes no more
-    likely than k); 1 for n = 0."""
-    if n == 0:
-        return 1.0
-    m = min(k, n - k)
-    return min(1.0, 2.0 * sum(math.comb(n, i) for i in range(m + 1)) / 2.0 ** n)
+    """Two-sided exact p of k successes in n trials against p = 1/2 (scipy.stats.binomtest): the
+    sum of the outcomes no more likely than k, i.e. twice the smaller tail (the binomial at 1/2 is
+    symmetric), at most 1; 1 for n = 0 (no trial: nothing against the null; binomtest needs n >= 1)."""
+    return 1.0 if n == 0 else float(stats.binomtest(k, n, 0.5).pvalue)
 
 
 def sign_test(diffs) -> dict:
     """Exact two-sided sign test that paired differences (a[i] - b[i], one per seed) are as likely
-    positive as negative: zeros are dropped; {positive, negative, zero, p}. With n nonzero pairs
-    its smallest p is 2 / 2^n (all n of one sign): 0.0625 for 5 pairs, so 5 seeds can never reach
-    p < 0.05, whatever the differences."""
+    positive as negative: zeros are dropped, and the positives are binomial(nonzero, 1/2)
+    (scipy.stats.binomtest); {positive, negative, zero, p}. With n nonzero pairs its smallest p is
+    2 / 2^n (all n of one sign): 0.0625 for 5 pairs, so 5 seeds can never reach p < 0.05, whatever
+    the differences."""
     d = [float(x) for x in diffs]
     pos, neg = sum(x > 0 for x in d), sum(x < 0 for x in d)
     return {"positive": pos, "negative": neg, "zero": len(d) - pos - neg, "p": _two_sided_half(pos, pos + neg)}
@@ -106,8 +82,9 @@ def smallest_sign_p(n: int) -> float:
 def mcnemar(b: int, c: int) -> float:
     """Two-sided exact McNemar p for paired 0/1 outcomes (the same seeds in both arms): b pairs
     with the outcome in the first arm only, c in the second only; conditional on b + c the count b
-    is Binomial(b + c, 1/2) under no difference (the concordant pairs carry no information).
-    E.g. b = 4, c = 0: p = 2 / 16 = 0.125."""
+    is Binomial(b + c, 1/2) under no difference (the concordant pairs carry no information), so p
+    is scipy.stats.binomtest(b, b + c, 1/2)'s (1 when b + c = 0). E.g. b = 4, c = 0: p = 2 / 16 =
+    0.125."""
     for name, x in (("b", b), ("c", c)):
         if isinstance(x, bool) or int(x) != x or x < 0:
             raise ValueError(f"{name}: got {x!r}; expected a count of discordant pairs (an integer >= 0)")
@@ -129,9 +106,14 @@ def mcnemar_flags(flags_a, flags_b) -> dict:
 
 def permutation_paired(diffs, max_pairs: int = 16) -> float:
     """Exact two-sided paired permutation (sign-flip) test of the mean of paired differences: the
-    fraction of the 2^n sign assignments whose |sum| is at least the observed |sum| (relative
-    tolerance 1e-9). Pairs with a zero difference are kept (they flip to themselves). ValueError
-    for more than max_pairs pairs (2^n assignments)."""
+    fraction of the 2^n sign assignments whose |sum| is at least the observed |sum| (tolerance
+    1e-9 sum |d|, at least 1e-9). Pairs with a zero difference are kept (they flip to themselves).
+    ValueError for more than max_pairs pairs (2^n assignments).
+
+    Kept rather than scipy.stats.permutation_test (permutation_type="samples", n_resamples=inf),
+    which gives the same p except at ties within rounding: its tie tolerance is relative to the
+    observed statistic, so differences whose mean is 0 up to rounding (decimals that cancel, e.g.
+    0.1 + 0.2 - 0.3) get p < 1 there instead of 1; it also refuses a single pair (p = 1 here)."""
     d = [float(x) for x in diffs]
     n = len(d)
     if n > max_pairs:
