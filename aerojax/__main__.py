@@ -3,11 +3,12 @@ one (the same as `python -m aerojax.NAME ARGS`). Imports nothing heavy until a c
 
 from __future__ import annotations
 
+import importlib.metadata
 import runpy
 import sys
 
 COMMANDS = {
-    "train": "train runs of one algorithm in parallel",
+    "train": "train runs in parallel (one REINFORCE-with-baseline run by default)",
     "sweep": "the paper's learning-rate sweep (and --grid, --sample) as one program",
     "evaluate": "evaluate FL, the learned compensator and the classical baselines on the same conditions",
     "export": "export a trained compensator to one portable policy file",
@@ -32,6 +33,9 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if not argv or argv[0] in ("-h", "--help"):
         print(usage())
+        return 0
+    if argv[0] == "--version":
+        print(f"aerojax {importlib.metadata.version('aerojax')}")  # the installed package's, as pip says
         return 0
     if argv[0] not in COMMANDS:
         print(f"error: command: got {argv[0]!r}; expected one of {', '.join(COMMANDS)} (python -m aerojax lists them)",

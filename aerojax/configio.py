@@ -2,18 +2,22 @@
 
 A configuration file (`read_file`, the command lines' `--config FILE`) is either
 - JSON: a run directory's config.json (its "train" section is used; the directory itself may be
-  given) or that section alone, as `--print-config` prints it; or
+  given), what `--print-config` prints, or the "train" section alone; or
 - TOML (a file ending in .toml, what a person writes): the same keys, the nested configurations
   as tables, for example
 
       episodes = 600
       gamma = 0.99
+      algos = ["baseline"]       # the runs (aerojax/cli/runfile.py), ignored by read_file
+      lrs = [1e-4, 1e-3]
       [stop]
       window = 200
       [net]
       hidden = [32, 32]
 
-Keys left out take their defaults (TOML has no null: leave `v_max` out for no limit).
+Keys left out take their defaults (TOML has no null: leave `v_max` out for no limit). Beside the
+training configuration's fields a file may hold the keys of RUN_KEYS, which describe the runs and
+the host (the command lines read them; `read_file` leaves them to them).
 """
 
 from __future__ import annotations
@@ -68,30 +72,56 @@ def jsonable(v):
     return list(v) if isinstance(v, tuple) else v
 
 
+RUN_KEYS = ("runs", "programs", "algo", "algos", "lr", "lrs", "seeds", "seed", "grid", "sample", "host",
+            "devices", "checkpoint_every", "provenance", "jax", "padded", "processes")
+"""The keys of a configuration file beside the training configuration: the runs, listed (`runs`,
+`programs`, as config.json and programs.json hold them) or as the flags generate them; the host
+settings (`host`, and config.json's `devices` and `checkpoint_every`); what a run directory records
+of itself (`provenance`, `jax`, `padded`, `processes`)."""
+
+
+def _bad(given: str, what: str) -> ValueError:
+    return ValueError(f"config: got {given!r}; expected {what}")
+
+
+def read_document(path) -> dict:
+    """The table a JSON or TOML configuration file holds (a directory: its config.json);
+    ValueError `config: got 'PATH'; expected WHAT` for a missing, unreadable or malformed file."""
+    given, p = str(path), pathlib.Path(path)
+    if p.is_dir():
+        p = p / "config.json"
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise _bad(given, f"a readable JSON or TOML configuration file ({exc.strerror})") from None
+    try:
+        data = tomllib.loads(text) if p.suffix == ".toml" else json.loads(text)
+    except (ValueError, tomllib.TOMLDecodeError) as exc:
+        raise _bad(given, f"a valid {'TOML' if p.suffix == '.toml' else 'JSON'} file ({exc})") from None
+    if not isinstance(data, dict):
+        raise _bad(given, "a table of TrainConfig fields (and the keys of the runs and host)")
+    return data
+
+
+def train_section(data: dict) -> dict:
+    """The training configuration's fields of a document: its "train" table (config.json, what
+    --print-config prints), else the document without RUN_KEYS (a TOML file a person writes)."""
+    if isinstance(data.get("train"), dict):
+        return data["train"]
+    return {k: v for k, v in data.items() if k not in RUN_KEYS}
+
+
+def from_document(cls, data: dict, given: str):
+    """`cls` from a document's training fields; ValueError `config: got 'PATH'; expected WHAT` for
+    an unknown key or a value outside its field's domain."""
+    try:
+        return from_dict(cls, train_section(data))
+    except (ValueError, TypeError) as exc:
+        raise _bad(given, f"{cls.__name__} fields with valid values ({exc})") from None
+
+
 def read_file(cls, path):
     """A `cls` configuration from a JSON or TOML file (module docstring); ValueError with one line
     `config: got 'PATH'; expected WHAT` for a missing, unreadable or malformed file, an unknown
     key or a value outside its field's domain."""
-    given, p = str(path), pathlib.Path(path)
-    if p.is_dir():
-        p = p / "config.json"
-
-    def bad(what: str) -> ValueError:
-        return ValueError(f"config: got {given!r}; expected {what}")
-
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise bad(f"a readable JSON or TOML configuration file ({exc.strerror})") from None
-    try:
-        data = tomllib.loads(text) if p.suffix == ".toml" else json.loads(text)
-    except (ValueError, tomllib.TOMLDecodeError) as exc:
-        raise bad(f"a valid {'TOML' if p.suffix == '.toml' else 'JSON'} file ({exc})") from None
-    if isinstance(data, dict) and isinstance(data.get("train"), dict):
-        data = data["train"]  # a run directory's config.json
-    if not isinstance(data, dict):
-        raise bad(f"a table of {cls.__name__} fields")
-    try:
-        return from_dict(cls, data)
-    except (ValueError, TypeError) as exc:
-        raise bad(f"{cls.__name__} fields with valid values ({exc})") from None
+    return from_document(cls, read_document(path), str(path))

@@ -40,7 +40,7 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from aerojax import aero2_hil, npmodel, stopsignals
+from aerojax import __version__, aero2_hil, npmodel, stopsignals
 
 FORMAT = "aerojax-policy"
 FORMAT_VERSION = 2
@@ -348,8 +348,8 @@ def open_device(name: str, v_max: float | None = None, **kw) -> PlantIO:
 
 def main(argv: list[str] | None = None) -> int:
     """`python -m aerojax.deploy --policy FILE (--sim | --device aero2) [--duration S] [--log FILE.csv]`."""
-    p = argparse.ArgumentParser(prog="python -m aerojax.deploy",
-                                description="Run an exported controller in real time on a simulated AERO or an AERO 2.")
+    p = argparse.ArgumentParser(prog="python -m aerojax.deploy", description="Run an exported controller in real time.")
+    p.add_argument("--version", action="version", version=f"aerojax {__version__}")
     p.add_argument("--policy", required=True, help="policy file written by python -m aerojax.export")
     plant = p.add_mutually_exclusive_group(required=True)
     plant.add_argument("--sim", action="store_true", help="against the simulated plant the policy was trained on")

@@ -16,6 +16,7 @@ import socket
 import subprocess
 import sys
 
+from aerojax import __version__
 from aerojax.rundir import fresh
 
 
@@ -37,6 +38,7 @@ def commands(processes: int, port: int, args: list[str], cores: int | None = Non
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m aerojax.launch", description=__doc__.split("\n\n")[0])
+    p.add_argument("--version", action="version", version=f"aerojax {__version__}")
     p.add_argument("--processes", type=int, default=2, help="processes to start (default 2)")
     p.add_argument("--port", type=int, default=None, help="coordinator port on 127.0.0.1 (default: a free one)")
     p.add_argument("args", nargs=argparse.REMAINDER, help="-- then the flags of python -m aerojax.sweep")

@@ -16,17 +16,20 @@ class Progress:
     """Shows episodes done, active runs, episodes/s (all runs), best recent mean return, elapsed
     time and the ETA. The first chunk includes the compilation of the programs: `compiling` says so
     before it, and rates and the ETA are measured from the chunks after it (the first line says
-    "ETA after the next chunk")."""
+    "ETA after the next chunk"). The first measured estimate of a whole training longer than
+    `warn_s` (an hour) gets one warning line with it (every run trains the whole budget: an
+    upper bound where early stopping ends runs sooner). `clock`: seconds (time.perf_counter)."""
 
     def __init__(self, total_episodes: int, runs: int, label: str = "train", every_s: float = 10.0,
-                 stream=None, enabled: bool = True):
+                 stream=None, enabled: bool = True, warn_s: float = 3600.0, clock=time.perf_counter):
         self.total, self.runs, self.label = total_episodes, runs, label
         self.stream = stream or sys.stderr
         self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.every_s, self.enabled = every_s, enabled
-        self.t0 = time.perf_counter()
+        self.every_s, self.enabled, self.warn_s, self.clock = every_s, enabled, warn_s, clock
+        self.t0 = clock()
         self.last = -1e9
         self.first = None
+        self.warned = False
 
     def compiling(self, what: str = "the training programs") -> None:
         """A line before the first chunk: the programs are being compiled (seconds to a minute)."""
@@ -39,7 +42,7 @@ class Progress:
         """episode: episodes done by the longest-running run; run_episodes: episodes simulated in
         total by runs that were active; best_return: best mean return of the last 100 episodes;
         note: shown after it (the last periodic evaluation)."""
-        now = time.perf_counter()
+        now = self.clock()
         if self.first is None:  # the first chunk includes compilation: rates start after it
             self.first = (now, run_episodes)
         dt = now - self.t0
@@ -54,6 +57,14 @@ class Progress:
         line = (f"[{self.label}] episode {episode}/{self.total} | active runs {active}/{self.runs} | "
                 f"{speed} | best mean return {best} | " + (f"{note} | " if note else "") +
                 f"{'done in ' + _fmt_time(dt) if final else 'elapsed ' + _fmt_time(dt) + ' | ' + eta}")
+        if measured and rate > 0 and not final and not self.warned:
+            self.warned = True
+            whole = dt + remaining / rate
+            if whole > self.warn_s and self.enabled:
+                print(("\n" if self.tty else "") + f"[{self.label}] warning: at the measured {rate:.3g} episodes/s "
+                      f"this budget takes up to {_fmt_time(whole)} ({self.total} episodes x {active} runs); "
+                      "Ctrl-C saves the state (--resume continues), --episodes N shortens it", file=self.stream,
+                      flush=True)
         if self.enabled and (final or self.tty or now - self.last >= self.every_s):
             end = "\n" if final or not self.tty else ""
             print(("\r" if self.tty else "") + line, end=end, file=self.stream, flush=True)

@@ -186,6 +186,14 @@ learner (`--algo sac`): 40 episodes in chunks of 5, evaluated every 5, a new ref
 episode (a SAC episode costs some 600 updates, a REINFORCE one a single update)."""
 
 
+ALGO_DEFAULTS = {"sac": ("sac", 3e-4)}
+"""Per algorithm, the preset and the learning rate its runs start from unless a flag, --preset or
+--config says otherwise (rl-zoo keeps such defaults in its hyperparameter files): SAC's episode
+is some 600 updates, so TrainConfig's 20,000-episode budget would take hours; the sac preset and
+lr 3e-4 are what docs/sac.md measured (90 % of the way to the oracle in 4 episodes). The
+command lines apply them when every algorithm asked for is one of these (aerojax.cli.training)."""
+
+
 def preset(name: str) -> TrainConfig:
     """TrainConfig with the values of PRESETS[name] (KeyError for an unknown name)."""
     return dataclasses.replace(TrainConfig(), **PRESETS[name])

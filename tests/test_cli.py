@@ -6,7 +6,9 @@ import pytest
 from tensorboardX.proto import event_pb2
 
 import aerojax
-from aerojax import cli, grid, run, sweep, train
+from aerojax import __main__ as aerojax_main
+from aerojax import cli, deploy, grid, launch, run, sweep, train
+from aerojax.identify import __main__ as identify_main
 from aerojax.cli.training import parse_training, training_config, training_parser
 from aerojax.rundir import tables
 
@@ -133,8 +135,9 @@ def test_evaluate_refuses_a_missing_checkpoint_before_making_anything(tmp_path, 
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("main", [cli.train_main, cli.sweep_main, cli.evaluate_main, cli.export_main])
+@pytest.mark.parametrize("main", [cli.train_main, cli.sweep_main, cli.evaluate_main, cli.export_main, cli.online_main,
+                                  deploy.main, launch.main, identify_main.main, aerojax_main.main])
 def test_every_command_line_says_its_version(main, capsys):
     with pytest.raises(SystemExit) as exc:
-        main(["--version"])
+        raise SystemExit(main(["--version"]))  # argparse exits; python -m aerojax returns its status
     assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"aerojax {aerojax.__version__}"

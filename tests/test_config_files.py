@@ -41,7 +41,7 @@ def test_a_run_started_from_another_runs_config_with_one_override_is_that_run_by
         cli.train_main(["--config", str(a), "--gamma", "0.95", "--print-config"])
     assert exc.value.code == 0
     printed = capsys.readouterr().out
-    assert configio.from_dict(run.TrainConfig, json.loads(printed)) == cfg_c
+    assert configio.from_dict(run.TrainConfig, json.loads(printed)["train"]) == cfg_c
     (tmp_path / "printed.json").write_text(printed)
     assert configio.read_file(run.TrainConfig, tmp_path / "printed.json") == cfg_c
 
@@ -59,7 +59,7 @@ def test_a_toml_file_a_person_writes(tmp_path, capsys):
     f.write_text('episodes = 600\ngamma = 0.99\n[stop]\nwindow = 200\npatience = 400\n[net]\nhidden = [32, 32]\n')
     with pytest.raises(SystemExit):
         cli.train_main(["--config", str(f), "--patience", "600", "--print-config"])
-    cfg = configio.from_dict(run.TrainConfig, json.loads(capsys.readouterr().out))
+    cfg = configio.from_dict(run.TrainConfig, json.loads(capsys.readouterr().out)["train"])
     assert (cfg.episodes, cfg.gamma, cfg.stop.window, cfg.stop.patience, cfg.net.hidden) == (600, 0.99, 200, 600, (32, 32))
     assert cfg.gae_beta == run.TrainConfig().gae_beta  # what the file leaves out keeps its default
 

@@ -81,7 +81,7 @@ def _printed(capsys, argv) -> tuple[run.TrainConfig, str]:
         cli.train_main([*argv, "--print-config"])
     cap = capsys.readouterr()
     assert exc.value.code == 0, cap.err
-    return configio.from_dict(run.TrainConfig, json.loads(cap.out)), cap.err
+    return configio.from_dict(run.TrainConfig, json.loads(cap.out)["train"]), cap.err
 
 
 def test_the_command_lines_take_a_plant_file_and_config_keeps_its_recorded_values(tmp_path, capsys):

@@ -409,7 +409,7 @@ LAYERS = {
     "core": ["trig", "fields", "atomic", "configio", "metrics", "returns", "losses", "plant", "disturbance",
              "reference", "sensors", "controller", "networks", "stopping", "replay", "stability", "transients",
              "curves", "plots", "progress", "checkpoint", "npmodel", "stopsignals", "aero2_hil", "deploy", "feasibility",
-             "margins", "plantfile"],
+             "margins", "plantfile", "provenance"],
     "environment": ["env", "episodes", "rollout", "gym_env", "gymnax_env", "baselines", "retune", "compensators",
                     "memory"],
     "run description": ["run", "grid"],
@@ -419,7 +419,7 @@ LAYERS = {
                "distributed", "evaluate", "export", "online", "identify", "identify.logs", "identify.fit",
                "identify.excite", "identify.figure"],
     "api": ["api"],
-    "cli": ["cli", "cli.flags", "cli.printing", "cli.training", "cli.evaluation", "cli.online", "launch",
+    "cli": ["cli", "cli.flags", "cli.printing", "cli.training", "cli.runfile", "cli.evaluation", "cli.online", "launch",
             "__main__", "train.__main__", "sweep.__main__", "evaluate.__main__", "export.__main__", "online.__main__",
             "identify.__main__"],
 }

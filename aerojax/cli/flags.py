@@ -47,7 +47,8 @@ class Parser(argparse.ArgumentParser):
         self.add_argument("--version", action="version", version=f"aerojax {aerojax.__version__}")
 
     def error(self, message: str) -> None:  # noqa: D102
-        message = message.removeprefix("argument ")
+        # a flag with another name (train's --lr is also --lrs) as its first: argparse writes both
+        message = re.sub(r"^(--[\w-]+)(?:/--[\w-]+)+:", r"\1:", message.removeprefix("argument "))
         die(message if ": got " in message else f"{message} (see --help)")
 
 
@@ -106,6 +107,7 @@ GROUPS = {
     "network": "actor and critic",
     "stopping": "Wasserstein early stopping",
     "episode": "the simulated episode, plant, controller and sensors",
+    "sac": "soft actor-critic (--algo sac; aerojax/learners/sac.py)",
     "evaluation": "the periodic deterministic evaluation",
     "output": "files, checkpoints, progress",
     "multi-process": "devices, program packing, several processes",
@@ -121,10 +123,10 @@ _GROUP_OF = {"episodes": "training", "chunk": "multi-process", "gamma": "algorit
 
 
 def group_of(path: str, cls) -> str:
-    """The help section of a config field: by its nested config (stop., net., spec., sensor.), by
+    """The help section of a config field: by its nested config (stop., net., spec., sensor., sac.), by
     name, else the episode's (TrainConfig) or the several processes' (host and process config)."""
     head = path.split(".", 1)[0]
-    nested = {"stop": "stopping", "net": "network", "spec": "episode", "sensor": "episode"}
+    nested = {"stop": "stopping", "net": "network", "spec": "episode", "sensor": "episode", "sac": "sac"}
     if head in nested and "." in path:
         return nested[head]
     return _GROUP_OF.get(path, "episode" if cls is run.TrainConfig else "multi-process")

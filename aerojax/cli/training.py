@@ -13,6 +13,7 @@ import pathlib
 import sys
 
 from aerojax import api, atomic, configio, distributed, fields, grid, plantfile, processes, rundir, run, session, sweep
+from aerojax.cli import runfile
 from aerojax.cli.printing import print_settings, print_summaries
 from aerojax.cli.flags import (Parser, UsageError, add_config_flags, config_from_args, die, explicit_dests, flag_error,
                                grouped, value_type, with_default, writable_dir)
@@ -21,14 +22,33 @@ from aerojax.sweep import interrupt
 from aerojax.rundir import tables
 
 ALGO_HELP = ("baseline = REINFORCE-with-baseline, reinforce = vanilla REINFORCE, sac = soft actor-critic "
-             "(aerojax/learners/sac.py; with --preset sac for its budget)")
+             "(aerojax/learners/sac.py; alone, it starts from the sac preset and lr 3e-4)")
 
 
-def training_parser(prog: str, description: str, default_out: str) -> Parser:
+@dataclasses.dataclass(frozen=True)
+class RunDefaults:
+    """A command's run flags: their names (train --algo/--lr, sweep --algos/--lrs; each takes the
+    other's name too) and defaults."""
+
+    algo_flag: str = "--algo"
+    lr_flag: str = "--lr"
+    algos: tuple = ("baseline",)
+    lrs: tuple = (1e-4,)
+    seeds: int = 1
+    lr_note: str = "paper: 1e-3 1e-4 1e-5"
+
+
+TRAIN_RUNS = RunDefaults()
+SWEEP_RUNS = RunDefaults("--algos", "--lrs", ("baseline", "reinforce"), sweep.PAPER_LRS, 3,
+                         "paper: 1e-3 1e-4 1e-5")
+
+
+def training_parser(prog: str, description: str, default_out: str, runs: RunDefaults = TRAIN_RUNS) -> Parser:
     # default_out: the parent of the unique default output directories (rundir.fresh.unique)
-    """Flags shared by train and sweep: output, resume, first seed, every TrainConfig field and
-    every HostConfig field."""
+    """Flags shared by train and sweep: output, resume, the runs (algorithms, learning rates,
+    seeds, a grid or a sample), every TrainConfig field and every HostConfig field."""
     p = grouped(Parser(prog=prog, description=description, usage="%(prog)s [FLAG ...]"))
+    p.run_defaults = runs
     out, tr = p.sections["output"], p.sections["training"]
     out.add_argument("--out", default=None, metavar="DIR",
                      help=f"output directory; one that holds a run is refused unless --resume or --overwrite "
@@ -41,66 +61,134 @@ def training_parser(prog: str, description: str, default_out: str) -> Parser:
                         "that changes it is refused; --no-progress and --tensorboard apply; to change it, start a "
                         "new run with --config DIR)")
     tr.add_argument("--config", default=None, metavar="FILE",
-                   help="start from the training configuration in FILE, then apply the other flags: a run "
-                        "directory's config.json (or the directory), the JSON --print-config prints, or a TOML "
-                        "file with the same keys (aerojax/configio.py)")
+                   help="start from the configuration in FILE, then apply the other flags: a run directory "
+                        "(its config.json: that run again, its runs and grid included), the JSON --print-config "
+                        "prints, or a TOML file with the same keys (aerojax/cli/runfile.py)")
     out.add_argument("--print-config", action="store_true",
-                   help="print the resolved training configuration as JSON (usable with --config) and exit")
+                   help="print the resolved configuration, runs and host settings as JSON (usable with --config) "
+                        "and exit")
+    other = {"--algo": "--algos", "--algos": "--algo", "--lr": "--lrs", "--lrs": "--lr"}
+    tr.add_argument(runs.algo_flag, other[runs.algo_flag], dest="algos", choices=sorted(run.ALGOS), nargs="+",
+                    default=list(runs.algos),
+                    help=with_default(f"{ALGO_HELP} (default {' '.join(runs.algos)}; paper: baseline reinforce)"))
+    tr.add_argument(runs.lr_flag, other[runs.lr_flag], dest="lrs", type=value_type(fields.POSITIVE), nargs="+",
+                    default=list(runs.lrs), metavar="X",
+                    help=with_default(f"initial learning rate(s) kappa (default {grid.value_text(list(runs.lrs))}, "
+                                      f"{run.ALGO_DEFAULTS['sac'][1]:g} with --algo sac; {runs.lr_note})"))
+    tr.add_argument("--seeds", type=value_type(fields.POSITIVE_INT), default=runs.seeds, metavar="N",
+                    help=with_default("seeds per setting", runs.seeds))
     tr.add_argument("--seed", type=value_type(fields.NONNEG_INT), default=0, metavar="N", help=with_default("first seed", 0))
+    tr.add_argument("--grid", nargs="+", default=None, metavar="NAME=V1,V2",
+                   help=f"also vary these values, full factorial: {', '.join(run.HYPER)} in the same program "
+                        f"(delta is the stopping threshold); {', '.join(run.STATIC)} (widths written 64x64x64) "
+                        "stay constants: one program and sub-directory per combination, one after the other")
+    tr.add_argument("--sample", nargs="+", default=None, metavar="N NAME=lo:hi[:log]",
+                   help="also vary these hyperparameters over N settings drawn at random (seeded by --seed), "
+                        "uniformly or log-uniformly within each range")
     tr.add_argument("--preset", choices=sorted(run.PRESETS), default=None,
                    help="start from a named set of training values, then apply the other flags: paper = the "
                         "stopping rule read literally (window 400, patience 400, absolute delta 500 on each "
-                        "episode's G_0)")
+                        "episode's G_0); sac = SAC's budget (what --algo sac starts from)")
     add_config_flags(p, run.TrainConfig, "train")
     add_config_flags(p, sweep.HostConfig, "host")
     add_config_flags(p, distributed.ProcessConfig, "proc")
     return p
 
 
-RUN_FLAGS = ("algo", "lr", "seeds", "algos", "lrs", "grid", "sample", "seed")
+RUN_FLAGS = ("algos", "lrs", "seeds", "seed", "grid", "sample")
 """The dests of the flags that define the runs (not TrainConfig fields): with --resume they must
 describe the saved runs."""
 
 
-def parse_training(p: argparse.ArgumentParser, argv: list[str] | None, runs_of=None) -> argparse.Namespace:
-    """Parse a training parser's flags. With --preset NAME or --config FILE the TrainConfig flags
-    default to the preset's or the file's values, so explicit flags still override them. With
-    --print-config the resolved configuration is printed and the program exits. With --resume,
-    a training flag that differs from the saved configuration (or any flag that defines the runs)
-    ends the program with one line naming them; runs_of(args) -> the runs the flags describe."""
+def _run_flag(p: argparse.ArgumentParser, dest: str) -> str:
+    """The run flag of `dest` as this command names it (train --lr, sweep --lrs)."""
+    return {"algos": p.run_defaults.algo_flag, "lrs": p.run_defaults.lr_flag}.get(dest, "--" + dest)
+
+
+def parse_training(p: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
+    """Parse a training parser's flags. With --preset NAME, --config FILE or an algorithm with
+    defaults of its own (run.ALGO_DEFAULTS: --algo sac) the flags default to the preset's or the
+    file's values, so explicit flags still override them; a line on stderr says what a preset
+    supplied. `args.listed`: the runs and programs a file lists where no run flag replaces them
+    (else None: the run flags generate them, `runs_of`). With --print-config the resolved
+    configuration is printed and the program exits. With --resume, a training flag that differs
+    from the saved configuration (or any flag that defines other runs) ends the program with one
+    line naming them."""
     known, _ = p.parse_known_args(argv)
-    base = None
+    given = explicit_dests(p, argv)
+    base, doc, note = None, None, None
     if known.preset is not None and known.config is not None:
         die(UsageError("--config", known.config, "either --config or --preset, not both (a configuration file "
                                                   "sets every field)"))
-    if known.preset is not None:
-        base = run.preset(known.preset)
+    sac_only = set(known.algos) <= set(run.ALGO_DEFAULTS) and len({run.ALGO_DEFAULTS[a] for a in known.algos}) == 1
+    name = known.preset or (run.ALGO_DEFAULTS[known.algos[0]][0] if sac_only and known.config is None else None)
+    if name is not None:
+        base = run.preset(name)
+        lr = {"lrs": [run.ALGO_DEFAULTS[known.algos[0]][1]]} if sac_only and "lrs" not in given else {}
+        p.set_defaults(**lr)
+        why = f"--preset {name}" if known.preset else f"{p.run_defaults.algo_flag} {' '.join(known.algos)}"
+        note = runfile.preset_note(name, base, given, {"lr": lr["lrs"][0]} if lr else {}, why)
     if known.config is not None:
-        try:
-            base = configio.read_file(run.TrainConfig, known.config)
-        except ValueError as err:
-            die(flag_error(err))
+        doc = runfile.read(known.config)
+        base = doc.cfg
+        p.set_defaults(**runfile.flag_defaults(doc, {k: k for k in RUN_FLAGS}))
     if base is not None:  # a plant file's values as the configuration recorded them
         p.set_defaults(**{"train__" + path.replace(".", "__"): fields.get(base, path)
                           for path, _f in fields.documented(run.TrainConfig)}, train__plant_file=base.plant_file)
     args = p.parse_args(argv)
+    args.listed = None
+    if doc is not None and doc.runs is not None:
+        if not set(RUN_FLAGS) & given:
+            args.listed = (doc.runs, doc.programs)
+        elif doc.generators is None:
+            die(UsageError("--config", known.config, "no run flags with a file whose runs are no full factorial "
+                                                     "of algorithms, learning rates, grid values and seeds"))
+    if note and not args.resume:
+        print(note, file=sys.stderr)
     if base is not None and base.plant_file is not None:  # --plant given: the file as it is now
-        if "train__plant" in explicit_dests(p, argv):
+        if "train__plant" in given:
             args.train__plant_file = None
-        elif note := plantfile.changed(base.plant_file):
-            print(f"[config] {note}", file=sys.stderr)
+        elif note_ := plantfile.changed(base.plant_file):
+            print(f"[config] {note_}", file=sys.stderr)
     if args.resume is not None and args.overwrite:
         die(UsageError("--overwrite", "", f"either --resume (continue the run in {args.resume}) or --overwrite "
                        "(replace the run in --out), not both"))
     if args.resume is not None:
-        _refuse_changes(p, argv, args.resume, runs_of)
+        _refuse_changes(p, argv, args.resume)
     if args.print_config:
-        print(json.dumps(configio.to_dict(training_config(args)), indent=2))
+        runs_, fixed, combos = runs_of(args)
+        listed = args.listed is not None
+        gens = None if listed else {k: getattr(args, k) for k in RUN_FLAGS}
+        cfg = grid.with_static(training_config(args), fixed)
+        print(json.dumps(runfile.document(cfg, gens, runs_, combos if listed else None,
+                                          config_from_args(sweep.HostConfig, args, "host")), indent=2))
         raise SystemExit(0)
     return args
 
 
-def _refuse_changes(p: argparse.ArgumentParser, argv: list[str] | None, resume: str, runs_of) -> None:
+def runs_of(args: argparse.Namespace) -> tuple[list[dict], dict, list[dict] | None]:
+    """(the runs, the compile-time values with one value, the programs: the compile-time
+    combinations when several, else None) the parsed flags or the file's list describe; a bad
+    --grid or --sample ends the program with one line."""
+    if args.listed is not None:
+        runs_, programs = args.listed
+        if not programs:
+            return runs_, {}, None
+        return runs_, programs[0] if len(programs) == 1 else {}, programs if len(programs) > 1 else None
+    if args.grid and args.sample:
+        die(UsageError("--sample", " ".join(args.sample), "either --grid or --sample, not both"))
+    settings, fixed, combos = None, {}, [{}]
+    try:
+        if args.grid:
+            settings, fixed, combos = grid.expand(grid.parse_grid(args.grid))
+        elif args.sample:
+            settings = grid.sample(*grid.parse_sample(args.sample), args.seed)
+    except ValueError as err:
+        die(flag_error(err))
+    return grid.grid(args.algos, args.lrs, args.seeds, args.seed, settings), fixed, combos if len(combos) > 1 else None
+
+
+def _refuse_changes(p: argparse.ArgumentParser, argv: list[str] | None, resume: str) -> None:
     """--resume continues the saved training as it was: --config and --preset, flags that describe
     other runs than the saved ones, and TrainConfig flags whose value differs from the saved one
     end the program with one line naming them (flags equal to the saved values are accepted: a
@@ -116,10 +204,11 @@ def _refuse_changes(p: argparse.ArgumentParser, argv: list[str] | None, resume: 
     except (OSError, ValueError, KeyError, TypeError):
         return  # the resume itself reports the unreadable file
     ns = p.parse_args(argv)
-    run_flags = [f"--{d.replace('_', '-')}" for d in RUN_FLAGS if d in given]
+    ns.listed = None
+    run_flags = [_run_flag(p, d) for d in RUN_FLAGS if d in given]
     if run_flags:
         try:
-            same = runs_of is not None and saved_runs is not None and runs_of(ns) == saved_runs
+            same = saved_runs is not None and runs_of(ns)[0] == saved_runs
         except (ValueError, SystemExit):
             same = False
         if not same:
@@ -277,61 +366,29 @@ def merge_main(out: str) -> int:
     return _merged(pathlib.Path(out), summaries)
 
 
-def _settings(args: argparse.Namespace) -> list[dict] | None:
-    """The traced settings of --grid or --sample (ValueError on bad text)."""
-    if args.grid:
-        return grid.expand(grid.parse_grid(args.grid))[0]
-    if args.sample:
-        return grid.sample(*grid.parse_sample(args.sample), args.seed)
-    return None
+def _main(argv: list[str] | None, prog: str, description: str, label: str, defaults: RunDefaults,
+          merge: bool = False) -> int:
+    """train and sweep: the same flags, with the defaults of the command; sweep also merges."""
+    p = training_parser(prog, description, f"runs/{label}", defaults)
+    if merge:
+        p.sections["multi-process"].add_argument(
+            "--merge", default=None, metavar="DIR",
+            help="merge the parts of a finished multi-process sweep in DIR into its outputs, and do nothing else")
+    args = parse_training(p, argv)
+    if merge and args.merge is not None:
+        return merge_main(args.merge)
+    if args.resume is not None:
+        return run_training(args, None, label)
+    runs, fixed, combos = runs_of(args)
+    return run_training(args, runs, label, fixed, combos)
 
 
 def train_main(argv: list[str] | None = None) -> int:
     """`python -m aerojax.train --algo baseline --lr 1e-4 --seeds 1 --episodes 600 --out DIR`."""
-    p = training_parser("python -m aerojax.train", "Train runs of one algorithm in parallel.", "runs/train")
-    tr = p.sections["training"]
-    tr.add_argument("--algo", choices=sorted(run.ALGOS), default="baseline", help=with_default(ALGO_HELP, "baseline"))
-    tr.add_argument("--lr", type=value_type(fields.POSITIVE), nargs="+", default=[1e-4], metavar="X",
-                    help=with_default("initial learning rate(s) kappa (default 1e-4; paper: 1e-3 1e-4 1e-5)"))
-    tr.add_argument("--seeds", type=value_type(fields.POSITIVE_INT), default=1, metavar="N",
-                    help=with_default("seeds per learning rate", 1))
-    args = parse_training(p, argv, lambda a: grid.grid([a.algo], a.lr, a.seeds, a.seed))
-    return run_training(args, grid.grid([args.algo], args.lr, args.seeds, args.seed), "train")
+    return _main(argv, "python -m aerojax.train", "Train runs in parallel (one run by default).", "train", TRAIN_RUNS)
 
 
 def sweep_main(argv: list[str] | None = None) -> int:
     """`python -m aerojax.sweep`: the paper's protocol (both algorithms x 3 learning rates x seeds)."""
-    p = training_parser("python -m aerojax.sweep", "The paper's learning-rate sweep as one program.", "runs/sweep")
-    tr = p.sections["training"]
-    tr.add_argument("--algos", choices=sorted(run.ALGOS), nargs="+", default=["baseline", "reinforce"],
-                    help=with_default(f"{ALGO_HELP} (default baseline reinforce; paper: baseline reinforce)"))
-    tr.add_argument("--lrs", type=value_type(fields.POSITIVE), nargs="+", default=list(sweep.PAPER_LRS), metavar="X",
-                    help=with_default("initial learning rates (default 1e-3 1e-4 1e-5; paper: 1e-3 1e-4 1e-5)"))
-    tr.add_argument("--seeds", type=value_type(fields.POSITIVE_INT), default=3, metavar="N",
-                    help=with_default("seeds per setting", 3))
-    p.sections["multi-process"].add_argument("--merge", default=None, metavar="DIR",
-                   help="merge the parts of a finished multi-process sweep in DIR into its outputs, and do nothing else")
-    tr.add_argument("--grid", nargs="+", default=None, metavar="NAME=V1,V2",
-                   help=f"also vary these values, full factorial: {', '.join(run.HYPER)} in the same program "
-                        f"(delta is the stopping threshold); {', '.join(run.STATIC)} (widths written 64x64x64) "
-                        "stay constants: one program and sub-directory per combination, one after the other")
-    tr.add_argument("--sample", nargs="+", default=None, metavar="N NAME=lo:hi[:log]",
-                   help="also vary these hyperparameters over N settings drawn at random (seeded by --seed), "
-                        "uniformly or log-uniformly within each range")
-    args = parse_training(p, argv, lambda a: grid.grid(a.algos, a.lrs, a.seeds, a.seed, _settings(a)))
-    if args.merge is not None:
-        return merge_main(args.merge)
-    if args.resume is not None:
-        return run_training(args, None, "sweep")
-    if args.grid and args.sample:
-        die(UsageError("--sample", " ".join(args.sample), "either --grid or --sample, not both"))
-    settings, fixed, combos = None, {}, [{}]
-    try:
-        if args.grid:
-            settings, fixed, combos = grid.expand(grid.parse_grid(args.grid))
-        elif args.sample:
-            settings = grid.sample(*grid.parse_sample(args.sample), args.seed)
-    except ValueError as err:
-        die(flag_error(err))
-    runs = grid.grid(args.algos, args.lrs, args.seeds, args.seed, settings)
-    return run_training(args, runs, "sweep", fixed, combos if len(combos) > 1 else None)
+    return _main(argv, "python -m aerojax.sweep", "The paper's learning-rate sweep as one program.", "sweep",
+                 SWEEP_RUNS, merge=True)

@@ -2,7 +2,7 @@
 
 | file | written by | content |
 |---|---|---|
-| config.json | Writer.start (write_config) | the run description: TrainConfig, the runs (run.Run.to_dict), devices, checkpoint_every, jax version, the multi-process layout |
+| config.json | Writer.start (write_config) | the run description: TrainConfig, the runs (run.Run.to_dict), devices, checkpoint_every, jax version, the multi-process layout, the provenance (aerojax.provenance) |
 | state.npz | Writer (checkpoints, interrupt, end): save_state | complete training state + history + next chunk (--resume); load_state checks it leaf by leaf |
 | metrics.csv | Writer.chunk (append), Writer.start on resume (rewrite) | run, algo, lr, seed, episode and train.OUTPUTS: one row per trained episode |
 | eval.csv | Writer.start and Writer.chunk after every periodic evaluation (rewritten) | run, algo, lr, seed, episode, train.EVAL_OUTPUTS and FL alone's steady RMSE: one row per evaluation of a run (tables.EVAL_COLUMNS) |
@@ -37,7 +37,7 @@ import time
 import jax
 import numpy as np
 
-from aerojax import atomic, callbacks, checkpoint, configio, plots, run, train
+from aerojax import atomic, callbacks, checkpoint, configio, plots, provenance, run, train
 from aerojax.rundir import lock  # noqa: F401 (rundir.lock.held: one writer per run directory)
 from aerojax.rundir import fresh  # noqa: F401 (rundir.fresh.check: no silent overwrite; unique default directories)
 from aerojax.rundir.tables import append_metrics_csv, rewrite_metrics_csv, write_eval_csv
@@ -45,11 +45,13 @@ from aerojax.rundir.tables import append_metrics_csv, rewrite_metrics_csv, write
 
 def write_config(out: pathlib.Path, cfg: run.TrainConfig, runs: list[dict], devices: int,
                  checkpoint_every: int, padded: int | None = None, processes: dict | None = None) -> None:
-    """config.json: everything needed to resume or reproduce the training; `padded`: the run
+    """config.json: everything needed to resume or reproduce the training (`--config DIR`), and
+    where it came from (aerojax.provenance: the command line, aerojax's version and commit, jax
+    and jaxlib, the devices); `padded`: the run
     axis's size when it is not train.padded_size(runs, devices) (a process's part of a
     multi-process sweep, aerojax.distributed); `processes`: the multi-process layout."""
     doc = {"train": configio.to_dict(cfg), "runs": [r.to_dict() for r in run.as_runs(runs)], "devices": devices,
-           "checkpoint_every": checkpoint_every, "jax": jax.__version__}
+           "checkpoint_every": checkpoint_every, "jax": jax.__version__, "provenance": provenance.record()}
     if padded is not None:
         doc["padded"] = padded
     if processes is not None:
