@@ -38,6 +38,9 @@ jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 # api.setup(devices=1)) cannot change the device count for the tests after it, whatever the order
 jax.devices()
 
+# the compile budget (compilations and compile seconds per test and file) and the shared trainings
+pytest_plugins = ["compile_budget"]
+
 
 def pytest_sessionfinish(session, exitstatus):
     """Remove this run's caches (the process that made them: not an xdist worker)."""
