@@ -81,7 +81,7 @@ def measure(cfg: run.TrainConfig, devices: int, candidates=CANDIDATES,
         times = []
         for i in range(5):
             t0 = time.perf_counter()
-            state, o = program(state)
+            state, o = program(state, run.numbers(probe))
             jax.block_until_ready(o)
             if i >= 2:
                 times.append(time.perf_counter() - t0)

@@ -4,7 +4,7 @@ depend on how episodes are grouped into chunks or runs into programs). Every lea
 begins here (aerojax/learners).
 
 `cfg` is the run's run.TrainConfig and `h` its resolved scalars (run.resolve: every field set);
-this module reads cfg.ref_every, cfg.spec and cfg.disturbance and builds the environment with
+this module reads h.ref_every, cfg.spec and cfg.disturbance and builds the environment with
 env.build.
 """
 
@@ -32,7 +32,7 @@ def episode_start(cfg, h, key: jax.Array, n: jax.Array) -> tuple[env.EnvParams, 
     0 and k = 0 the program is the plain one (the plant as a constant). With
     cfg.disturbance the episode's injected d(t) is drawn from disturbance.DisturbanceRange() with
     its own key (none otherwise)."""
-    k_ref, k_x0, k_noise = episode_keys(key, n, cfg.ref_every)
+    k_ref, k_x0, k_noise = episode_keys(key, n, h.ref_every)
     params = env.build(cfg, h)
     spread = plantfile.spread(cfg, h.param_spread)
     if spread is not None:  # robust training: this episode's plant

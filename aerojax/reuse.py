@@ -11,11 +11,12 @@ exported program too, so a cold and a warm run execute the same module and give 
 the exported program gives the traced program's outputs bit for bit (tests/test_reuse.py).
 
     program = reuse.Reused(jitted, key=("chunk", cfg, critic), directory=reuse.default_dir())
-    state, outs = program(state)        # (new state with the input's structure, outputs)
+    state, outs = program(state, numbers)  # (new state with the input's structure, outputs)
 
-Only for programs whose outputs are (a pytree of the input's structure, one array), as the chunk
-program's (state -> (state, outputs)); a directory of None disables the reuse (the jitted
-program is called as it is).
+Only for programs whose outputs are (a pytree of the first input's structure, one array), as the
+chunk program's ((state, numbers) -> (state, outputs)); the state's buffers are donated, the
+other inputs (data such as run.numbers) are not; a directory of None disables the reuse (the
+jitted program is called as it is).
 """
 
 from __future__ import annotations
@@ -61,24 +62,25 @@ def key_of(key, leaves) -> str:
 
 
 class Reused:
-    """A jitted state -> (state, outputs) program, exported once per input shape and reused."""
+    """A jitted (state, *data) -> (state, outputs) program, exported once per input shape and reused."""
 
     def __init__(self, jitted, key, directory: pathlib.Path | None):
         self.jitted, self.key, self.directory = jitted, key, directory
         self.calls: dict[str, object] = {}
         self.loaded = 0  # exported programs read from the directory (for tests)
 
-    def __call__(self, state):
+    def __call__(self, state, *data):
         if self.directory is None:
-            return self.jitted(state)
-        leaves, treedef = jax.tree.flatten(state)
+            return self.jitted(state, *data)
+        leaves, treedef = jax.tree.flatten((state, *data))
+        n_state = len(jax.tree.leaves(state))
         k = key_of(self.key, leaves)
         if k not in self.calls:
-            self.calls[k] = self._program(k, leaves, treedef)
+            self.calls[k] = self._program(k, leaves, treedef, n_state)
         out = self.calls[k](*leaves)
-        return jax.tree.unflatten(treedef, out[:-1]), out[-1]
+        return jax.tree.unflatten(jax.tree.structure(state), out[:-1]), out[-1]
 
-    def _program(self, k: str, leaves, treedef):
+    def _program(self, k: str, leaves, treedef, n_state: int):
         path = self.directory / f"{k}.jaxexport"
         exp = None
         if path.is_file():
@@ -89,7 +91,7 @@ class Reused:
                 exp = None
         if exp is None:
             def flat(*lv):
-                new, outs = self.jitted(jax.tree.unflatten(treedef, lv))
+                new, outs = self.jitted(*jax.tree.unflatten(treedef, lv))
                 return (*jax.tree.leaves(new), outs)
             exp = export.export(jax.jit(flat))(*leaves)
             try:
@@ -98,7 +100,7 @@ class Reused:
                     f.write(exp.serialize())
             except (OSError, atomic.WriteError):  # a read-only or full cache: reuse is only an optimisation
                 pass
-        return jax.jit(exp.call, donate_argnums=tuple(range(len(leaves))))
+        return jax.jit(exp.call, donate_argnums=tuple(range(n_state)))
 
 
 def reuse_enabled(setting: bool = True) -> bool:

@@ -21,6 +21,7 @@ import dataclasses
 from typing import Any
 
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from aerojax import controller as ctl
@@ -204,7 +205,9 @@ class Hyper:
     """The traced scalars of one run (a pytree; every leaf gains the run axis when batched):
     kappa, the initial learning rate; w_baseline, 1.0 for REINFORCE-with-baseline and 0.0 for
     vanilla REINFORCE; and the HYPER names (units as their TrainConfig fields), None where the run
-    uses TrainConfig's compile-time constant. `resolve(cfg, h)` fills the None fields in."""
+    uses TrainConfig's compile-time constant. `resolve(cfg, h)` fills the None fields in. The
+    RUNTIME names (episodes, patience, ref_every) are never stored: a compiled program receives
+    them as data (`numbers`) and sets them in its runs' Hyper for the length of the call."""
 
     kappa: Any
     w_baseline: Any
@@ -226,17 +229,58 @@ class Hyper:
     sac_gamma: Any = None
     sac_tau: Any = None
     sac_target_entropy: Any = None
+    episodes: Any = None
+    patience: Any = None
+    ref_every: Any = None
 
     def traced(self) -> tuple[str, ...]:
         """The HYPER names this Hyper carries (the others are the configuration's constants)."""
         return tuple(k for k in HYPER if getattr(self, k) is not None)
 
 
+RUNTIME_PATHS = {"episodes": "episodes", "patience": "stop.patience", "ref_every": "ref_every"}
+"""The integers of a training that set no array shape and are data of its compiled programs, not
+constants (issue 37): the episode budget (the horizon of the learning-rate decay and the budget
+check), the stopping rule's patience (episodes; in evaluations, P / eval_every, with stop_return
+"eval") and the episodes between reference draws. Configurations that differ only in them, or in
+`eval_every` when the stopping rule does not read the evaluations, share every compiled program
+(program_config); the checkpoint cadence is the host's alone (sweep.HostConfig)."""
+RUNTIME = tuple(RUNTIME_PATHS)
+
+
+def numbers(cfg: TrainConfig) -> dict:
+    """The RUNTIME values of cfg as the int32 scalars a compiled program takes (name -> array)."""
+    return {k: np.asarray(fields.get(cfg, path), np.int32) for k, path in RUNTIME_PATHS.items()}
+
+
+def program_config(cfg: TrainConfig) -> TrainConfig:
+    """The configuration a compiled program of cfg is keyed and traced by: cfg with the RUNTIME
+    values at a placeholder (1) and, unless the stopping rule reads the periodic evaluations
+    (stop_return "eval", whose window W / eval_every sizes a buffer), eval_every at 0, which no
+    program reads then. Code inside a program reads those values from the run's resolved Hyper
+    (`with_numbers`), never from this configuration."""
+    eval_every = cfg.eval_every if cfg.stop_return == "eval" else 0
+    return dataclasses.replace(cfg, episodes=1, ref_every=1, eval_every=eval_every,
+                               stop=dataclasses.replace(cfg.stop, patience=1))
+
+
+def with_numbers(s, nums: dict | None):
+    """A run's state whose Hyper carries the RUNTIME values `nums` (numbers(cfg)); None: s itself."""
+    return s if nums is None else s.replace(hyper=s.hyper.replace(**nums))
+
+
+def without_numbers(s):
+    """The state with its Hyper's RUNTIME fields back at None (the layout every state is stored in)."""
+    return s.replace(hyper=s.hyper.replace(**{k: None for k in RUNTIME}))
+
+
 def resolve(cfg: TrainConfig, h: Hyper | None = None) -> Hyper:
-    """Every scalar of a run: h's traced values, and cfg's constants (Python floats) where h has
-    None (kappa and w_baseline NaN without h: a configuration alone has no learning rate)."""
+    """Every scalar of a run: h's traced values, and cfg's constants (Python floats; the RUNTIME
+    integers as Python ints) where h has None (kappa and w_baseline NaN without h: a configuration
+    alone has no learning rate)."""
     h = Hyper(kappa=float("nan"), w_baseline=float("nan")) if h is None else h
-    return h.replace(**{k: fields.get(cfg, path) for k, path in HYPER_PATHS.items() if getattr(h, k) is None})
+    paths = {**HYPER_PATHS, **RUNTIME_PATHS}
+    return h.replace(**{k: fields.get(cfg, path) for k, path in paths.items() if getattr(h, k) is None})
 
 
 @dataclasses.dataclass(frozen=True)

@@ -30,36 +30,52 @@ def make_mesh(devices: int) -> Mesh:
     return Mesh(np.array(avail[:devices]), ("runs",))
 
 
-@functools.lru_cache(maxsize=16)
 def chunk_program(cfg: run.TrainConfig, devices: int, critic: bool = True, learner: str = "pg"):
-    """The jitted chunk over a batch of runs of `learner` (learners.get): state -> (state, outputs
-    (runs, chunk, len(OUTPUTS))); critic = False: the program of vanilla REINFORCE runs, without
-    the critic (learners.pg.update)."""
+    """The jitted chunk over a batch of runs of `learner` (learners.get): (state, numbers) ->
+    (state, outputs (runs, chunk, len(OUTPUTS))), numbers = run.numbers(cfg) (the budget, the
+    patience, the reference cadence: data, so every configuration with the same
+    run.program_config shares the program); critic = False: the program of vanilla REINFORCE
+    runs, without the critic (learners.pg.update)."""
+    return _chunk_program(run.program_config(cfg), devices, critic, learner)
+
+
+@functools.lru_cache(maxsize=16)
+def _chunk_program(cfg: run.TrainConfig, devices: int, critic: bool, learner: str):
     mesh = make_mesh(devices)
-    body = jax.vmap(functools.partial(train.run_chunk, cfg, critic=critic, learner=learner))
-    sharded = jax.shard_map(body, mesh=mesh, in_specs=P("runs"), out_specs=P("runs"), check_vma=False)
+    body = jax.vmap(lambda s, nums: train.run_chunk(cfg, s, critic, learner, nums), in_axes=(0, None))
+    sharded = jax.shard_map(body, mesh=mesh, in_specs=(P("runs"), P()), out_specs=P("runs"), check_vma=False)
     return jax.jit(sharded, donate_argnums=0), mesh
 
 
-@functools.lru_cache(maxsize=8)
 def eval_program(cfg: run.TrainConfig, devices: int):
-    """The jitted periodic evaluation of all runs: (state, decide) -> (state, (runs,
+    """The jitted periodic evaluation of all runs: (state, decide, numbers) -> (state, (runs,
     len(EVAL_OUTPUTS))); with decide true (any evaluation after training episodes) the state has
-    seen the evaluation through train.eval_decide (a no-op unless stop_return = "eval")."""
+    seen the evaluation through train.eval_decide (a no-op unless stop_return = "eval");
+    numbers = run.numbers(cfg), as for chunk_program."""
+    return _eval_program(run.program_config(cfg), devices)
+
+
+@functools.lru_cache(maxsize=8)
+def _eval_program(cfg: run.TrainConfig, devices: int):
     mesh = make_mesh(devices)
 
-    def one(s, decide):
+    def one(s, decide, nums):
         ev = train.evaluate_policy(cfg, s.params["actor"], s.hyper)
-        new = train.eval_decide(cfg, s, ev)
+        new = train.eval_decide(cfg, s, ev, nums)
         return jax.tree.map(lambda a, b: jnp.where(decide, a, b), new, s), ev
 
-    body = jax.vmap(one, in_axes=(0, None))
-    return jax.jit(jax.shard_map(body, mesh=mesh, in_specs=(P("runs"), P()), out_specs=P("runs"),
+    body = jax.vmap(one, in_axes=(0, None, None))
+    return jax.jit(jax.shard_map(body, mesh=mesh, in_specs=(P("runs"), P(), P()), out_specs=P("runs"),
                                  check_vma=False), donate_argnums=0)
 
 
-@functools.lru_cache(maxsize=8)
 def _init_program(cfg: run.TrainConfig, learner: str = "pg"):
+    """One run's jitted init (train.init_state), shared by the configurations of one program_config."""
+    return _init_jitted(run.program_config(cfg), learner)
+
+
+@functools.lru_cache(maxsize=8)
+def _init_jitted(cfg: run.TrainConfig, learner: str):
     return jax.jit(functools.partial(train.init_state, cfg, learner=learner))
 
 
@@ -141,6 +157,8 @@ class Packed:
         self.reuse_programs = reuse_programs
         self.by_algo = {a: [i for i, r in enumerate(runs) if r.algo == a] for a in run.ALGOS}
         self.mesh = make_mesh(devices * processes)
+        self.numbers = run.numbers(cfg)
+        """The programs' data (run.numbers): the budget, the patience, the reference cadence."""
         self._reused: dict[str, reuse.Reused] = {}
         self.last_calls: list[tuple[int, int]] = []
         """(runs, batch size) of every program call of the last chunk."""
@@ -154,7 +172,7 @@ class Packed:
             critic, learner = algo == "baseline", run.LEARNERS[algo]
             jitted = chunk_program(self.cfg, self.devices * self.processes, critic, learner)[0]
             on = self.processes == 1 and reuse.reuse_enabled(self.reuse_programs)
-            key = ("chunk", self.cfg, critic, self.devices, learner)
+            key = ("chunk", run.program_config(self.cfg), critic, self.devices, learner)
             self._reused[algo] = reuse.Reused(jitted, key,
                                               reuse.default_dir() if on else None)
         return self._reused[algo]
@@ -183,7 +201,7 @@ class Packed:
             outs[part] = local(o)[: len(part)]
 
         self.last_calls = [(len(part), size) for _, part, size in work]
-        self._pipeline(work, state, read, ())
+        self._pipeline(work, state, read, (self.numbers,))
         return state, outs
 
     def _pipeline(self, work, state, read, extra) -> None:
@@ -216,5 +234,5 @@ class Packed:
             self._scatter(state, new, part)
             ev[part] = local(e)[: len(part)]
 
-        self._pipeline(work, state, read, (np.asarray(decide),))
+        self._pipeline(work, state, read, (np.asarray(decide), self.numbers))
         return state, ev

@@ -108,9 +108,11 @@ def threshold(rule: StopRule, best: jax.Array, delta=None) -> jax.Array:
     return jnp.asarray(delta, jnp.float32)
 
 
-def update(rule: StopRule, s: StopState, ret: jax.Array, delta=None) -> StopState:
+def update(rule: StopRule, s: StopState, ret: jax.Array, delta=None, patience=None) -> StopState:
     """Account for the return of one more episode; sets `stopped` when the rule fires. `delta`:
-    the threshold in place of rule.delta (a run's traced value)."""
+    the threshold in place of rule.delta (a run's traced value); `patience` in place of
+    rule.patience (a program's datum, run.RUNTIME: the window sizes the state, the patience not)."""
+    patience = rule.patience if patience is None else patience
     slot = s.n % rule.window
     x = ret.astype(jnp.float32)
     leaving = jnp.where(s.n >= rule.window, s.ring[slot], jnp.inf)
@@ -122,7 +124,7 @@ def update(rule: StopRule, s: StopState, ret: jax.Array, delta=None) -> StopStat
     take = first | improved
     best = jnp.where(take, cur, s.best)
     n_best = jnp.where(take, n, s.n_best)
-    fire = (n > rule.window) & ~take & (n - n_best >= rule.patience) & ~s.stopped
+    fire = (n > rule.window) & ~take & (n - n_best >= patience) & ~s.stopped
     return StopState(ring=ring, window=cur, best=best, n=n, n_best=n_best, stopped=s.stopped | fire,
                      stop_episode=jnp.where(fire, n, s.stop_episode))
 

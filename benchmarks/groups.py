@@ -60,7 +60,7 @@ def main(argv=None) -> int:
             print(f"runs {r:4d} packed group {g:3d}: {eps:7.0f} episodes/s", file=sys.stderr, flush=True)
         if args.plain:
             program, _ = schedule.chunk_program(cfg, args.devices)
-            eps = timed(program, schedule.shard(schedule.init_host_state(cfg, runs, args.devices), cfg, args.devices), r)
+            eps = timed(lambda st: program(st, run.numbers(cfg)), schedule.shard(schedule.init_host_state(cfg, runs, args.devices), cfg, args.devices), r)
             points.append({"runs": r, "group": None, "scheduler": "plain", "episodes_per_s": eps})
             print(f"runs {r:4d} plain          : {eps:7.0f} episodes/s", file=sys.stderr, flush=True)
     print(json.dumps({"devices": args.devices, "chunk": args.chunk, "points": points,

@@ -53,7 +53,7 @@ def main(argv=None) -> int:
         else:
             program, _ = schedule.chunk_program(cfg, args.devices)
             state = schedule.shard(state, cfg, args.devices)
-            step = program
+            step = lambda st: program(st, run.numbers(cfg))  # noqa: E731
         t0 = time.perf_counter()
         for c in range(n_chunks):
             if stop_half and c == n_chunks // 4:

@@ -47,7 +47,7 @@ def measure(runs_list: list[int], rounds: int, chunk: int) -> list[dict]:
                     order = list(programs) if r % 2 == 0 else list(programs)[::-1]
                     for k in order:
                         t0 = time.perf_counter()
-                        states[k], out = programs[k](states[k])
+                        states[k], out = programs[k](states[k], run.numbers(cfg))
                         jax.block_until_ready(out)
                         if r >= 3:
                             times[k].append(time.perf_counter() - t0)

@@ -57,7 +57,8 @@ def point(runs: int, devices: int, chunk: int, calls: int, group: int, plain: bo
             grid = [{**r, **{k: v[i % len(v)] for k, v in MIXED_ALL.items()}} for i, r in enumerate(grid)]
     state = schedule.init_host_state(cfg, grid, devices)
     if plain:
-        step, _ = schedule.chunk_program(cfg, devices)
+        program, _ = schedule.chunk_program(cfg, devices)
+        step = lambda st: program(st, run.numbers(cfg))  # noqa: E731
         state = schedule.shard(state, cfg, devices)
     else:
         step = schedule.Packed(cfg, grid, devices, group).chunk

@@ -102,11 +102,12 @@ def test_the_readme_python_example_runs(tmp_path, monkeypatch):
 
 
 def test_the_run_description_round_trips_and_hyper_names_every_traced_scalar():
-    """Hyper's fields are kappa, w_baseline and exactly run.HYPER; a Run survives its config.json
-    record; resolve leaves no None and reads the constants from the configuration."""
+    """Hyper's fields are kappa, w_baseline, exactly run.HYPER and the programs' data run.RUNTIME;
+    a Run survives its config.json record; resolve leaves no None and reads the constants from the
+    configuration."""
     import dataclasses
 
-    assert [f.name for f in dataclasses.fields(run.Hyper)] == ["kappa", "w_baseline", *run.HYPER]
+    assert [f.name for f in dataclasses.fields(run.Hyper)] == ["kappa", "w_baseline", *run.HYPER, *run.RUNTIME]
     r = run.Run.make("reinforce", 1e-3, 4, mean_bound=5.0, gamma=0.99)
     assert run.Run.from_dict(json.loads(json.dumps(r.to_dict()))) == r
     assert r.settings == (("gamma", 0.99), ("mean_bound", 5.0))  # in HYPER's order
@@ -116,4 +117,5 @@ def test_the_run_description_round_trips_and_hyper_names_every_traced_scalar():
         run.Run("ppo", 1e-3, 0)
     h = run.resolve(run.TrainConfig(gamma=0.95), run.Hyper(kappa=1e-3, w_baseline=1.0, lam=2.0))
     assert (h.gamma, h.lam, h.delta) == (0.95, 2.0, run.TrainConfig().stop.delta)
-    assert all(getattr(h, k) is not None for k in run.HYPER)
+    assert all(getattr(h, k) is not None for k in run.HYPER + run.RUNTIME)
+    assert (h.episodes, h.patience, h.ref_every) == (20_000, 2000, 400)

@@ -14,7 +14,7 @@ RUNS = grid.grid(["baseline", "reinforce"], [1e-3, 1e-4], 1)
 def _chunk(program, critic):
     mesh = schedule.make_mesh(2)
     st = schedule.init_host_state(CFG, [r for r in RUNS if (r["algo"] == "baseline") == critic], 2)
-    return program(schedule.place(st, mesh))
+    return program(schedule.place(st, mesh), run.numbers(CFG))
 
 
 @pytest.mark.slow
@@ -62,7 +62,7 @@ def test_the_key_names_the_learner_and_the_host_switches_reuse(monkeypatch, tmp_
     for algo, learner in (("baseline", "pg"), ("reinforce", "pg"), ("sac", "sac")):
         on = schedule.Packed(CFG, grid.grid([algo], [1e-3], 1), 2, 16)._program(algo)
         off = schedule.Packed(CFG, grid.grid([algo], [1e-3], 1), 2, 16, reuse_programs=False)._program(algo)
-        assert on.key == ("chunk", CFG, algo == "baseline", 2, learner) and on.directory is not None
+        assert on.key == ("chunk", run.program_config(CFG), algo == "baseline", 2, learner) and on.directory is not None
         assert off.directory is None
 
 

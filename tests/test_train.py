@@ -61,10 +61,11 @@ def test_runs_that_differ_only_in_learning_rate_differ():
 def test_a_stopped_run_is_frozen_while_the_others_go_on():
     program, _ = schedule.chunk_program(CFG, 2)
     state, _ = sweep.init_states(CFG, RUNS, 2)
-    state, _ = program(state)
+    nums = run.numbers(CFG)
+    state, _ = program(state, nums)
     frozen = state.replace(reason=state.reason.at[1].set(train.EARLY_STOP))
     before = jax.tree.map(np.asarray, frozen)
-    after, outs = program(frozen)
+    after, outs = program(frozen, nums)
     outs = np.asarray(outs)
     for x, y in zip(jax.tree.leaves(jax.tree.map(lambda v: v[1], before)),
                     jax.tree.leaves(jax.tree.map(lambda v: np.asarray(v)[1], after))):
@@ -86,10 +87,10 @@ def test_early_stopping_ends_runs_and_the_program():
 def test_the_chunk_compiles_once():
     program, _ = schedule.chunk_program(CFG, 2)
     state, _ = sweep.init_states(CFG, RUNS, 2)
-    state, _ = program(state)
+    state, _ = program(state, run.numbers(CFG))
     size = program._cache_size()
     for _ in range(3):
-        state, _ = program(state)
+        state, _ = program(state, run.numbers(CFG))
     assert program._cache_size() == size  # later chunks reuse the first compilation
 
 

@@ -45,11 +45,27 @@ class State:
         return self.stop.n
 
 
+def linear_decay(kappa: jax.Array, episodes) -> optax.Schedule:
+    """lr = kappa (1 - u / episodes) after u updates, 0 from u = episodes on (to float32 rounding):
+    optax.linear_schedule(kappa, 0, episodes), whose checks (`episodes <= 0`) need a Python int.
+    With a Python int the operations are optax's; with a traced budget (a program's datum,
+    run.RUNTIME) u / episodes is u * (1 / episodes), which is what XLA makes of a division by a
+    constant, so both give the same bits (tests/test_runtime_numbers.py)."""
+    def schedule(count):
+        count = jnp.clip(count - 0, 0, episodes)
+        if isinstance(episodes, int):
+            frac = 1 - count / episodes
+        else:
+            frac = 1 - count.astype(jnp.float32) * (1.0 / episodes.astype(jnp.float32))
+        return (kappa - 0.0) * (frac ** 1) + 0.0
+    return schedule
+
+
 def optimiser(kappa: jax.Array, cfg: TrainConfig, h: Hyper | None = None) -> optax.GradientTransformation:
     """Global-norm clipping (at h's max_grad_norm, default cfg's) then Adam with
-    lr = kappa (1 - u / episodes) after u updates."""
-    return optax.chain(optax.clip_by_global_norm(run.resolve(cfg, h).max_grad_norm),
-                       optax.adam(optax.linear_schedule(kappa, 0.0, cfg.episodes)))
+    lr = kappa (1 - u / episodes) after u updates (episodes: h's budget, a program's datum)."""
+    h = run.resolve(cfg, h)
+    return optax.chain(optax.clip_by_global_norm(h.max_grad_norm), optax.adam(linear_decay(kappa, h.episodes)))
 
 
 def init(cfg: TrainConfig, key: jax.Array, h: Hyper, common: dict) -> State:

@@ -276,7 +276,7 @@ def episode(cfg, h, s: SacState, critic: bool = True):
     (learn_episode), from the same episode start as any run (keys, plant, reference, x0, noise);
     `critic` is not used (SAC always trains its critics)."""
     params, state0, xi = episodes.episode_start(cfg, h, s.key, s.episode)
-    k_updates = jax.random.fold_in(episodes.episode_keys(s.key, s.episode, cfg.ref_every)[2], 1)  # minibatches, samples
+    k_updates = jax.random.fold_in(episodes.episode_keys(s.key, s.episode, h.ref_every)[2], 1)  # minibatches, samples
     new, rec, diag = learn_episode(cfg, h, s, params, state0, xi, k_updates)
     traj = rollout.Trajectory(**rec)
     return new, traj, returns.discounted_returns(traj.reward, h.gamma)[0], diag

@@ -249,21 +249,22 @@ def programs(cfg: run_mod.TrainConfig, devices: int, host: HostConfig, runs: lis
     if host.repack:
         packed = Packed(cfg, runs, devices, host.group or DEFAULT_GROUP, processes, host.reuse)
         return packed.chunk, packed.evaluate, (lambda st: st), (lambda: packed.last_calls)
+    nums = run_mod.numbers(cfg)  # the programs' data: budget, patience, reference cadence
     if processes == 1:
         program, _ = chunk_program(cfg, devices, learner=run_mod.learner(runs))
 
         def evaluator(st, active, decide):
-            st, ev = eval_program(cfg, devices)(st, np.asarray(decide))
+            st, ev = eval_program(cfg, devices)(st, np.asarray(decide), nums)
             return st, np.asarray(ev)
-        return (lambda st: program(st)), evaluator, (lambda st: shard(st, cfg, devices)), list
+        return (lambda st: program(st, nums)), evaluator, (lambda st: shard(st, cfg, devices)), list
     program, _ = chunk_program(cfg, devices * processes, learner=run_mod.learner(runs))  # state on the host: our rows
 
     def step(st):
-        new, outs = program(shard(st, cfg, devices, processes))
+        new, outs = program(shard(st, cfg, devices, processes), nums)
         return jax.tree.map(local, new), local(outs)
 
     def evaluator_p(st, active, decide):
-        new, ev = eval_program(cfg, devices * processes)(shard(st, cfg, devices, processes), np.asarray(decide))
+        new, ev = eval_program(cfg, devices * processes)(shard(st, cfg, devices, processes), np.asarray(decide), nums)
         return jax.tree.map(local, new), local(ev)
     return step, evaluator_p, (lambda st: st), list
 

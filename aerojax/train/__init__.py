@@ -86,22 +86,34 @@ def init_params(cfg: TrainConfig, key: jax.Array, learner: str = "pg") -> dict:
     return learners.get(learner).init_params(cfg, key)
 
 
-def episode_rule(cfg: TrainConfig) -> stopping.StopRule:
-    """The rule applied to every training episode's return: cfg.stop, or (stop_return = "eval")
-    a one-episode window whose patience exceeds the budget: it only counts episodes, never fires."""
+def episode_rule(cfg: TrainConfig, h: Hyper | None = None) -> tuple[stopping.StopRule, object]:
+    """(rule, patience) applied to every training episode's return: cfg.stop with the run's
+    patience h.patience, or (stop_return = "eval") a one-episode window whose patience exceeds the
+    budget h.episodes: it only counts episodes, never fires. h: the run's resolved scalars (default
+    cfg's; inside a program the RUNTIME values are data, run.with_numbers)."""
+    h = run.resolve(cfg, h)
     if cfg.stop_return == "eval":
-        return stopping.StopRule(window=1, patience=cfg.episodes + 1)
-    return cfg.stop
+        return stopping.StopRule(window=1, patience=1), h.episodes + 1
+    return cfg.stop, h.patience
 
 
 def eval_rule(cfg: TrainConfig) -> stopping.StopRule:
     """The rule applied to the periodic evaluations (stop_return = "eval"): cfg.stop with window and
     patience counted in evaluations, W / eval_every and P / eval_every (a one-sample placeholder
-    for the other readings)."""
+    for the other readings). Inside a program the patience is eval_patience's."""
     if cfg.stop_return != "eval" or not cfg.eval_every:
         return stopping.StopRule(1, 1)
     return dataclasses.replace(cfg.stop, window=max(1, cfg.stop.window // cfg.eval_every),
                                patience=max(1, cfg.stop.patience // cfg.eval_every))
+
+
+def eval_patience(cfg: TrainConfig, h: Hyper | None = None):
+    """The patience of eval_rule in evaluations, max(1, P / eval_every), from the run's patience
+    h.patience (a program's datum, run.RUNTIME)."""
+    if cfg.stop_return != "eval" or not cfg.eval_every:
+        return 1
+    p = run.resolve(cfg, h).patience
+    return max(1, p // cfg.eval_every) if isinstance(p, int) else jnp.maximum(1, p // cfg.eval_every)
 
 
 def env_params(cfg: TrainConfig, h: Hyper | None = None) -> env.EnvParams:
@@ -121,9 +133,10 @@ def decide(cfg: TrainConfig, old: object, new: object, traj: rollout.Trajectory,
     alpha_max = jnp.maximum(jnp.max(jnp.abs(traj.obs[:, 0])), jnp.abs(traj.final[0]))
     ok = jnp.isfinite(g0) & _finite(new.params) & (alpha_max <= h.alpha_limit)
     seen = g0 if cfg.stop_return == "discounted" else jnp.sum(traj.reward)
-    stop = stopping.update(episode_rule(cfg), old.stop, jnp.where(ok, seen, 0.0), h.delta)
+    rule, patience = episode_rule(cfg, h)
+    stop = stopping.update(rule, old.stop, jnp.where(ok, seen, 0.0), h.delta, patience)
     reason = jnp.where(~ok, DIVERGED,
-                       jnp.where(stop.stopped, EARLY_STOP, jnp.where(stop.n >= cfg.episodes, BUDGET, RUNNING)))
+                       jnp.where(stop.stopped, EARLY_STOP, jnp.where(stop.n >= h.episodes, BUDGET, RUNNING)))
     stop = stop.replace(stop_episode=jnp.where(reason != RUNNING, stop.n, -1))
     reason = reason.astype(jnp.int32)
     return jax.tree.map(lambda a, b: jnp.where(ok, a, b), new.replace(stop=stop, reason=reason),
@@ -200,22 +213,29 @@ def evaluate_policy(cfg: TrainConfig, actor_params, hyper: Hyper | None = None) 
     return jnp.mean(jax.vmap(one)(eval_conditions(cfg), keys), axis=0)
 
 
-def eval_decide(cfg: TrainConfig, s: object, ev: jax.Array) -> object:
+def eval_decide(cfg: TrainConfig, s: object, ev: jax.Array, nums: dict | None = None) -> object:
     """With stop_return = "eval": account for one periodic evaluation `ev` (EVAL_OUTPUTS) of a run
     after s.episode > 0 episodes; the rule (eval_rule) sees its G_0, and when it fires a run that is
     still running stops at this episode (EARLY_STOP). Non-finite evaluations are not counted. With
-    the other readings the state is returned unchanged."""
+    the other readings the state is returned unchanged. nums: the RUNTIME values (run.numbers) as
+    the program's data (None: cfg's own)."""
     if cfg.stop_return != "eval":
         return s
-    h = run.resolve(cfg, s.hyper)
+    h = run.resolve(cfg, run.with_numbers(s, nums).hyper)
     g = ev[0]
-    se = stopping.update(eval_rule(cfg), s.stop_eval, jnp.where(jnp.isfinite(g), g, 0.0), h.delta)
+    se = stopping.update(eval_rule(cfg), s.stop_eval, jnp.where(jnp.isfinite(g), g, 0.0), h.delta,
+                         eval_patience(cfg, h))
     se = jax.tree.map(lambda a, b: jnp.where(jnp.isfinite(g) & (s.reason == RUNNING), a, b), se, s.stop_eval)
     fire = se.stopped & (s.reason == RUNNING)
     stop = s.stop.replace(stopped=s.stop.stopped | fire, stop_episode=jnp.where(fire, s.stop.n, s.stop.stop_episode))
     return s.replace(stop_eval=se, stop=stop, reason=jnp.where(fire, EARLY_STOP, s.reason).astype(jnp.int32))
 
 
-def run_chunk(cfg: TrainConfig, s, critic: bool = True, learner: str = "pg") -> tuple[object, jax.Array]:
-    """cfg.chunk episodes of one run: (state, outputs (chunk, len(OUTPUTS))); see train_episode."""
-    return jax.lax.scan(lambda st, _: train_episode(cfg, st, critic, learner), s, None, length=cfg.chunk)
+def run_chunk(cfg: TrainConfig, s, critic: bool = True, learner: str = "pg",
+              nums: dict | None = None) -> tuple[object, jax.Array]:
+    """cfg.chunk episodes of one run: (state, outputs (chunk, len(OUTPUTS))); see train_episode.
+    nums: the RUNTIME values (run.numbers), data of the program, set in the run's Hyper for the
+    chunk and removed from the state it returns (None: cfg's own, as constants)."""
+    new, outs = jax.lax.scan(lambda st, _: train_episode(cfg, st, critic, learner), run.with_numbers(s, nums), None,
+                             length=cfg.chunk)
+    return (new if nums is None else run.without_numbers(new)), outs
