@@ -38,8 +38,9 @@ jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 # api.setup(devices=1)) cannot change the device count for the tests after it, whatever the order
 jax.devices()
 
-# the compile budget: compilations and compile seconds per test and file (tests/compile_budget.py)
-pytest_plugins = ["compile_budget"]
+# the compile budget: compilations and compile seconds per test and file (tests/compile_budget.py);
+# the trainings the test files share (tests/trainings.py)
+pytest_plugins = ["compile_budget", "trainings"]
 
 
 def pytest_sessionfinish(session, exitstatus):

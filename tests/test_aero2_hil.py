@@ -22,7 +22,6 @@ import types
 import numpy as np
 import pytest
 from test_deploy import TRUE, VirtualClock, _actor, _policy_file
-from test_online import sac_dir  # noqa: F401 (the fixture: a short SAC training)
 
 from aerojax import aero2_hil, cli, deploy, stopsignals
 
@@ -398,12 +397,12 @@ def test_online_cli_refuses_a_virtual_clock_on_a_device_and_a_missing_hil(monkey
 
 
 @pytest.mark.slow
-def test_online_cli_learns_on_the_device(sac_dir, device, tmp_path):  # noqa: F811 (the imported fixture)
+def test_online_cli_learns_on_the_device(sac_run, device, tmp_path):
     """online --device aero2: one loop per episode on the adapter (opened and closed each time, the
     encoder zeroed once), at 0 V after each, clipped at the run's limit or 18 V; the report says so."""
     device.plant = deploy.SimulatedPlant(TRUE, (0.0, 0.0))  # in real time
     out = tmp_path / "o"
-    assert cli.online_main(["--checkpoint", str(sac_dir), "--device", "aero2", "--episodes", "2", "--duration",
+    assert cli.online_main(["--checkpoint", str(sac_run), "--device", "aero2", "--episodes", "2", "--duration",
                             "10.5", "--out", str(out)]) == 0  # past steady_after (10 s): online's figure needs it
     assert device.names().count("open") == device.names().count("close") == 2
     assert device.names().count("set_encoder_counts") == 1

@@ -7,6 +7,7 @@ import os
 
 import numpy as np
 import pytest
+from trainings import PG_FLAGS
 
 from aerojax import atomic, checkpoint, cli
 
@@ -70,8 +71,7 @@ def test_a_training_that_fills_the_disk_stops_in_one_line_with_its_last_checkpoi
     out = tmp_path / "run"
     _full_disk_after(1, monkeypatch)
     with pytest.raises(SystemExit) as exc:
-        cli.train_main(["--episodes", "30", "--chunk", "10", "--checkpoint-every", "10", "--eval-every", "0",
-                        "--stop-return", "discounted", "--window", "10", "--patience", "10", "--no-progress",
+        cli.train_main([*PG_FLAGS, "--eval-every", "0", "--checkpoint-every", "10", "--no-progress",  # 2 chunks
                         "--out", str(out)])
     err = [ln for ln in capsys.readouterr().err.strip().splitlines() if ln.startswith("error")]
     assert exc.value.code == 1 and len(err) == 1 and "state.npz" in err[0] and "disk is full" in err[0], err

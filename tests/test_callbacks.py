@@ -7,6 +7,7 @@ import re
 
 import numpy as np
 import pytest
+from trainings import PG_FLAGS
 
 from aerojax import api, callbacks, run, stopping, train
 
@@ -143,6 +144,5 @@ def test_a_command_line_training_checks_its_configuration_once(tmp_path, monkeyp
     calls = []
     real = run.validate
     monkeypatch.setattr(run, "validate", lambda cfg: (calls.append(cfg), real(cfg))[1])
-    assert cli.train_main(["--episodes", "2", "--chunk", "1", "--eval-every", "1", "--no-progress",
-                           "--out", str(tmp_path / "t")]) == 0
-    assert len(calls) == 1 and calls[0].episodes == 2
+    assert cli.train_main([*PG_FLAGS, "--seeds", "2", "--no-progress", "--out", str(tmp_path / "t")]) == 0  # pg_run's
+    assert len(calls) == 1 and calls[0].episodes == 20

@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 import pytest
+from trainings import once
 
 from aerojax import distributed, launch, rundir
 from aerojax import grid as grid_mod
@@ -54,13 +55,17 @@ def _same(a, b):
         assert filecmp.cmp(a / f, b / f, shallow=False), f
 
 
-@pytest.fixture(scope="module")
-def single(tmp_path_factory):
-    out = tmp_path_factory.mktemp("single")
+def _single(out):
     res = subprocess.run([*PY, *GRID, "--episodes", "400", "--devices", "2", "--out", str(out)], capture_output=True,
                          text=True, env=ENV, timeout=400)
     assert res.returncode == 0, res.stderr[-3000:]
     return out
+
+
+@pytest.fixture(scope="session")
+def single():
+    """GRID for 400 episodes in one process with two devices, once per test run (tests/trainings.py; read only)."""
+    return once("distributed-single", _single)
 
 
 @pytest.mark.slow

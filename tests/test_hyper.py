@@ -155,12 +155,15 @@ SHAPE_FLAGS = ["--algos", "baseline", "--lrs", "1e-3", "--seeds", "1", "--episod
                "--eval-every", "20", "--window", "20", "--patience", "20", "--no-progress", "--devices", "1"]
 SHAPE_CFG = {"episodes": 40, "chunk": 20, "eval_every": 20, "stop__window": 20, "stop__patience": 20}
 """SHAPE_FLAGS' training fields (api.config); its runs: api.runs(["baseline"], [1e-3], 1), on one device."""
+WIDTHS = ["hidden=8,16x16", "gamma=0.99,0.999"]
+"""The grid of the tests over widths: two programs of two runs each (the same programs in every
+such test, so that the compilation cache has them after the first)."""
 
 
 @pytest.mark.slow
 def test_a_grid_over_widths_compiles_one_program_per_shape_and_ranks_them_together(tmp_path, capsys):
     out = tmp_path / "s"
-    assert cli.sweep_main([*SHAPE_FLAGS, "--grid", "hidden=8,16x16", "gamma=0.99,0.999", "--out", str(out)]) == 0
+    assert cli.sweep_main([*SHAPE_FLAGS, "--grid", *WIDTHS, "--out", str(out)]) == 0
     cap = capsys.readouterr()
     assert "2 programs, compiled and trained one after the other" in cap.err
     for sub, hidden in (("hidden-8", [8]), ("hidden-16x16", [16, 16])):
@@ -179,9 +182,9 @@ def test_a_grid_over_widths_compiles_one_program_per_shape_and_ranks_them_togeth
 
 @pytest.mark.slow
 def test_a_grid_over_shapes_resumes_where_it_was_interrupted(tmp_path, monkeypatch):
-    flags = [*SHAPE_FLAGS, "--grid", "hidden=8,16", "--checkpoint-every", "20"]
-    settings, fixed, combos = grid_mod.expand(grid_mod.parse_grid(["hidden=8,16"]))
-    assert fixed == {} and len(combos) == 2
+    flags = [*SHAPE_FLAGS, "--grid", *WIDTHS, "--checkpoint-every", "20"]
+    settings, fixed, combos = grid_mod.expand(grid_mod.parse_grid(WIDTHS))
+    assert fixed == {} and len(combos) == 2 and len(settings) == 2
     host = sweep.HostConfig(devices=1, checkpoint_every=20, progress=False)
     api.train(api.config(**SHAPE_CFG), api.runs(["baseline"], [1e-3], 1, settings=settings), tmp_path / "a",
               static=combos, host=host, label="sweep")
@@ -199,7 +202,7 @@ def test_a_grid_over_shapes_resumes_where_it_was_interrupted(tmp_path, monkeypat
     assert not (tmp_path / "b" / "summary.csv").exists()
     monkeypatch.setattr(sweep, "run", real)
     api.train(None, None, tmp_path / "b", resume=True, progress=False, label="sweep")
-    for sub in ("hidden-8", "hidden-16"):
+    for sub in ("hidden-8", "hidden-16x16"):
         a, b = np.load(tmp_path / "a" / sub / "history.npz"), np.load(tmp_path / "b" / sub / "history.npz")
         for k in a.files:
             np.testing.assert_array_equal(a[k], b[k], err_msg=f"{sub} {k}")

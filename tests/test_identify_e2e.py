@@ -27,6 +27,7 @@ Criteria (measured values in brackets):
 
 import numpy as np
 import pytest
+from trainings import once
 
 from aerojax import api, deploy, plant, plantfile
 from experiments import identified, launch
@@ -37,11 +38,14 @@ SEEDS, EPISODES, LR, RUNS = 2, 200, 1e-3, 20
 BEAT, CLOSE = 0.25, 0.1
 
 
-@pytest.fixture(scope="module")
-def road(tmp_path_factory):
-    """The chain, once: the plant files, the terms, the two run directories, FL's and each
-    training's per-seed steady RMSE on the true plant."""
-    out = tmp_path_factory.mktemp("e2e")
+@pytest.fixture(scope="session")
+def road():
+    """The chain, once per test run (tests/trainings.py; read only): the plant files, the terms, the
+    two run directories, FL's and each training's per-seed steady RMSE on the true plant."""
+    return once("identify-e2e", _road)
+
+
+def _road(out):
     true_path = identified.write_true(out / "true.json")
     plant_path, terms, _ = identified.identify(out, true_path, duration=120.0, noise_seed=0, figure=False)
     dirs = {}

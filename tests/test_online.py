@@ -1,27 +1,18 @@
 """Learning online in the real-time loop (aerojax/online): the compensator's error falls episode
 after episode on a plant the run was not trained on; the safety envelope stays in force."""
 
-import dataclasses
 import json
 
 import numpy as np
 import pytest
 
-from aerojax import cli, deploy, grid, online, run, sweep
+from aerojax import cli, deploy, online
 
-pytestmark = pytest.mark.slow  # every test needs a SAC training (about 15 s with its compilation)
-
-
-@pytest.fixture(scope="module")
-def sac_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("sac") / "run"
-    cfg = dataclasses.replace(run.preset("sac"), episodes=5)
-    sweep.run(cfg, grid.grid(["sac"], [3e-4], 1), devices=2, out_dir=out, host=sweep.HostConfig(progress=False))
-    return out
+pytestmark = pytest.mark.slow  # every test needs a training: the shared sac_run or pg_run (tests/trainings.py)
 
 
-def test_the_error_falls_episode_after_episode_on_a_perturbed_plant(sac_dir, tmp_path):
-    ol = online.from_checkpoint(sac_dir)
+def test_the_error_falls_episode_after_episode_on_a_perturbed_plant(sac_run, tmp_path):
+    ol = online.from_checkpoint(sac_run)
     true = online.sim_plant(ol, 0.2, 1)
     nominal = online.sim_plant(ol, 0.0, 1)
     assert any(abs(true[k] / nominal[k] - 1) > 0.05 for k in ("I_p", "M_b", "D_m", "K_v", "D_t"))
@@ -51,8 +42,8 @@ def _broken(ol, value):
     return ol
 
 
-def test_a_non_finite_action_falls_back_to_fl_alone_and_stops_learning(sac_dir):
-    ol = _broken(online.from_checkpoint(sac_dir), float("nan"))
+def test_a_non_finite_action_falls_back_to_fl_alone_and_stops_learning(sac_run):
+    ol = _broken(online.from_checkpoint(sac_run), float("nan"))
     clock = online.VirtualClock()
     res = deploy.run_loop(ol, deploy.SimulatedPlant(online.sim_plant(ol, 0.0, 1), (0.6, 0.0), clock=clock), 3.0,
                           clock=clock, sleep=clock.sleep)
@@ -64,21 +55,21 @@ def test_a_non_finite_action_falls_back_to_fl_alone_and_stops_learning(sac_dir):
         assert v == pytest.approx(fl.step(a, ad, t), rel=1e-12)
 
 
-def test_the_action_stays_within_its_bound_and_the_pitch_limit_stops(sac_dir):
-    ol = _broken(online.from_checkpoint(sac_dir, learn=False), 1e3)  # mu at +10, noise beyond
+def test_the_action_stays_within_its_bound_and_the_pitch_limit_stops(sac_run):
+    ol = _broken(online.from_checkpoint(sac_run, learn=False), 1e3)  # mu at +10, noise beyond
     clock = online.VirtualClock()
     res = deploy.run_loop(ol, deploy.SimulatedPlant(online.sim_plant(ol, 0.0, 1), (0.6, 0.0), clock=clock), 2.0,
                           clock=clock, sleep=clock.sleep)
     assert np.all(np.abs(res["log"][:, 3]) <= ol.own.net.mean_bound) and np.any(res["log"][:, 3] == 10.0)
     clock = online.VirtualClock()
-    res = deploy.run_loop(online.from_checkpoint(sac_dir), deploy.SimulatedPlant(online.sim_plant(ol, 0.0, 1),
+    res = deploy.run_loop(online.from_checkpoint(sac_run), deploy.SimulatedPlant(online.sim_plant(ol, 0.0, 1),
                                                                                  (1.6, 0.0), clock=clock),
                           2.0, pitch_limit=1.5, clock=clock, sleep=clock.sleep)
     assert res["stopped"] == "pitch limit" and res["periods"] == 0
 
 
-def test_real_time_updates_are_timed_between_periods(sac_dir):
-    ol = online.from_checkpoint(sac_dir)
+def test_real_time_updates_are_timed_between_periods(sac_run):
+    ol = online.from_checkpoint(sac_run)
     report = online.learn_online(ol, online.sim_plant(ol, 0.2, 1), 1, 1.5, None, fast=False, say=lambda s: None)
     r = report["episodes"][1]
     # a stalled machine may miss periods (a late start skips to the current one, possibly past the
@@ -88,13 +79,9 @@ def test_real_time_updates_are_timed_between_periods(sac_dir):
     assert ol.n == len(ol.update_s) >= 1
 
 
-def test_a_policy_gradient_run_is_refused_in_one_line(tmp_path, capsys):
-    from_pg = tmp_path / "pg"
-    cfg = dataclasses.replace(run.preset("sac"), episodes=1, chunk=1, eval_every=0, stop_return="discounted")
-    sweep.run(cfg, grid.grid(["baseline"], [1e-4], 1), devices=2, out_dir=from_pg,
-              host=sweep.HostConfig(progress=False))
+def test_a_policy_gradient_run_is_refused_in_one_line(pg_run, tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
-        cli.online_main(["--checkpoint", str(from_pg), "--sim", "--out", str(tmp_path / "o")])
+        cli.online_main(["--checkpoint", str(pg_run), "--sim", "--out", str(tmp_path / "o")])
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "expected a SAC run directory" in err[0]
@@ -107,12 +94,12 @@ def test_a_policy_gradient_run_is_refused_in_one_line(tmp_path, capsys):
     assert exc.value.code == 2 and "--resume DIR instead" in capsys.readouterr().err
 
 
-def test_an_interrupted_session_resumes_to_the_uninterrupted_one(sac_dir, tmp_path):
+def test_an_interrupted_session_resumes_to_the_uninterrupted_one(sac_run, tmp_path):
     quiet = dict(fast=True, say=lambda s: None)
-    ol = online.from_checkpoint(sac_dir)
+    ol = online.from_checkpoint(sac_run)
     true = online.sim_plant(ol, 0.2, 1)
     whole = online.learn_online(ol, true, 3, 20.0, tmp_path / "whole", **quiet)
-    online.learn_online(online.from_checkpoint(sac_dir), true, 1, 20.0, tmp_path / "part", **quiet)  # stopped after 1
+    online.learn_online(online.from_checkpoint(sac_run), true, 1, 20.0, tmp_path / "part", **quiet)  # stopped after 1
     again, previous = online.resume(tmp_path / "part")
     assert previous["episodes"][-1]["episode"] == 1 and again.n == 199
     resumed = online.learn_online(again, true, 3, 20.0, tmp_path / "part", previous=previous, **quiet)

@@ -7,15 +7,17 @@ import datetime
 import json
 import os
 import pathlib
+import shutil
 import signal
 
 import pytest
+from trainings import PG_FLAGS
 
-from aerojax import api, cli, distributed, evaluate, launch, processes, programs, rundir, run, sweep
+from aerojax import cli, distributed, evaluate, launch, processes, programs, rundir, run, sweep
 from aerojax.rundir import fresh
 
 ONE = sweep.HostConfig(devices=1)
-SMALL = ["--episodes", "4", "--chunk", "2", "--eval-every", "2", "--no-progress"]
+SMALL = [*PG_FLAGS, "--no-progress"]  # the shared trainings' configuration (tests/trainings.py)
 
 
 def _touch(d: pathlib.Path, *names: str) -> None:
@@ -98,22 +100,25 @@ def test_unique_directories_and_the_latest_pointer(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_second_training_is_refused_and_overwrite_leaves_no_stale_file(tmp_path, capsys):
+def test_a_second_training_is_refused_and_overwrite_leaves_no_stale_file(pg_run, tmp_path, capsys):
     out = tmp_path / "r"
-    api.train(api.config(episodes=4, chunk=2, eval_every=2), api.runs(), out, progress=False)  # SMALL
+    shutil.copytree(pg_run, out)  # SMALL with two seeds, evaluated: eval.png and eval.csv
     (out / "mine.txt").write_text("keep")
-    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+
+    def files():  # every file but the lock's, which records the last process that held it (rundir.lock):
+        return {p.name: p.read_bytes() for p in out.iterdir() if p.is_file() and p.name != rundir.lock.LOCK}  # another worker
+    before = files()
     capsys.readouterr()
     code, err = _main(cli.train_main, [*SMALL, "--episodes", "6", "--out", str(out)], capsys)
     assert code == 2 and len(err) == 1 and "--out" in err[0] and "--overwrite" in err[0], err
-    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before  # untouched
+    assert files() == before  # untouched
     # replaced by a run without periodic evaluations: the old eval.png and eval.csv must not survive
-    args = [*SMALL, "--episodes", "6", "--eval-every", "0", "--stop-return", "discounted", "--overwrite"]
+    args = [*SMALL, "--eval-every", "0", "--overwrite"]  # one seed: runs.json says which training it holds
     code, err = _main(cli.train_main, [*args, "--out", str(out)], capsys)
     assert code == 0 and any("removed" in ln for ln in err), err
     assert not (out / "eval.png").exists() and not (out / "eval.csv").exists()
     assert (out / "mine.txt").read_text() == "keep"
-    assert [s["episodes"] for s in json.loads((out / "runs.json").read_text())] == [6]
+    assert [s["episodes"] for s in json.loads((out / "runs.json").read_text())] == [20]
     code, err = _main(cli.train_main, ["--resume", str(out), "--overwrite"], capsys)
     assert code == 2 and len(err) == 1 and "--overwrite" in err[0] and "--resume" in err[0], err
 
@@ -122,7 +127,7 @@ def test_a_second_training_is_refused_and_overwrite_leaves_no_stale_file(tmp_pat
 def test_default_output_directories_are_new_each_time(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     for _ in range(2):
-        code, err = _main(cli.train_main, SMALL, capsys)
+        code, err = _main(cli.train_main, [*SMALL, "--seeds", "2"], capsys)  # pg_run's programs
         assert code == 0 and any("output directory runs/train/" in ln for ln in err), err
     runs = sorted(p for p in (tmp_path / "runs" / "train").iterdir() if not p.is_symlink())
     assert len(runs) == 2 and all(rundir.is_finished(d) for d in runs)

@@ -11,18 +11,17 @@ import time
 import jax
 import numpy as np
 import pytest
+from test_train import CFG  # 40 episodes of 20 s: the one-run programs here are test_train's too
+from trainings import PG_FLAGS, once
 
-from aerojax import api, cli, env, grid, run, stopping, sweep, train
+from aerojax import api, cli, grid, run, sweep, train
 from aerojax.sweep import interrupt
 
 QUIET = sweep.HostConfig(progress=False)
 
 PY = [sys.executable, "-m"]
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
-SMALL = ["--episodes", "20", "--window", "10", "--patience", "10", "--chunk", "10", "--stop-return", "discounted",
-         "--no-progress"]
-SMALL_CFG = {"episodes": 20, "stop__window": 10, "stop__patience": 10, "chunk": 10, "stop_return": "discounted"}
-"""SMALL's training fields (api.config)."""
+SMALL = [*PG_FLAGS, "--no-progress"]  # the small training of tests/trainings.py, one run
 
 
 def _cli(module, args, capsys):
@@ -31,13 +30,6 @@ def _cli(module, args, capsys):
         main(args)
     err = capsys.readouterr().err.strip().splitlines()
     return exc.value.code, err
-
-
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-    out = tmp_path_factory.mktemp("trained")
-    api.train(api.config(**SMALL_CFG), api.runs(["baseline"], [1e-4], 2), out, progress=False)
-    return out
 
 
 @pytest.mark.parametrize("args,field", [
@@ -69,16 +61,16 @@ def test_unwritable_output_directory(capsys, tmp_path):
 
 
 @pytest.mark.slow
-def test_resume_errors(capsys, tmp_path, trained):
+def test_resume_errors(capsys, tmp_path, pg_run):
     code, err = _cli("train", ["--resume", str(tmp_path / "missing")], capsys)
     assert code == 2 and len(err) == 1 and "--resume" in err[0]
     corrupt = tmp_path / "corrupt"
-    shutil.copytree(trained, corrupt)
+    shutil.copytree(pg_run, corrupt)
     (corrupt / "state.npz").write_bytes(b"not a zip file")
     code, err = _cli("train", ["--resume", str(corrupt)], capsys)
     assert code == 2 and len(err) == 1 and "corrupt" in err[0]
     other = tmp_path / "other"  # a state written by a configuration with another number of runs
-    shutil.copytree(trained, other)
+    shutil.copytree(pg_run, other)
     cfg = json.loads((other / "config.json").read_text())
     cfg["runs"] = cfg["runs"][:1]
     (other / "config.json").write_text(json.dumps(cfg))
@@ -87,16 +79,16 @@ def test_resume_errors(capsys, tmp_path, trained):
 
 
 @pytest.mark.slow
-def test_resume_of_an_incomplete_or_altered_directory_is_one_line(capsys, tmp_path, trained):
+def test_resume_of_an_incomplete_or_altered_directory_is_one_line(capsys, tmp_path, pg_run):
     nostate = tmp_path / "nostate"  # a valid config.json without its state.npz
-    shutil.copytree(trained, nostate)
+    shutil.copytree(pg_run, nostate)
     (nostate / "state.npz").unlink()
     code, err = _cli("train", ["--resume", str(nostate)], capsys)
     assert code == 2 and len(err) == 1 and "state.npz: no such checkpoint file" in err[0], err
     for name, change, says in (("unknown", lambda d: d["train"].update(gama=0.9), "unknown fields ['gama']"),
                                ("missing", lambda d: d.pop("runs"), "config.json")):
         d = tmp_path / name
-        shutil.copytree(trained, d)
+        shutil.copytree(pg_run, d)
         doc = json.loads((d / "config.json").read_text())
         change(doc)
         (d / "config.json").write_text(json.dumps(doc))
@@ -104,9 +96,9 @@ def test_resume_of_an_incomplete_or_altered_directory_is_one_line(capsys, tmp_pa
         assert code == 2 and len(err) == 1 and "--resume" in err[0] and says in err[0], err
 
 
-def test_resuming_a_finished_run_trains_nothing_and_changes_no_result(capsys, tmp_path, trained):
+def test_resuming_a_finished_run_trains_nothing_and_changes_no_result(capsys, tmp_path, pg_run):
     d = tmp_path / "again"
-    shutil.copytree(trained, d)
+    shutil.copytree(pg_run, d)
     before = (np.load(d / "returns.npy"), json.loads((d / "runs.json").read_text()), (d / "metrics.csv").read_text())
     api.train(None, None, d, resume=True, progress=False)
     np.testing.assert_array_equal(np.load(d / "returns.npy"), before[0])
@@ -122,12 +114,12 @@ def test_launch_rejects_a_bad_process_count_in_one_line(capsys):
         assert len(err) == 1 and "--processes" in err[0], err
 
 
-def test_evaluate_errors(capsys, tmp_path, trained):
+def test_evaluate_errors(capsys, tmp_path, pg_run):
     code, err = _cli("evaluate", ["--runs", "0", "--out", str(tmp_path)], capsys)
     assert code == 2 and len(err) == 1 and "--runs" in err[0]
     code, err = _cli("evaluate", ["--checkpoint", str(tmp_path / "none"), "--out", str(tmp_path)], capsys)
     assert code == 2 and len(err) == 1 and "--checkpoint" in err[0]
-    code, err = _cli("evaluate", ["--checkpoint", str(trained), "--run", "7", "--out", str(tmp_path)], capsys)
+    code, err = _cli("evaluate", ["--checkpoint", str(pg_run), "--run", "7", "--out", str(tmp_path)], capsys)
     assert code == 2 and len(err) == 1 and "out of range" in err[0]
 
 
@@ -139,11 +131,6 @@ def test_errors_come_before_any_compilation_and_without_traceback(tmp_path):
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert res.stderr.strip().count("\n") == 0 and "--lr" in res.stderr
     assert time.perf_counter() - t0 < 30  # generous: an import of jax, no compilation
-
-
-SPEC = env.EpisodeSpec(duration=20.0)
-CFG = run.TrainConfig(episodes=30, chunk=10, spec=SPEC, stop_return="discounted",
-                        stop=stopping.StopRule(10, 10, 5.0, "absolute"))
 
 
 @pytest.mark.slow
@@ -197,12 +184,16 @@ def _outputs(d):
             (d / "metrics.csv").read_text(), evals, (d / "eval.csv").read_text())
 
 
-@pytest.fixture(scope="module")
-def reference_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("reference")
+def _reference(out):
     proc = _train_proc(out)
     assert proc.wait() == 0, proc.communicate()
     return out
+
+
+@pytest.fixture(scope="session")
+def reference_run():
+    """TRAIN uninterrupted in a process of its own, once per test run (tests/trainings.py; read only)."""
+    return once("reliability-reference", _reference)
 
 
 @pytest.mark.slow
