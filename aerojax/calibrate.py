@@ -23,14 +23,13 @@ from __future__ import annotations
 import json
 import os
 import pathlib
-import platform
 import time
 from typing import Callable
 
 import jax
 import numpy as np
 
-from aerojax import atomic, grid, run, schedule, stopping
+from aerojax import atomic, grid, provenance, run, schedule, stopping
 
 CANDIDATES = (8, 12, 16, 24, 32)
 """Per-device batch sizes tried (the bucket ladder's, schedule.LADDER); smaller calls were never
@@ -45,19 +44,9 @@ def cache_path() -> pathlib.Path:
     return pathlib.Path(env) if env else pathlib.Path.home() / ".cache" / "aerojax" / "group.json"
 
 
-def _processor() -> str:
-    try:
-        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def machine_key(cfg: run.TrainConfig, devices: int) -> str:
     """What the best group depends on: processor, cores, jax version, devices, episode shapes."""
-    return (f"{_processor()} | cores {os.cpu_count()} | jax {jax.__version__} | devices {devices} | "
+    return (f"{provenance.cpu_model()} | cores {os.cpu_count()} | jax {jax.__version__} | devices {devices} | "
             f"hidden {'x'.join(map(str, cfg.net.hidden))} | steps {cfg.spec.steps}x{cfg.spec.substeps}")
 
 

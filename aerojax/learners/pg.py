@@ -47,16 +47,15 @@ class State:
 
 def linear_decay(kappa: jax.Array, episodes) -> optax.Schedule:
     """lr = kappa (1 - u / episodes) after u updates, 0 from u = episodes on (to float32 rounding):
-    optax.linear_schedule(kappa, 0, episodes), whose checks (`episodes <= 0`) need a Python int.
-    With a Python int the operations are optax's; with a traced budget (a program's datum,
-    run.RUNTIME) u / episodes is u * (1 / episodes), which is what XLA makes of a division by a
-    constant, so both give the same bits (tests/test_runtime_numbers.py)."""
+    optax.linear_schedule(kappa, 0, episodes), whose checks (`episodes <= 0`) need a Python int,
+    for a budget that is a Python int or a program's traced datum (run.RUNTIME). u / episodes is
+    computed as u * (1 / episodes), which is what XLA makes of optax's division by a constant, so
+    both give optax's bits (tests/test_runtime_numbers.py)."""
+    episodes = jnp.asarray(episodes, jnp.int32)
+
     def schedule(count):
         count = jnp.clip(count - 0, 0, episodes)
-        if isinstance(episodes, int):
-            frac = 1 - count / episodes
-        else:
-            frac = 1 - count.astype(jnp.float32) * (1.0 / episodes.astype(jnp.float32))
+        frac = 1 - count.astype(jnp.float32) * (1.0 / episodes.astype(jnp.float32))
         return (kappa - 0.0) * (frac ** 1) + 0.0
     return schedule
 

@@ -112,8 +112,7 @@ def eval_patience(cfg: TrainConfig, h: Hyper | None = None):
     h.patience (a program's datum, run.RUNTIME)."""
     if cfg.stop_return != "eval" or not cfg.eval_every:
         return 1
-    p = run.resolve(cfg, h).patience
-    return max(1, p // cfg.eval_every) if isinstance(p, int) else jnp.maximum(1, p // cfg.eval_every)
+    return jnp.maximum(1, run.resolve(cfg, h).patience // cfg.eval_every)
 
 
 def env_params(cfg: TrainConfig, h: Hyper | None = None) -> env.EnvParams:
