@@ -264,6 +264,16 @@ def program_config(cfg: TrainConfig) -> TrainConfig:
                                stop=dataclasses.replace(cfg.stop, patience=1))
 
 
+def eval_program_config(cfg: TrainConfig) -> TrainConfig:
+    """The configuration the periodic evaluation's program is keyed and traced by when the stopping
+    rule does not read it (stop_return other than "eval"; schedule.eval_program): program_config
+    with the fields no evaluation reads (the chunk, the stopping rule, the SAC settings) at their
+    defaults, so trainings that differ only in them share one evaluation program."""
+    base = program_config(cfg)
+    return dataclasses.replace(base, chunk=1, stop=stopping.StopRule(patience=1), stop_return="discounted",
+                               sac=SacConfig())
+
+
 def with_numbers(s, nums: dict | None):
     """A run's state whose Hyper carries the RUNTIME values `nums` (numbers(cfg)); None: s itself."""
     return s if nums is None else s.replace(hyper=s.hyper.replace(**nums))

@@ -10,6 +10,7 @@ Nothing here knows a file.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import jax
@@ -50,9 +51,14 @@ def _chunk_program(cfg: run.TrainConfig, devices: int, critic: bool, learner: st
 def eval_program(cfg: run.TrainConfig, devices: int):
     """The jitted periodic evaluation of all runs: (state, decide, numbers) -> (state, (runs,
     len(EVAL_OUTPUTS))); with decide true (any evaluation after training episodes) the state has
-    seen the evaluation through train.eval_decide (a no-op unless stop_return = "eval");
-    numbers = run.numbers(cfg), as for chunk_program."""
-    return _eval_program(run.program_config(cfg), devices)
+    seen the evaluation through train.eval_decide (stop_return = "eval"); numbers = run.numbers(cfg),
+    as for chunk_program. With the other readings the evaluation leaves the state as it is and reads
+    only the actors and their scalars, so its program (EvalOnly) is keyed by
+    run.eval_program_config: every training of the same evaluation (episode, plant, networks,
+    eval_runs), whatever its chunk, stopping rule or learner, shares it."""
+    if cfg.stop_return == "eval":
+        return _eval_program(run.program_config(cfg), devices)
+    return _eval_only(run.eval_program_config(cfg), devices)
 
 
 @functools.lru_cache(maxsize=8)
@@ -69,14 +75,41 @@ def _eval_program(cfg: run.TrainConfig, devices: int):
                                  check_vma=False), donate_argnums=0)
 
 
-def _init_program(cfg: run.TrainConfig, learner: str = "pg"):
-    """One run's jitted init (train.init_state), shared by the configurations of one program_config."""
-    return _init_jitted(run.program_config(cfg), learner)
+@dataclasses.dataclass(frozen=True)
+class EvalOnly:
+    """eval_program's calling convention over `jitted`, the evaluation of the actors alone:
+    (actor params, hyper) -> (runs, len(EVAL_OUTPUTS)); the state comes back as it went in."""
+
+    jitted: object
+
+    def __call__(self, s, decide, nums):
+        return s, self.jitted(s.params["actor"], s.hyper)
 
 
 @functools.lru_cache(maxsize=8)
-def _init_jitted(cfg: run.TrainConfig, learner: str):
-    return jax.jit(functools.partial(train.init_state, cfg, learner=learner))
+def _eval_only(cfg: run.TrainConfig, devices: int) -> EvalOnly:
+    body = jax.vmap(functools.partial(train.evaluate_policy, cfg))
+    return EvalOnly(jax.jit(jax.shard_map(body, mesh=make_mesh(devices), in_specs=(P("runs"), P("runs")),
+                                          out_specs=P("runs"), check_vma=False)))
+
+
+def _init_program(cfg: run.TrainConfig, learner: str = "pg"):
+    """One run's jitted init (train.init_state) as two programs: the draw of its networks
+    (train.init_draw), shared by every configuration of the same networks (cfg.net; the draw of
+    eight orthogonal layers is most of an init's compile time, about 3.5 s), and the rest
+    (train.init_rest), shared by the configurations of one program_config."""
+    draw, rest = _draw_jitted(cfg.net, learner), _rest_jitted(run.program_config(cfg), learner)
+    return lambda seed, hyper: rest(seed, hyper, draw(seed, train.draw_scalars(cfg, hyper)))
+
+
+@functools.lru_cache(maxsize=8)
+def _draw_jitted(net, learner: str):
+    return jax.jit(functools.partial(train.init_draw, net, learner=learner))
+
+
+@functools.lru_cache(maxsize=8)
+def _rest_jitted(cfg: run.TrainConfig, learner: str):
+    return jax.jit(functools.partial(train.init_rest, cfg, learner=learner))
 
 
 def shard(state: object, cfg: run.TrainConfig, devices: int, processes: int = 1) -> object:

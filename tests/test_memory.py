@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from aerojax import api, baselines, compensators, deploy, env, evaluate, export, memory, networks, run, stopping, sweep
+from aerojax import api, baselines, compensators, deploy, env, evaluate, export, memory, networks, run, stopping, sweep, train
 from aerojax.learners import pg
 
 QUIET = sweep.HostConfig(progress=False)
@@ -54,7 +54,7 @@ def test_without_memory_the_networks_and_programs_are_the_papers():
 def test_the_training_rollout_carries_the_pis_integrator_and_learns_on_the_learned_term(kind):
     cfg = _cfg(kind)
     h = run.resolve(cfg, run.Hyper(kappa=jnp.float32(1e-3), w_baseline=jnp.float32(1.0)))
-    params = pg.init_params(cfg, jax.random.PRNGKey(3))
+    params = train.init_params(cfg, jax.random.PRNGKey(3))
     traj = jax.jit(lambda a: pg.collect(cfg, a, jax.random.PRNGKey(4), jnp.int32(0), h))(params["actor"])
     mem = memory.of(cfg)
     obs, volts = np.asarray(traj.obs), np.asarray(traj.voltage)

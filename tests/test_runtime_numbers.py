@@ -152,3 +152,29 @@ def test_sac_and_the_evaluation_stopping_rule_give_the_constants_results():
         np.testing.assert_array_equal(np.asarray(ea), np.asarray(eb))
         s = a
     assert np.all(np.asarray(s.reason) == train.EARLY_STOP)  # window 1 + patience 2 evaluations: at episode 15
+
+
+@pytest.mark.slow
+def test_the_draw_and_the_evaluation_are_shared_by_what_they_read_and_give_the_whole_programs_bits():
+    """The init is two programs, the networks' draw keyed by cfg.net alone and the rest; the
+    evaluation with stop_return discounted reads only the actors, keyed by run.eval_program_config.
+    Configurations that differ in the chunk, the stopping rule and the learner share both, and
+    both give what the programs over the whole configuration give (the init in one jit, the
+    evaluation of the whole state), bit for bit, with traced initial scalars and gamma."""
+    other = dataclasses.replace(PG, chunk=5, stop=stopping.StopRule(window=3, patience=3))
+    assert schedule.eval_program(PG, 2) is schedule.eval_program(other, 2)
+    assert schedule.eval_program(PG, 2) is schedule.eval_program(dataclasses.replace(SAC, stop_return="discounted",
+                                                                                     net=PG.net), 2)
+    assert schedule.eval_program(PG, 2) is not schedule.eval_program(dataclasses.replace(PG, eval_runs=3), 2)
+    runs = grid.grid(["baseline"], [1e-3], 1, settings=[{"log_std_init": -0.5, "actor_out_gain": 0.1},
+                                                        {"gamma": 0.9}])
+    for cfg in (PG, other):
+        seeds, hyper, _ = train.run_specs(runs, 2, cfg)
+        host = schedule.init_host_state(cfg, runs, 2)
+        whole = jax.jit(functools.partial(train.init_state, cfg))
+        for i in range(2):
+            _assert_same(jax.tree.map(lambda x: x[i], host), whole(seeds[i], jax.tree.map(lambda x: x[i], hyper)))
+        program, _ = schedule.chunk_program(cfg, 2)
+        s, _ = program(schedule.shard(host, cfg, 2), run.numbers(cfg))
+        _, ev = schedule.eval_program(cfg, 2)(s, np.asarray(True), run.numbers(cfg))
+        np.testing.assert_array_equal(np.asarray(ev), np.asarray(_constants_eval(cfg, 2)(s)[1]))

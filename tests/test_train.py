@@ -273,7 +273,7 @@ def test_one_evaluation_program_serves_every_set_of_running_runs():
     packed = schedule.Packed(cfg, runs, 2, 16)
     state = schedule.init_host_state(cfg, runs, 2)
     state, _ = packed.chunk(state)
-    program = schedule.eval_program(cfg, 2)
+    program = schedule.eval_program(cfg, 2).jitted  # the evaluation of the actors alone (stop_return discounted)
     before = program._cache_size()
     results = []
     for active in ([True] * 12, [True, False, False, True] + [False] * 8, [False, False, False, True] + [False] * 8):

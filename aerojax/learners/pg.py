@@ -67,17 +67,10 @@ def optimiser(kappa: jax.Array, cfg: TrainConfig, h: Hyper | None = None) -> opt
     return optax.chain(optax.clip_by_global_norm(h.max_grad_norm), optax.adam(linear_decay(kappa, h.episodes)))
 
 
-def init(cfg: TrainConfig, key: jax.Array, h: Hyper, common: dict) -> State:
-    """A fresh run: networks from `key` (the initial log sigma and the last layer's gain from the
-    resolved scalars h), Adam states, and the common fields."""
-    params = networks.init_params(key, cfg.net, h)
+def init(cfg: TrainConfig, params: dict, h: Hyper, common: dict) -> State:
+    """A fresh run from its drawn networks (networks.init_params): Adam states and the common fields."""
     opt = optimiser(h.kappa, cfg, h)
     return State(params=params, opt_actor=opt.init(params["actor"]), opt_critic=opt.init(params["critic"]), **common)
-
-
-def init_params(cfg: TrainConfig, key: jax.Array) -> dict:
-    """The {'actor', 'critic'} networks as `init` draws them (the layout of params.npz)."""
-    return networks.init_params(key, cfg.net)
 
 
 def collect(cfg: TrainConfig, actor_params, key: jax.Array, n: jax.Array,
@@ -178,5 +171,5 @@ def episode(cfg: TrainConfig, h: Hyper, s: State, critic: bool = True):
     return update(cfg, s, critic)
 
 
-LEARNER = base.Learner("pg", init, init_params, episode)
+LEARNER = base.Learner("pg", lambda net, key, scalars=None: networks.init_params(key, net, scalars), init, episode)
 """The policy-gradient learner: REINFORCE-with-baseline and vanilla REINFORCE."""

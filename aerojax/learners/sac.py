@@ -261,14 +261,9 @@ def learn_episode(cfg, h, s: SacState, params: env.EnvParams, state0: env.EnvSta
     return s.with_learner(lr), record, diag
 
 
-def init(cfg, key: jax.Array, h, common: dict) -> SacState:
-    """The interface's init (learners.base): the paper's actor and twin critics from `key`."""
-    return init_state(cfg, networks_init(key, cfg.net, h), h, **common)
-
-
-def init_params(cfg, key: jax.Array) -> dict:
-    """The interface's init_params: {'actor', 'critic'} as `init` draws them (params.npz)."""
-    return networks_init(key, cfg.net)
+def init(cfg, params: dict, h, common: dict) -> SacState:
+    """The interface's init (learners.base): a fresh run from its drawn networks (networks_init)."""
+    return init_state(cfg, params, h, **common)
 
 
 def episode(cfg, h, s: SacState, critic: bool = True):
@@ -282,5 +277,5 @@ def episode(cfg, h, s: SacState, critic: bool = True):
     return new, traj, returns.discounted_returns(traj.reward, h.gamma)[0], diag
 
 
-LEARNER = base.Learner("sac", init, init_params, episode)
+LEARNER = base.Learner("sac", lambda net, key, scalars=None: networks_init(key, net, scalars), init, episode)
 """Soft actor-critic of the same compensator."""

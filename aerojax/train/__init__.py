@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import types
 
 import jax
 import jax.numpy as jnp
@@ -70,20 +71,43 @@ def run_specs(runs: list, pad_to: int, cfg: TrainConfig) -> tuple[jax.Array, Hyp
 
 def init_state(cfg: TrainConfig, seed: jax.Array, hyper: Hyper, learner: str = "pg"):
     """Fresh state of one run of `learner` (static: the runs' run.learner; learners.get): its
-    networks from the first half of PRNGKey(seed) (the initial log sigma and the last layer's gain
-    from the run's scalars), the data key the other half; the stopping states and status every run
-    has."""
-    k_init, k_data = jax.random.split(jax.random.PRNGKey(seed))
+    networks from the first half of PRNGKey(seed) (init_draw), the data key the other half; the
+    stopping states and status every run has (init_rest)."""
+    return init_rest(cfg, seed, hyper, init_draw(cfg.net, seed, draw_scalars(cfg, hyper), learner), learner)
+
+
+def draw_scalars(cfg: TrainConfig, hyper: Hyper) -> jax.Array:
+    """(actor_out_gain, log_std_init) of a run (its traced values or cfg's) as float32 (2,): what
+    the draw of its networks reads beside cfg.net (init_draw)."""
+    h = run.resolve(cfg, jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), hyper))
+    return jnp.stack([jnp.asarray(h.actor_out_gain, jnp.float32), jnp.asarray(h.log_std_init, jnp.float32)])
+
+
+def init_draw(net, seed: jax.Array, scalars: jax.Array, learner: str = "pg") -> dict:
+    """A run's networks {'actor', 'critic'} from the first half of PRNGKey(seed), with the scalars
+    of draw_scalars: a function of the networks' configuration `net` (networks.NetConfig) alone, so
+    one compiled draw serves every training of those networks (schedule.init_host_state)."""
+    k_init, _ = jax.random.split(jax.random.PRNGKey(seed))
+    gain, log_std = scalars[0], scalars[1]
+    return learners.get(learner).draw(net, k_init, types.SimpleNamespace(actor_out_gain=gain, log_std_init=log_std))
+
+
+def init_rest(cfg: TrainConfig, seed: jax.Array, hyper: Hyper, params: dict, learner: str = "pg"):
+    """A fresh run's state around its drawn networks `params` (init_draw): the learner's own fields
+    (optimiser states, ...), the data key (the second half of PRNGKey(seed)), the stopping states
+    and status every run has."""
+    _, k_data = jax.random.split(jax.random.PRNGKey(seed))
     hyper = jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), hyper)
     h = run.resolve(cfg, hyper)
     common = dict(stop=stopping.init(cfg.stop), stop_eval=stopping.init(eval_rule(cfg)), key=k_data,
                   reason=jnp.asarray(RUNNING, jnp.int32), hyper=hyper)
-    return learners.get(learner).init(cfg, k_init, h, common)
+    return learners.get(learner).init(cfg, params, h, common)
 
 
 def init_params(cfg: TrainConfig, key: jax.Array, learner: str = "pg") -> dict:
-    """One run's {'actor', 'critic'} networks as init_state draws them (the layout of params.npz)."""
-    return learners.get(learner).init_params(cfg, key)
+    """One run's {'actor', 'critic'} networks as init_state draws them from `key` with cfg's
+    scalars (the layout of params.npz)."""
+    return learners.get(learner).draw(cfg.net, key)
 
 
 def episode_rule(cfg: TrainConfig, h: Hyper | None = None) -> tuple[stopping.StopRule, object]:
