@@ -67,6 +67,7 @@ def test_the_numpy_mean_is_the_one_forward_pass_for_any_bound_slope_and_scaling(
     assert np.max(np.abs(mu)) > 2.0 and np.max(np.abs(mu)) <= 4.0  # the bound acts
 
 
+@pytest.mark.slow
 def test_numpy_closed_loop_reproduces_the_evaluation(tmp_path):
     actor = _actor()
     ctrl = deploy.Controller(deploy.load(_policy_file(tmp_path, actor)))

@@ -58,6 +58,7 @@ def test_the_nominal_peak_on_table_1_in_closed_form():
     assert exact == pytest.approx(33.30, abs=0.01)
 
 
+@pytest.mark.slow
 def test_reference_voltage_makes_the_plant_follow_the_reference(x64):
     """scipy integrates Eq. (2) (written here by hand) under V_ref(t) from alpha_d's initial state:
     it stays on alpha_d, with and without an injected disturbance."""

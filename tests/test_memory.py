@@ -50,6 +50,7 @@ def test_without_memory_the_networks_and_programs_are_the_papers():
     assert networks.input_scale(_cfg("integral").net) == (1.0, 1.0, 1.0, 1.0, 0.5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["integral", "both"])
 def test_the_training_rollout_carries_the_pis_integrator_and_learns_on_the_learned_term(kind):
     cfg = _cfg(kind)
@@ -74,6 +75,7 @@ def test_the_training_rollout_carries_the_pis_integrator_and_learns_on_the_learn
     assert float(jnp.abs(g["critic"]["layer_0"]["kernel"][4]).sum()) > 0
 
 
+@pytest.mark.slow
 def test_a_zero_learned_term_on_fl_plus_pi_is_fl_plus_pi_and_on_fl_is_fl():
     params = env.build(BASE)  # the AERO 2 preset at +-12 V: feasible; the anti-windup acts in the transient
     x0s = jnp.asarray([[0.9, 0.05], [0.6, -0.1]], jnp.float32)

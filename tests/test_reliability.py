@@ -96,6 +96,7 @@ def test_resume_of_an_incomplete_or_altered_directory_is_one_line(capsys, tmp_pa
         assert code == 2 and len(err) == 1 and "--resume" in err[0] and says in err[0], err
 
 
+@pytest.mark.slow
 def test_resuming_a_finished_run_trains_nothing_and_changes_no_result(capsys, tmp_path, pg_run):
     d = tmp_path / "again"
     shutil.copytree(pg_run, d)
@@ -114,6 +115,7 @@ def test_launch_rejects_a_bad_process_count_in_one_line(capsys):
         assert len(err) == 1 and "--processes" in err[0], err
 
 
+@pytest.mark.slow
 def test_evaluate_errors(capsys, tmp_path, pg_run):
     code, err = _cli("evaluate", ["--runs", "0", "--out", str(tmp_path)], capsys)
     assert code == 2 and len(err) == 1 and "--runs" in err[0]

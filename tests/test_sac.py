@@ -71,6 +71,7 @@ def _learner(seed=0):
 _update = jax.jit(lambda lr, key: sac.sac_update(CFG, _h(), lr, key))
 
 
+@pytest.mark.slow
 def test_the_target_critics_move_by_polyak_averaging():
     h, lr = _learner()
     new, _ = _update(lr, jax.random.PRNGKey(3))
@@ -122,6 +123,7 @@ def test_the_temperature_gradient_drives_the_entropy_to_its_target():
     assert float(new.log_alpha) == pytest.approx(float(lr.log_alpha) - 3e-4, rel=1e-3)
 
 
+@pytest.mark.slow
 def test_no_update_before_the_warm_up_and_one_per_step_after():
     h, lr = _learner()
     early = lr.replace(buffer=lr.buffer.replace(size=jnp.int32(CFG.sac.sac_warmup - 1)))

@@ -64,6 +64,7 @@ def test_a_constant_injected_disturbance_is_the_whole_lumped_disturbance():
     assert np.all((excess / excess_fast > 5.0) & (excess / excess_fast < 15.0))  # ~10x for a 10x shorter period
 
 
+@pytest.mark.slow
 def test_the_lumped_disturbance_matches_finite_differences_of_the_simulation():
     """Independent reference on the paper's default mismatch, FL alone: d = alpha'' - f_hat(alpha)
     - b_hat V with alpha'' the central difference of the simulated alpha_dot (100 Hz), at the fine

@@ -2,6 +2,7 @@
 
 import ast
 import dataclasses
+import functools
 import pathlib
 import subprocess
 import sys
@@ -306,8 +307,10 @@ def test_the_citation_file_names_the_paper_and_the_software():
     assert "Gabriel da Silva Lima and Wallace Moreira Bessa" in readme and len(readme.splitlines()) <= 200
 
 
+@functools.lru_cache(maxsize=None)
 def _defined_and_imported(path: pathlib.Path):
-    """(names a module defines itself, names it only imports or re-binds from another module) at its top level."""
+    """(names a module defines itself, names it only imports or re-binds from another module) at its
+    top level (each file parsed once per test run: the re-export check asks for every attribute use)."""
     tree = ast.parse(path.read_text())
     defined, imported, modules = set(), set(), set()
     for node in tree.body:
@@ -324,7 +327,7 @@ def _defined_and_imported(path: pathlib.Path):
             rebinding = value is not None and all(isinstance(v, ast.Attribute) and isinstance(v.value, ast.Name)
                                                   and v.value.id in modules for v in values)
             (imported if rebinding else defined).update(names)
-    return defined, imported - defined
+    return frozenset(defined), frozenset(imported - defined)
 
 
 FRONT_DOORS = {"aerojax.api", "aerojax.cli"}

@@ -88,6 +88,7 @@ def test_zero_initial_error_gives_undefined_fractions():
     assert np.isnan(m["overshoot"]) and np.isnan(m["overshoot_beyond_steady"]) and np.isnan(m["rise_time"])
 
 
+@pytest.mark.slow
 def test_fl_alone_transients_in_the_evaluation():
     """From alpha(0) in rho_0: no settling in a 2 % band (the steady error of the model mismatch is
     larger), the steady band is entered within the first seconds, peak_voltage is max_abs_voltage."""
