@@ -1,6 +1,7 @@
 """Export (aerojax.export) and the JAX-free controller (aerojax.deploy): the NumPy controller is
 the JAX one, in open and closed loop; bad files get one line."""
 
+import functools
 import json
 import re
 import subprocess
@@ -17,11 +18,19 @@ from aerojax import run as run_mod
 CFG = run_mod.TrainConfig()
 
 
-def _actor(scale=0.6):
+@functools.partial(jax.jit, static_argnums=0)
+def _perturbed_actor(scale):
     p = networks.init_params(jax.random.PRNGKey(2), CFG.net)["actor"]
     keys = iter(jax.random.split(jax.random.PRNGKey(9), 16))
     # a compensator well away from zero (the initial actor's output layer has gain 0.01)
     return jax.tree.map(lambda x: x + scale * jax.random.normal(next(keys), x.shape) / np.sqrt(max(x.size, 1) ** 0.5), p)
+
+
+@functools.lru_cache(maxsize=None)
+def _actor(scale=0.6):
+    """The test actor: one compiled program (op by op it took about 5 s of small compilations per
+    process), drawn once per process; jax arrays, so no test can alter another's."""
+    return _perturbed_actor(scale)
 
 
 def _policy_file(tmp_path, actor, cfg=CFG, v_max=None, name="p.npz"):

@@ -223,6 +223,7 @@ def test_the_good_synthetic_log_passes_the_checks(tmp_path):
     assert logs.load(unmeasured).alpha_dot is None
 
 
+@pytest.mark.slow
 def test_the_command_line_end_to_end(tmp_path, capsys):
     """--excite --sim on a virtual clock writes deploy's log; the fit writes a plant file and the figure."""
     out = tmp_path / "ex.csv"

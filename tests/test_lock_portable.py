@@ -61,6 +61,7 @@ def windows(monkeypatch):
     return fake
 
 
+@pytest.mark.slow
 def test_every_command_line_imports_without_fcntl_and_the_lock_excludes(tmp_path):
     """In a fresh interpreter where `import fcntl` fails (as on Windows): aerojax.api and every
     command line import; the lock module, imported again with the fake msvcrt importable (only

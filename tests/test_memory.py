@@ -148,6 +148,7 @@ def test_policy_files_of_version_1_still_load(tmp_path):
         deploy.load(export.write(tmp_path / "broken.npz", json.loads(json.dumps(broken)), arrays))
 
 
+@pytest.mark.slow
 def test_the_integrator_holds_at_the_limit_it_runs_under_not_the_trainings(tmp_path):
     """A hybrid trained at +-24 V and run at +-12 V (an evaluation under another limit, export
     --v-max): with its training's limit its integrator winds up; at the limit it is clipped to

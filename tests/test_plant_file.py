@@ -128,6 +128,7 @@ def test_a_per_field_spread_equal_for_every_field_is_the_scalar_draw_bit_for_bit
                 np.testing.assert_array_equal(np.asarray(getattr(a, f)), np.asarray(getattr(b, f)), err_msg=f)
 
 
+@pytest.mark.slow
 def test_spread_sigmas_draws_the_stated_standard_deviation_only_on_fields_with_rel_std(tmp_path):
     path, k, n = _write(tmp_path / "p.json"), 2.0, 20_000
     cfg = evaluate.EvalConfig(runs=n, plant=path, spread_sigmas=k)

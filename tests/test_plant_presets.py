@@ -47,6 +47,7 @@ def test_configs_take_the_preset_plant_and_its_limit_unless_overridden():
     assert ratio.min() >= 0.9 - 1e-6 and ratio.max() <= 1.1 + 1e-6 and abs(ratio.mean() - 1) < 0.02
 
 
+@pytest.mark.slow
 def test_fl_stays_inside_the_device_limit_on_aero2_but_not_on_table_1():
     """FL on the AERO 2 values needs far less voltage to follow the paper's reference than on
     Table 1's plant: it never reaches +-24 V there, while on Table 1 it is saturated a large part

@@ -174,7 +174,6 @@ def test_the_draw_and_the_evaluation_are_shared_by_what_they_read_and_give_the_w
         whole = jax.jit(functools.partial(train.init_state, cfg))
         for i in range(2):
             _assert_same(jax.tree.map(lambda x: x[i], host), whole(seeds[i], jax.tree.map(lambda x: x[i], hyper)))
-        program, _ = schedule.chunk_program(cfg, 2)
-        s, _ = program(schedule.shard(host, cfg, 2), run.numbers(cfg))
+        s = schedule.shard(host, cfg, 2)  # the drawn actors: the evaluation's bits do not need trained ones
         _, ev = schedule.eval_program(cfg, 2)(s, np.asarray(True), run.numbers(cfg))
         np.testing.assert_array_equal(np.asarray(ev), np.asarray(_constants_eval(cfg, 2)(s)[1]))

@@ -82,6 +82,7 @@ def test_the_target_critics_move_by_polyak_averaging():
     assert not np.allclose(jax.tree.leaves(new.params["critic"])[0], jax.tree.leaves(lr.params["critic"])[0])
 
 
+@pytest.mark.slow
 def test_the_td_target_takes_the_smaller_twin():
     h, lr = _learner()
     b = replay.sample(lr.buffer, jax.random.PRNGKey(0), 16)
@@ -105,6 +106,7 @@ def test_the_td_target_takes_the_smaller_twin():
                                    rtol=1e-5, atol=1e-5)
 
 
+@pytest.mark.slow
 def test_the_temperature_gradient_drives_the_entropy_to_its_target():
     # a Gaussian of log sigma l has E[ln pi] = -l - 1/2 ln(2 pi e): the gradient -mean(ln pi + target)
     key = jax.random.PRNGKey(0)

@@ -87,6 +87,7 @@ def test_the_lumped_disturbance_matches_finite_differences_of_the_simulation():
         assert np.abs(ref).max() > 0.5  # the reference is not trivially small
 
 
+@pytest.mark.slow
 def test_fl_alone_stays_inside_the_lyapunov_bound_on_the_default_plant():
     """(18): sup |eta| <= epsilon / lam over the steady window, for FL alone (d_hat = 0)."""
     out = _simulate(evaluate.env_params(evaluate.EvalConfig()))
