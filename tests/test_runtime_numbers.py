@@ -26,6 +26,7 @@ SAC = dataclasses.replace(run.preset("sac"), episodes=4, chunk=2, eval_every=2, 
                           sac=run.SacConfig(sac_buffer=300, sac_warmup=50, sac_batch=32))
 
 
+@functools.lru_cache(maxsize=8)
 def _constants_chunk(cfg, devices, critic, learner):
     """The chunk program with every number a compile-time constant of cfg (nums=None)."""
     body = jax.vmap(functools.partial(train.run_chunk, cfg, critic=critic, learner=learner))
@@ -33,6 +34,7 @@ def _constants_chunk(cfg, devices, critic, learner):
                                  check_vma=False))
 
 
+@functools.lru_cache(maxsize=8)
 def _constants_eval(cfg, devices):
     def one(s):
         ev = train.evaluate_policy(cfg, s.params["actor"], s.hyper)
@@ -96,20 +98,21 @@ def test_configurations_that_differ_in_numbers_share_one_program_with_the_consta
     runs = grid.grid(["baseline"], [1e-3, 1e-4], 1, settings=[{"gamma": 0.99}, {"gamma": 0.999}])
     other = dataclasses.replace(PG, episodes=15, ref_every=3, eval_every=5,
                                 stop=dataclasses.replace(PG.stop, patience=3))
-    sizes = []
+    sizes, both = [], []
     for cfg in (PG, other):
         got, shared = _chunks(cfg, runs, "pg", True, 2)
         for a, oa, b, ob in got:
             _assert_same(a, b)
             np.testing.assert_array_equal(oa, ob)
         sizes.append(shared._cache_size())
+        both.append(got)
     assert schedule.chunk_program(PG, 2)[0] is schedule.chunk_program(other, 2)[0]
     assert sizes[1] == sizes[0]  # the second configuration compiled nothing
     final = got[-1][0]
     assert set(np.asarray(final.reason)) == {train.EARLY_STOP}  # patience 3 of `other` fired (not PG's 5)
     assert np.all(np.asarray(final.stop.stop_episode) == 5 + 3)
     # and the reference cadence 3 (not PG's 400) drew new references: the runs' returns differ from PG's
-    assert not np.array_equal(got[0][1][:, 3:8], _chunks(PG, runs, "pg", True, 1)[0][0][1][:, 3:8])
+    assert not np.array_equal(got[0][1][:, 3:8], both[0][0][1][:, 3:8])
     reinforce = grid.grid(["reinforce"], [1e-3], 2)
     for a, oa, b, ob in _chunks(PG, reinforce, "pg", False, 2)[0]:
         _assert_same(a, b)
