@@ -49,8 +49,9 @@ __all__ = ["Callback", "EvalConfig", "HostConfig", "ProcessConfig", "Run", "Timi
 def setup(devices: int | None = None, cache_dir: str | None = None) -> None:
     """The JAX set-up of a program that uses aerojax, before any JAX work: `devices` CPU devices
     (default: the number of cores) and the persistent compilation cache in `cache_dir` (default
-    $AEROJAX_CACHE or ~/.cache/aerojax/jax; "" disables it). In a process where JAX already
-    runs (a notebook, a test) the device count stays what it is."""
+    $AEROJAX_CACHE or ~/.cache/aerojax/jax; "" disables it), keeping programs of 0.5 s of
+    compilation or more. In a process where JAX already runs (a notebook, a test) the device count
+    stays what it is, and a process whose cache is already `cache_dir` keeps its cache settings."""
     n = devices or os.cpu_count() or 1
     try:
         jax.config.update("jax_num_cpu_devices", n)
@@ -58,7 +59,7 @@ def setup(devices: int | None = None, cache_dir: str | None = None) -> None:
         pass
     if cache_dir is None:
         cache_dir = os.environ.get("AEROJAX_CACHE", str(pathlib.Path.home() / ".cache" / "aerojax" / "jax"))
-    if cache_dir:
+    if cache_dir and jax.config.jax_compilation_cache_dir != cache_dir:  # a process already on it keeps its settings
         jax.config.update("jax_compilation_cache_dir", cache_dir)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
         jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)

@@ -32,9 +32,10 @@ os.environ["AEROJAX_TEST_CACHE_ROOT"] = CACHE_ROOT
 os.environ["AEROJAX_CACHE"] = os.path.join(CACHE_ROOT, "jax")
 os.environ["AEROJAX_GROUP_CACHE"] = os.path.join(CACHE_ROOT, "group.json")
 jax.config.update("jax_compilation_cache_dir", os.environ["AEROJAX_CACHE"])
-# every program, however small (api.setup keeps a user's cache to those of 0.5 s or more, and an
-# entry point called in-process sets that again): the two workers and the tests' many small jitted
-# helpers share them; make test-fast took 51-54 s with this against 58-62 s with 0.5 (AMD EPYC)
+# every program, however small (api.setup keeps a user's cache to those of 0.5 s or more; an entry
+# point called in-process finds this cache set and leaves it so): the two workers and the tests'
+# many small jitted helpers share them; make test-fast took 51-54 s with this against 58-62 s with
+# 0.5 (AMD EPYC)
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 # the backend started now, with its two devices: an entry point called in-process later (evaluate's

@@ -141,3 +141,22 @@ def test_every_command_line_says_its_version(main, capsys):
     with pytest.raises(SystemExit) as exc:
         raise SystemExit(main(["--version"]))  # argparse exits; python -m aerojax returns its status
     assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"aerojax {aerojax.__version__}"
+
+
+def test_setup_keeps_a_cache_the_process_already_has_and_sets_a_new_one(tmp_path):
+    """api.setup on the cache this process already uses (the test run's, $AEROJAX_CACHE) leaves its
+    settings; on another directory it sets that directory and keeps programs of 0.5 s or more."""
+    import jax
+
+    from aerojax import api
+
+    before = (jax.config.jax_compilation_cache_dir, jax.config.jax_persistent_cache_min_compile_time_secs)
+    try:
+        api.setup()
+        assert (jax.config.jax_compilation_cache_dir, jax.config.jax_persistent_cache_min_compile_time_secs) == before
+        api.setup(cache_dir=str(tmp_path / "jax"))
+        assert jax.config.jax_compilation_cache_dir == str(tmp_path / "jax")
+        assert jax.config.jax_persistent_cache_min_compile_time_secs == 0.5
+    finally:
+        jax.config.update("jax_compilation_cache_dir", before[0])
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", before[1])
