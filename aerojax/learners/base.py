@@ -4,7 +4,7 @@ directory know of an algorithm.
 A learner is a `Learner` value (each learner module defines one, LEARNER) of four parts:
 - name: "pg" or "sac", what run.LEARNERS maps a run's algorithm to; it keys the chunk programs
   (aerojax.schedule) and their reuse across processes (aerojax.reuse);
-- draw(net, key, scalars=None) -> {"actor", "critic"}: a fresh run's networks drawn from its
+- draw(key, net, scalars=None) -> {"actor", "critic"}: a fresh run's networks drawn from its
   initialisation key; they depend on the networks' configuration (networks.NetConfig) and the
   scalars log_std_init and actor_out_gain (default net's; a run's resolved values) alone, so their
   program is shared by every training of those networks (aerojax.schedule); also the layout of

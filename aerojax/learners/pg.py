@@ -171,5 +171,5 @@ def episode(cfg: TrainConfig, h: Hyper, s: State, critic: bool = True):
     return update(cfg, s, critic)
 
 
-LEARNER = base.Learner("pg", lambda net, key, scalars=None: networks.init_params(key, net, scalars), init, episode)
+LEARNER = base.Learner("pg", networks.init_params, init, episode)
 """The policy-gradient learner: REINFORCE-with-baseline and vanilla REINFORCE."""

@@ -277,5 +277,5 @@ def episode(cfg, h, s: SacState, critic: bool = True):
     return new, traj, returns.discounted_returns(traj.reward, h.gamma)[0], diag
 
 
-LEARNER = base.Learner("sac", lambda net, key, scalars=None: networks_init(key, net, scalars), init, episode)
+LEARNER = base.Learner("sac", networks_init, init, episode)
 """Soft actor-critic of the same compensator."""

@@ -89,7 +89,7 @@ def init_draw(net, seed: jax.Array, scalars: jax.Array, learner: str = "pg") -> 
     one compiled draw serves every training of those networks (schedule.init_host_state)."""
     k_init, _ = jax.random.split(jax.random.PRNGKey(seed))
     gain, log_std = scalars[0], scalars[1]
-    return learners.get(learner).draw(net, k_init, types.SimpleNamespace(actor_out_gain=gain, log_std_init=log_std))
+    return learners.get(learner).draw(k_init, net, types.SimpleNamespace(actor_out_gain=gain, log_std_init=log_std))
 
 
 def init_rest(cfg: TrainConfig, seed: jax.Array, hyper: Hyper, params: dict, learner: str = "pg"):
@@ -107,7 +107,7 @@ def init_rest(cfg: TrainConfig, seed: jax.Array, hyper: Hyper, params: dict, lea
 def init_params(cfg: TrainConfig, key: jax.Array, learner: str = "pg") -> dict:
     """One run's {'actor', 'critic'} networks as init_state draws them from `key` with cfg's
     scalars (the layout of params.npz)."""
-    return learners.get(learner).draw(cfg.net, key)
+    return learners.get(learner).draw(key, cfg.net)
 
 
 def episode_rule(cfg: TrainConfig, h: Hyper | None = None) -> tuple[stopping.StopRule, object]:
