@@ -206,8 +206,9 @@ class Hyper:
     kappa, the initial learning rate; w_baseline, 1.0 for REINFORCE-with-baseline and 0.0 for
     vanilla REINFORCE; and the HYPER names (units as their TrainConfig fields), None where the run
     uses TrainConfig's compile-time constant. `resolve(cfg, h)` fills the None fields in. The
-    RUNTIME names (episodes, patience, ref_every) are never stored: a compiled program receives
-    them as data (`numbers`) and sets them in its runs' Hyper for the length of the call."""
+    RUNTIME names (episodes, patience, ref_every, delta, delta_mode) are never stored (delta only
+    where a grid sets it): a compiled program receives them as data (`numbers`) and sets them in
+    its runs' Hyper for the length of the call."""
 
     kappa: Any
     w_baseline: Any
@@ -232,36 +233,46 @@ class Hyper:
     episodes: Any = None
     patience: Any = None
     ref_every: Any = None
+    delta_mode: Any = None
 
     def traced(self) -> tuple[str, ...]:
         """The HYPER names this Hyper carries (the others are the configuration's constants)."""
         return tuple(k for k in HYPER if getattr(self, k) is not None)
 
 
-RUNTIME_PATHS = {"episodes": "episodes", "patience": "stop.patience", "ref_every": "ref_every"}
-"""The integers of a training that set no array shape and are data of its compiled programs, not
-constants (issue 37): the episode budget (the horizon of the learning-rate decay and the budget
-check), the stopping rule's patience (episodes; in evaluations, P / eval_every, with stop_return
-"eval") and the episodes between reference draws. Configurations that differ only in them, or in
-`eval_every` when the stopping rule does not read the evaluations, share every compiled program
-(program_config); the checkpoint cadence is the host's alone (sweep.HostConfig)."""
+RUNTIME_PATHS = {"episodes": "episodes", "patience": "stop.patience", "ref_every": "ref_every",
+                 "delta": "stop.delta", "delta_mode": "stop.delta_mode"}
+"""The values that set no array shape, data of the compiled programs (issue 37): the budget (the
+learning-rate decay's horizon), the patience (in evaluations P / eval_every with stop_return
+"eval"), the reference cadence, the threshold delta (a grid's per-run delta stays the run's) and
+its unit (stopping.MODES' code). Configurations that differ only in them, or in `eval_every` where
+the stopping rule does not read the evaluations, share every compiled program (program_config)."""
 RUNTIME = tuple(RUNTIME_PATHS)
 
 
 def numbers(cfg: TrainConfig) -> dict:
-    """The RUNTIME values of cfg as the int32 scalars a compiled program takes (name -> array)."""
-    return {k: np.asarray(fields.get(cfg, path), np.int32) for k, path in RUNTIME_PATHS.items()}
+    """The RUNTIME values of cfg as the scalars a compiled program takes (name -> array): int32,
+    delta float32, delta_mode its code in stopping.MODES."""
+    nums = {k: fields.get(cfg, path) for k, path in RUNTIME_PATHS.items()}
+    nums["delta_mode"] = stopping.MODES.index(nums["delta_mode"])
+    return {k: np.asarray(v, np.float32 if k == "delta" else np.int32) for k, v in nums.items()}
 
 
 def program_config(cfg: TrainConfig) -> TrainConfig:
-    """The configuration a compiled program of cfg is keyed and traced by: cfg with the RUNTIME
-    values at a placeholder (1) and, unless the stopping rule reads the periodic evaluations
-    (stop_return "eval", whose window W / eval_every sizes a buffer), eval_every at 0, which no
-    program reads then. Code inside a program reads those values from the run's resolved Hyper
-    (`with_numbers`), never from this configuration."""
+    """The configuration a compiled program of cfg is keyed and traced by: the RUNTIME values at a
+    placeholder (1; delta and its unit StopRule's) and, unless the stopping rule reads the periodic
+    evaluations (stop_return "eval": W / eval_every sizes a buffer), eval_every at 0. A program
+    reads those values from the run's resolved Hyper (`with_numbers`), never from this."""
     eval_every = cfg.eval_every if cfg.stop_return == "eval" else 0
-    return dataclasses.replace(cfg, episodes=1, ref_every=1, eval_every=eval_every,
-                               stop=dataclasses.replace(cfg.stop, patience=1))
+    rule = stopping.StopRule(window=cfg.stop.window, patience=1)  # delta and its unit at a placeholder
+    return dataclasses.replace(cfg, episodes=1, ref_every=1, eval_every=eval_every, stop=rule)
+
+
+def train_program_config(cfg: TrainConfig, learner: str = "pg") -> TrainConfig:
+    """The key of the training programs (the chunk, the init's rest): program_config with what they
+    do not read at its default, eval_runs (the evaluation's) and a policy-gradient run's SAC settings."""
+    base = dataclasses.replace(program_config(cfg), eval_runs=TrainConfig.eval_runs)
+    return base if learner == "sac" else dataclasses.replace(base, sac=SacConfig())
 
 
 def eval_program_config(cfg: TrainConfig) -> TrainConfig:
@@ -275,13 +286,16 @@ def eval_program_config(cfg: TrainConfig) -> TrainConfig:
 
 
 def with_numbers(s, nums: dict | None):
-    """A run's state whose Hyper carries the RUNTIME values `nums` (numbers(cfg)); None: s itself."""
-    return s if nums is None else s.replace(hyper=s.hyper.replace(**nums))
+    """A run's state whose Hyper carries the RUNTIME values `nums` (numbers(cfg)) where it has
+    none (a grid's delta stays the run's own); None: s itself."""
+    if nums is None:
+        return s
+    return s.replace(hyper=s.hyper.replace(**{k: v for k, v in nums.items() if getattr(s.hyper, k) is None}))
 
 
-def without_numbers(s):
-    """The state with its Hyper's RUNTIME fields back at None (the layout every state is stored in)."""
-    return s.replace(hyper=s.hyper.replace(**{k: None for k in RUNTIME}))
+def without_numbers(s, before):
+    """s with the Hyper of `before`, the state with_numbers was given (the stored layout)."""
+    return s.replace(hyper=before.hyper)
 
 
 def resolve(cfg: TrainConfig, h: Hyper | None = None) -> Hyper:

@@ -36,8 +36,9 @@ def chunk_program(cfg: run.TrainConfig, devices: int, critic: bool = True, learn
     (state, outputs (runs, chunk, len(OUTPUTS))), numbers = run.numbers(cfg) (the budget, the
     patience, the reference cadence: data, so every configuration with the same
     run.program_config shares the program); critic = False: the program of vanilla REINFORCE
-    runs, without the critic (learners.pg.update)."""
-    return _chunk_program(run.program_config(cfg), devices, critic, learner)
+    runs, without the critic (learners.pg.update). Keyed by run.train_program_config (what a chunk
+    reads: not eval_runs, nor a policy-gradient run's SAC settings)."""
+    return _chunk_program(run.train_program_config(cfg, learner), devices, critic, learner)
 
 
 @functools.lru_cache(maxsize=16)
@@ -97,8 +98,8 @@ def _init_program(cfg: run.TrainConfig, learner: str = "pg"):
     """One run's jitted init (train.init_state) as two programs: the draw of its networks
     (train.init_draw), shared by every configuration of the same networks (cfg.net; the draw of
     eight orthogonal layers is most of an init's compile time, about 3.5 s), and the rest
-    (train.init_rest), shared by the configurations of one program_config."""
-    draw, rest = _draw_jitted(cfg.net, learner), _rest_jitted(run.program_config(cfg), learner)
+    (train.init_rest), shared by the configurations of one train_program_config."""
+    draw, rest = _draw_jitted(cfg.net, learner), _rest_jitted(run.train_program_config(cfg, learner), learner)
     return lambda seed, hyper: rest(seed, hyper, draw(seed, train.draw_scalars(cfg, hyper)))
 
 
@@ -205,7 +206,7 @@ class Packed:
             critic, learner = algo == "baseline", run.LEARNERS[algo]
             jitted = chunk_program(self.cfg, self.devices * self.processes, critic, learner)[0]
             on = self.processes == 1 and reuse.reuse_enabled(self.reuse_programs)
-            key = ("chunk", run.program_config(self.cfg), critic, self.devices, learner)
+            key = ("chunk", run.train_program_config(self.cfg, learner), critic, self.devices, learner)
             self._reused[algo] = reuse.Reused(jitted, key,
                                               reuse.default_dir() if on else None)
         return self._reused[algo]

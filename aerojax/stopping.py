@@ -34,6 +34,10 @@ from flax import struct
 
 from aerojax.fields import NONNEG, POSITIVE_INT, one_of, param, validated
 
+MODES = ("absolute", "relative", "spread")
+"""The units of delta (StopRule.delta_mode) in the order of their codes, the integer a compiled
+program takes for the mode (run.numbers)."""
+
 
 @validated
 @dataclasses.dataclass(frozen=True)
@@ -47,7 +51,7 @@ class StopRule:
                                "(default 0.01; paper: 500 units of return)", NONNEG)
     delta_mode: str = param("relative", "what delta is measured in: absolute (units of return), relative (a "
                                         "fraction of |mean| of the best window) or spread (its std) (default "
-                                        "relative; paper: absolute)", one_of("absolute", "relative", "spread"))
+                                        "relative; paper: absolute)", one_of(*MODES))
 
     def can_fire(self, episodes: int) -> bool:
         """Whether the rule can stop a run within a budget of `episodes` (earliest stop: W + P)."""
@@ -97,10 +101,17 @@ def wasserstein1(sorted_a: jax.Array, sorted_b: jax.Array) -> jax.Array:
     return jnp.mean(jnp.abs(sorted_a - sorted_b))
 
 
-def threshold(rule: StopRule, best: jax.Array, delta=None) -> jax.Array:
+def threshold(rule: StopRule, best: jax.Array, delta=None, mode=None) -> jax.Array:
     """The W1 distance an improvement must reach, given the best window's returns (see the module);
-    `delta` (a run's traced value) in place of rule.delta when given."""
+    `delta` (a run's traced value) in place of rule.delta when given, and `mode` (a traced code,
+    MODES.index) in place of rule.delta_mode: every unit is computed and the mode's is selected,
+    the same float32 operations as the constant mode's."""
     delta = rule.delta if delta is None else delta
+    if mode is not None:
+        absolute = jnp.asarray(delta, jnp.float32)
+        relative, spread = delta * jnp.abs(jnp.mean(best)), delta * jnp.std(best)
+        return jnp.where(mode == MODES.index("relative"), relative,
+                         jnp.where(mode == MODES.index("spread"), spread, absolute))
     if rule.delta_mode == "relative":
         return delta * jnp.abs(jnp.mean(best))
     if rule.delta_mode == "spread":
@@ -108,10 +119,11 @@ def threshold(rule: StopRule, best: jax.Array, delta=None) -> jax.Array:
     return jnp.asarray(delta, jnp.float32)
 
 
-def update(rule: StopRule, s: StopState, ret: jax.Array, delta=None, patience=None) -> StopState:
+def update(rule: StopRule, s: StopState, ret: jax.Array, delta=None, patience=None, mode=None) -> StopState:
     """Account for the return of one more episode; sets `stopped` when the rule fires. `delta`:
-    the threshold in place of rule.delta (a run's traced value); `patience` in place of
-    rule.patience (a program's datum, run.RUNTIME: the window sizes the state, the patience not)."""
+    the threshold in place of rule.delta (a run's traced value); `patience` and `mode` (the code of
+    delta's unit, MODES) in place of rule.patience and rule.delta_mode (a program's data,
+    run.RUNTIME: the window sizes the state, the patience and the mode not)."""
     patience = rule.patience if patience is None else patience
     slot = s.n % rule.window
     x = ret.astype(jnp.float32)
@@ -120,7 +132,7 @@ def update(rule: StopRule, s: StopState, ret: jax.Array, delta=None, patience=No
     cur = _replace_sorted(s.window, leaving, x)  # = sort(ring) once the ring is full
     n = s.n + 1
     first = n == rule.window
-    improved = (n > rule.window) & (jnp.mean(cur) > jnp.mean(s.best)) & (wasserstein1(cur, s.best) >= threshold(rule, s.best, delta))
+    improved = (n > rule.window) & (jnp.mean(cur) > jnp.mean(s.best)) & (wasserstein1(cur, s.best) >= threshold(rule, s.best, delta, mode))
     take = first | improved
     best = jnp.where(take, cur, s.best)
     n_best = jnp.where(take, n, s.n_best)

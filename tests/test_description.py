@@ -107,7 +107,8 @@ def test_the_run_description_round_trips_and_hyper_names_every_traced_scalar():
     configuration."""
     import dataclasses
 
-    assert [f.name for f in dataclasses.fields(run.Hyper)] == ["kappa", "w_baseline", *run.HYPER, *run.RUNTIME]
+    assert [f.name for f in dataclasses.fields(run.Hyper)] == ["kappa", "w_baseline", *run.HYPER,
+                                                              *(k for k in run.RUNTIME if k not in run.HYPER)]
     r = run.Run.make("reinforce", 1e-3, 4, mean_bound=5.0, gamma=0.99)
     assert run.Run.from_dict(json.loads(json.dumps(r.to_dict()))) == r
     assert r.settings == (("gamma", 0.99), ("mean_bound", 5.0))  # in HYPER's order

@@ -63,9 +63,21 @@ def test_the_decay_is_optax_linear_schedule_bit_for_bit_with_a_constant_or_a_tra
 
 
 def test_the_program_configuration_keeps_every_shape_and_drops_only_the_numbers():
-    cfg = dataclasses.replace(PG, episodes=123, ref_every=7, stop=dataclasses.replace(PG.stop, patience=9))
+    cfg = dataclasses.replace(PG, episodes=123, ref_every=7,
+                              stop=dataclasses.replace(PG.stop, patience=9, delta=0.25, delta_mode="spread"))
     assert run.program_config(cfg) == run.program_config(PG)
-    assert run.numbers(cfg) == {"episodes": 123, "patience": 9, "ref_every": 7}
+    nums = run.numbers(cfg)
+    assert nums == {"episodes": 123, "patience": 9, "ref_every": 7, "delta": 0.25, "delta_mode": 2}
+    assert nums["delta"].dtype == np.float32 and nums["delta_mode"].dtype == np.int32
+    assert [run.numbers(dataclasses.replace(PG, stop=dataclasses.replace(PG.stop, delta_mode=m)))["delta_mode"]
+            for m in stopping.MODES] == [0, 1, 2]
+    # the training programs do not read eval_runs (the evaluation's) nor, for policy-gradient runs,
+    # the SAC settings: one chunk program for all of them; the evaluation's key keeps eval_runs
+    apart = dataclasses.replace(PG, eval_runs=3, sac=SAC.sac)
+    assert run.train_program_config(apart) == run.train_program_config(PG)
+    assert schedule.chunk_program(apart, 2)[0] is schedule.chunk_program(PG, 2)[0]
+    assert run.train_program_config(apart, "sac") != run.train_program_config(PG, "sac")
+    assert run.program_config(apart) != run.program_config(PG)
     for other in (dataclasses.replace(PG, chunk=5), dataclasses.replace(PG, stop=dataclasses.replace(PG.stop, window=6)),
                   dataclasses.replace(PG, gamma=0.99), dataclasses.replace(PG, eval_runs=3)):
         assert run.program_config(other) != run.program_config(PG)
@@ -92,12 +104,13 @@ def _chunks(cfg, runs, learner, critic, n):
 
 @pytest.mark.slow
 def test_configurations_that_differ_in_numbers_share_one_program_with_the_constants_results():
-    """Two budgets, two patiences, two reference cadences, a grid over gamma, both algorithms: one
+    """Two budgets, patiences, reference cadences, thresholds and units of the threshold, a grid over
+    gamma, both algorithms: one
     compiled chunk program per algorithm, and every state and output equal to the program with
     the numbers as constants, through the budget's end and early stops."""
     runs = grid.grid(["baseline"], [1e-3, 1e-4], 1, settings=[{"gamma": 0.99}, {"gamma": 0.999}])
     other = dataclasses.replace(PG, episodes=15, ref_every=3, eval_every=5,
-                                stop=dataclasses.replace(PG.stop, patience=3))
+                                stop=dataclasses.replace(PG.stop, patience=3, delta=2e9, delta_mode="spread"))
     sizes, both = [], []
     for cfg in (PG, other):
         got, shared = _chunks(cfg, runs, "pg", True, 2)
@@ -180,3 +193,23 @@ def test_the_draw_and_the_evaluation_are_shared_by_what_they_read_and_give_the_w
         s = schedule.shard(host, cfg, 2)  # the drawn actors: the evaluation's bits do not need trained ones
         _, ev = schedule.eval_program(cfg, 2)(s, np.asarray(True), run.numbers(cfg))
         np.testing.assert_array_equal(np.asarray(ev), np.asarray(_constants_eval(cfg, 2)(s)[1]))
+
+
+def test_a_grids_delta_stays_the_runs_own_and_the_stored_hyper_comes_back():
+    """with_numbers fills in only the RUNTIME values a run does not carry: a run whose grid sets
+    delta keeps it (the configuration's is the others'); without_numbers gives back the Hyper the
+    state was stored with."""
+    from flax import struct
+
+    @struct.dataclass
+    class State:
+        hyper: run.Hyper
+
+    nums = run.numbers(PG)
+    for own in (None, np.float32(7.0)):
+        s = State(run.Hyper(kappa=np.float32(1e-3), w_baseline=np.float32(1.0), delta=own))
+        h = run.with_numbers(s, nums).hyper
+        assert float(h.delta) == (1e9 if own is None else 7.0)
+        assert (int(h.episodes), int(h.patience), int(h.delta_mode)) == (20, 5, stopping.MODES.index("absolute"))
+        assert run.without_numbers(run.with_numbers(s, nums), s).hyper is s.hyper
+    assert run.with_numbers(s, None) is s

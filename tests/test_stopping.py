@@ -129,3 +129,28 @@ def test_the_window_is_kept_sorted_without_sorting():
             np.testing.assert_array_equal(np.asarray(s.window), np.sort(np.asarray(s.ring)))
         else:
             assert np.sum(np.isinf(np.asarray(s.window))) == rule.window - n - 1
+
+
+def test_a_traced_unit_of_delta_is_the_constant_unit_bit_for_bit():
+    """delta and its unit as a program's data (run.RUNTIME: the mode's code, stopping.MODES): every
+    state of the rule over a noisy rising sequence equals the state with both as constants, for
+    each unit, with thresholds at which the windows do improve and then stop improving."""
+    rng = np.random.default_rng(3)
+    returns = jnp.asarray(np.concatenate([np.linspace(-200, -100, 60), np.full(60, -100.0)]) + rng.normal(0, 3, 120),
+                          jnp.float32)
+
+    def states(rule, delta=None, mode=None):
+        def body(s, r):
+            s = stopping.update(rule, s, r, delta, None, mode)
+            return s, s
+        return jax.lax.scan(body, stopping.init(rule), returns)[1]
+
+    traced = jax.jit(lambda d, m: states(stopping.StopRule(8, 8), d, m))
+    for mode, delta in (("absolute", 5.0), ("relative", 0.02), ("spread", 0.5)):
+        rule = stopping.StopRule(8, 8, delta, mode)
+        want = jax.jit(lambda: states(rule))()
+        got = traced(jnp.float32(delta), jnp.int32(stopping.MODES.index(mode)))
+        for x, y in zip(jax.tree.leaves(want), jax.tree.leaves(got)):
+            np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+        n_best = np.asarray(want.n_best)
+        assert len(np.unique(n_best)) > 3 and bool(want.stopped[-1]), mode  # it improved, then it stopped

@@ -110,15 +110,21 @@ def init_params(cfg: TrainConfig, key: jax.Array, learner: str = "pg") -> dict:
     return learners.get(learner).draw(key, cfg.net)
 
 
-def episode_rule(cfg: TrainConfig, h: Hyper | None = None) -> tuple[stopping.StopRule, object]:
-    """(rule, patience) applied to every training episode's return: cfg.stop with the run's
-    patience h.patience, or (stop_return = "eval") a one-episode window whose patience exceeds the
-    budget h.episodes: it only counts episodes, never fires. h: the run's resolved scalars (default
-    cfg's; inside a program the RUNTIME values are data, run.with_numbers)."""
+def episode_rule(cfg: TrainConfig, h: Hyper | None = None) -> tuple[stopping.StopRule, object, object]:
+    """(rule, patience, mode) applied to every training episode's return: cfg.stop with the run's
+    patience h.patience and delta's unit h.delta_mode, or (stop_return = "eval") a one-episode
+    window whose patience exceeds the budget h.episodes: it only counts episodes, never fires
+    (mode None: the rule's own). h: the run's resolved scalars (default cfg's; inside a program
+    the RUNTIME values are data, run.with_numbers)."""
     h = run.resolve(cfg, h)
     if cfg.stop_return == "eval":
-        return stopping.StopRule(window=1, patience=1), h.episodes + 1
-    return cfg.stop, h.patience
+        return stopping.StopRule(window=1, patience=1), h.episodes + 1, None
+    return cfg.stop, h.patience, _mode(h)
+
+
+def _mode(h: Hyper):
+    """delta's unit for stopping.update: None for a constant (cfg's string), else the traced code."""
+    return None if isinstance(h.delta_mode, str) else h.delta_mode
 
 
 def eval_rule(cfg: TrainConfig) -> stopping.StopRule:
@@ -156,8 +162,8 @@ def decide(cfg: TrainConfig, old: object, new: object, traj: rollout.Trajectory,
     alpha_max = jnp.maximum(jnp.max(jnp.abs(traj.obs[:, 0])), jnp.abs(traj.final[0]))
     ok = jnp.isfinite(g0) & _finite(new.params) & (alpha_max <= h.alpha_limit)
     seen = g0 if cfg.stop_return == "discounted" else jnp.sum(traj.reward)
-    rule, patience = episode_rule(cfg, h)
-    stop = stopping.update(rule, old.stop, jnp.where(ok, seen, 0.0), h.delta, patience)
+    rule, patience, mode = episode_rule(cfg, h)
+    stop = stopping.update(rule, old.stop, jnp.where(ok, seen, 0.0), h.delta, patience, mode)
     reason = jnp.where(~ok, DIVERGED,
                        jnp.where(stop.stopped, EARLY_STOP, jnp.where(stop.n >= h.episodes, BUDGET, RUNNING)))
     stop = stop.replace(stop_episode=jnp.where(reason != RUNNING, stop.n, -1))
@@ -247,7 +253,7 @@ def eval_decide(cfg: TrainConfig, s: object, ev: jax.Array, nums: dict | None = 
     h = run.resolve(cfg, run.with_numbers(s, nums).hyper)
     g = ev[0]
     se = stopping.update(eval_rule(cfg), s.stop_eval, jnp.where(jnp.isfinite(g), g, 0.0), h.delta,
-                         eval_patience(cfg, h))
+                         eval_patience(cfg, h), _mode(h))
     se = jax.tree.map(lambda a, b: jnp.where(jnp.isfinite(g) & (s.reason == RUNNING), a, b), se, s.stop_eval)
     fire = se.stopped & (s.reason == RUNNING)
     stop = s.stop.replace(stopped=s.stop.stopped | fire, stop_episode=jnp.where(fire, s.stop.n, s.stop.stop_episode))
@@ -261,4 +267,4 @@ def run_chunk(cfg: TrainConfig, s, critic: bool = True, learner: str = "pg",
     chunk and removed from the state it returns (None: cfg's own, as constants)."""
     new, outs = jax.lax.scan(lambda st, _: train_episode(cfg, st, critic, learner), run.with_numbers(s, nums), None,
                              length=cfg.chunk)
-    return (new if nums is None else run.without_numbers(new)), outs
+    return (new if nums is None else run.without_numbers(new, s)), outs
