@@ -8,11 +8,10 @@ traces.
         -> env.build(cfg, resolve(cfg, h)): the environment of training, of the periodic
            evaluation, of `evaluate --checkpoint`, of the classical baselines and of export.
 
-`TrainConfig` never holds a tracer: what a program traces travels beside it as a `Hyper`, whose
-fields are None where the run uses the configuration's compile-time constant. `resolve` fills
-those in, so code inside a traced step reads every scalar from one place (`h.gamma`, `h.lam`),
-whether it is a constant or a per-run value. `config_of(cfg, run)` is the static configuration of
-one run (its grid values written in as Python floats): what evaluation and export use.
+`TrainConfig` never holds a tracer: what a program traces travels beside it as a `Hyper` (None
+where the run uses the configuration's constant). `resolve` fills those in, so a traced step reads
+every scalar from one place (`h.gamma`), constant or per-run. `config_of(cfg, run)` is one run's
+static configuration (its grid values written in): what evaluation and export use.
 """
 
 from __future__ import annotations
@@ -52,6 +51,10 @@ class SacConfig:
     sac_q_scale: float = param(10.0, "output scale of SAC's critics, units of return (default 10)", POSITIVE)
 
 
+STOP_RETURNS = ("discounted", "undiscounted", "eval")
+"""The readings of TrainConfig.stop_return in the order of their codes (run.numbers)."""
+
+
 @fields.validated
 @dataclasses.dataclass(frozen=True)
 class TrainConfig(plantfile.Bound):
@@ -82,7 +85,7 @@ class TrainConfig(plantfile.Bound):
                                            "of its rewards) or eval (G_0 of the periodic deterministic "
                                            "evaluation; window and patience count episodes, multiples of "
                                            "--eval-every) (default eval; paper: discounted)",
-                             one_of("discounted", "undiscounted", "eval"))
+                             one_of(*STOP_RETURNS))
     reward_time_unit: float = param(env.REWARD_TIME_UNIT, "r = -|eta| ln(1 + t / unit), Eq. (15), unit in s (paper: t in seconds)",
                                     POSITIVE)
     reward_eta_unit: str = param("rad", "the unit of eta in the reward (15): rad (rad/s) or deg (deg/s, x 57.3: a "
@@ -125,11 +128,9 @@ HYPER_PATHS = {"gamma": "gamma", "gae_beta": "gae_beta", "max_grad_norm": "max_g
 `delta` is the stopping threshold TrainConfig.stop.delta), and where each lives in TrainConfig:
 gamma, GAE beta, the clip norm, lambda of (4) (1/s), the reward's time unit (s), delta, the
 reference's spread, the divergence bound (rad), the start of the logged steady window (s), the
-spread of the training episodes' plants (robust training), and the
-networks' scalars: the mean bound (rad/s^2), the mean's slope, the initial log sigma, the critic's
-value scale and the gain of the actor's last initial layer; SAC's discount, target-averaging
-coefficient and entropy target (aerojax/learners/sac.py). None changes an array shape; what
-does stays static (STATIC)."""
+training plants' spread (robust training), the networks' scalars (the mean bound (rad/s^2) and
+slope, the initial log sigma, the value scale, the last initial layer's gain) and SAC's discount,
+target coefficient and entropy target. None changes an array shape (STATIC: what does)."""
 HYPER = tuple(HYPER_PATHS)
 STATIC = {"hidden": "net.hidden", "duration": "spec.duration", "control_dt": "spec.control_dt",
           "substeps": "spec.substeps", "window": "stop.window", "patience": "stop.patience",
@@ -138,11 +139,11 @@ STATIC = {"hidden": "net.hidden", "duration": "spec.duration", "control_dt": "sp
           "delta_mode": "stop.delta_mode", "reward_eta_unit": "reward_eta_unit", "sac_batch": "sac.sac_batch",
           "sac_buffer": "sac.sac_buffer", "sac_warmup": "sac.sac_warmup", "sac_updates": "sac.sac_updates",
           "sac_every": "sac.sac_every"}
-"""The values a sweep's grid may also vary that stay compile-time constants: they change array
-shapes or loop lengths (the networks' widths and the critic's inputs, the episode's length and
-steps, the stopping rule's buffers) or the program's structure (the memory of the learned
-compensator and its base, aerojax/memory.py; the plant preset, the voltage
-limit, where the reward is collected, delta's unit). One program per combination (aerojax.grid)."""
+"""The values a sweep's grid may also vary, one training (sub-directory) per combination
+(aerojax.grid): they change array shapes or loop lengths (widths, the critic's inputs, the
+episode's steps, the stopping window) or the program's structure (the memory and its base,
+aerojax/memory.py; the plant, the voltage limit, where the reward is collected); patience and
+delta's unit are data (RUNTIME), so their trainings share the programs."""
 
 ALGOS = {"baseline": 1.0, "reinforce": 0.0, "sac": 0.0}
 """w_baseline of each algorithm: REINFORCE-with-baseline and vanilla REINFORCE; SAC (aerojax/learners/sac.py,
@@ -206,9 +207,8 @@ class Hyper:
     kappa, the initial learning rate; w_baseline, 1.0 for REINFORCE-with-baseline and 0.0 for
     vanilla REINFORCE; and the HYPER names (units as their TrainConfig fields), None where the run
     uses TrainConfig's compile-time constant. `resolve(cfg, h)` fills the None fields in. The
-    RUNTIME names (episodes, patience, ref_every, delta, delta_mode) are never stored (delta only
-    where a grid sets it): a compiled program receives them as data (`numbers`) and sets them in
-    its runs' Hyper for the length of the call."""
+    RUNTIME names are never stored (delta only where a grid sets it): a program receives them as
+    data (`numbers`), in its runs' Hyper for the length of the call."""
 
     kappa: Any
     w_baseline: Any
@@ -234,6 +234,7 @@ class Hyper:
     patience: Any = None
     ref_every: Any = None
     delta_mode: Any = None
+    stop_return: Any = None
 
     def traced(self) -> tuple[str, ...]:
         """The HYPER names this Hyper carries (the others are the configuration's constants)."""
@@ -241,31 +242,33 @@ class Hyper:
 
 
 RUNTIME_PATHS = {"episodes": "episodes", "patience": "stop.patience", "ref_every": "ref_every",
-                 "delta": "stop.delta", "delta_mode": "stop.delta_mode"}
-"""The values that set no array shape, data of the compiled programs (issue 37): the budget (the
-learning-rate decay's horizon), the patience (in evaluations P / eval_every with stop_return
-"eval"), the reference cadence, the threshold delta (a grid's per-run delta stays the run's) and
-its unit (stopping.MODES' code). Configurations that differ only in them, or in `eval_every` where
-the stopping rule does not read the evaluations, share every compiled program (program_config)."""
+                 "delta": "stop.delta", "delta_mode": "stop.delta_mode", "stop_return": "stop_return"}
+"""The values that set no array shape, data of the compiled programs (issue 37): the budget, the
+patience, the reference cadence, delta (a grid's delta stays the run's), its unit and the return
+the rule reads (codes; "eval" sizes a buffer and stays in the key). Configurations that differ
+only in them (or in eval_every, read only by "eval") share every program (program_config)."""
 RUNTIME = tuple(RUNTIME_PATHS)
 
 
 def numbers(cfg: TrainConfig) -> dict:
     """The RUNTIME values of cfg as the scalars a compiled program takes (name -> array): int32,
-    delta float32, delta_mode its code in stopping.MODES."""
+    delta float32, delta_mode and stop_return their codes."""
     nums = {k: fields.get(cfg, path) for k, path in RUNTIME_PATHS.items()}
     nums["delta_mode"] = stopping.MODES.index(nums["delta_mode"])
+    nums["stop_return"] = STOP_RETURNS.index(nums["stop_return"])
     return {k: np.asarray(v, np.float32 if k == "delta" else np.int32) for k, v in nums.items()}
 
 
 def program_config(cfg: TrainConfig) -> TrainConfig:
     """The configuration a compiled program of cfg is keyed and traced by: the RUNTIME values at a
-    placeholder (1; delta and its unit StopRule's) and, unless the stopping rule reads the periodic
-    evaluations (stop_return "eval": W / eval_every sizes a buffer), eval_every at 0. A program
+    placeholder (1; delta and its unit StopRule's; stop_return discounted) and, unless the stopping
+    rule reads the periodic evaluations (stop_return "eval": W / eval_every sizes a buffer, and
+    both stay), eval_every at 0. A program
     reads those values from the run's resolved Hyper (`with_numbers`), never from this."""
-    eval_every = cfg.eval_every if cfg.stop_return == "eval" else 0
+    ev = cfg.stop_return == "eval"
     rule = stopping.StopRule(window=cfg.stop.window, patience=1)  # delta and its unit at a placeholder
-    return dataclasses.replace(cfg, episodes=1, ref_every=1, eval_every=eval_every, stop=rule)
+    return dataclasses.replace(cfg, episodes=1, ref_every=1, eval_every=cfg.eval_every if ev else 0, stop=rule,
+                               stop_return="eval" if ev else "discounted")
 
 
 def train_program_config(cfg: TrainConfig, learner: str = "pg") -> TrainConfig:
@@ -286,8 +289,7 @@ def eval_program_config(cfg: TrainConfig) -> TrainConfig:
 
 
 def with_numbers(s, nums: dict | None):
-    """A run's state whose Hyper carries the RUNTIME values `nums` (numbers(cfg)) where it has
-    none (a grid's delta stays the run's own); None: s itself."""
+    """s with the RUNTIME values `nums` (numbers(cfg)) in its Hyper where it has none; None: s."""
     if nums is None:
         return s
     return s.replace(hyper=s.hyper.replace(**{k: v for k, v in nums.items() if getattr(s.hyper, k) is None}))
@@ -299,9 +301,8 @@ def without_numbers(s, before):
 
 
 def resolve(cfg: TrainConfig, h: Hyper | None = None) -> Hyper:
-    """Every scalar of a run: h's traced values, and cfg's constants (Python floats; the RUNTIME
-    integers as Python ints) where h has None (kappa and w_baseline NaN without h: a configuration
-    alone has no learning rate)."""
+    """Every scalar of a run: h's traced values, and cfg's constants where h has None (kappa and
+    w_baseline NaN without h: a configuration alone has no learning rate)."""
     h = Hyper(kappa=float("nan"), w_baseline=float("nan")) if h is None else h
     paths = {**HYPER_PATHS, **RUNTIME_PATHS}
     return h.replace(**{k: fields.get(cfg, path) for k, path in paths.items() if getattr(h, k) is None})
@@ -371,9 +372,8 @@ def traced_names(runs: list[Run]) -> tuple[str, ...]:
 
 
 def hyper_batch(cfg: TrainConfig, runs: list[Run]) -> Hyper:
-    """The stacked Hyper of `runs` (float32, leading run axis): kappa, w_baseline, and the names
-    some run sets (each run's value, or cfg's where it sets none); None for the others, so a
-    training without a grid compiles its scalars as constants, exactly as before."""
+    """The stacked Hyper of `runs` (float32, leading run axis): kappa, w_baseline, and the names some
+    run sets (each run's value, or cfg's); None for the others (the configuration's constants)."""
     names = traced_names(runs)
     values = [r.hyper(cfg) for r in runs]
     return Hyper(kappa=jnp.asarray([r.lr for r in runs], jnp.float32),

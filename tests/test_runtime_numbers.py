@@ -67,7 +67,10 @@ def test_the_program_configuration_keeps_every_shape_and_drops_only_the_numbers(
                               stop=dataclasses.replace(PG.stop, patience=9, delta=0.25, delta_mode="spread"))
     assert run.program_config(cfg) == run.program_config(PG)
     nums = run.numbers(cfg)
-    assert nums == {"episodes": 123, "patience": 9, "ref_every": 7, "delta": 0.25, "delta_mode": 2}
+    assert nums == {"episodes": 123, "patience": 9, "ref_every": 7, "delta": 0.25, "delta_mode": 2, "stop_return": 0}
+    # the return the rule reads is data too, but for the evaluations' reading (its buffer)
+    assert run.program_config(dataclasses.replace(PG, stop_return="undiscounted")) == run.program_config(PG)
+    assert run.numbers(dataclasses.replace(PG, stop_return="undiscounted"))["stop_return"] == 1
     assert nums["delta"].dtype == np.float32 and nums["delta_mode"].dtype == np.int32
     assert [run.numbers(dataclasses.replace(PG, stop=dataclasses.replace(PG.stop, delta_mode=m)))["delta_mode"]
             for m in stopping.MODES] == [0, 1, 2]
@@ -104,12 +107,12 @@ def _chunks(cfg, runs, learner, critic, n):
 
 @pytest.mark.slow
 def test_configurations_that_differ_in_numbers_share_one_program_with_the_constants_results():
-    """Two budgets, patiences, reference cadences, thresholds and units of the threshold, a grid over
-    gamma, both algorithms: one
+    """Two budgets, patiences, reference cadences, thresholds, units of the threshold and returns the
+    rule reads, a grid over gamma, both algorithms: one
     compiled chunk program per algorithm, and every state and output equal to the program with
     the numbers as constants, through the budget's end and early stops."""
     runs = grid.grid(["baseline"], [1e-3, 1e-4], 1, settings=[{"gamma": 0.99}, {"gamma": 0.999}])
-    other = dataclasses.replace(PG, episodes=15, ref_every=3, eval_every=5,
+    other = dataclasses.replace(PG, episodes=15, ref_every=3, eval_every=5, stop_return="undiscounted",
                                 stop=dataclasses.replace(PG.stop, patience=3, delta=2e9, delta_mode="spread"))
     sizes, both = [], []
     for cfg in (PG, other):

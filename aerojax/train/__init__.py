@@ -161,7 +161,7 @@ def decide(cfg: TrainConfig, old: object, new: object, traj: rollout.Trajectory,
     h = run.resolve(cfg, old.hyper)
     alpha_max = jnp.maximum(jnp.max(jnp.abs(traj.obs[:, 0])), jnp.abs(traj.final[0]))
     ok = jnp.isfinite(g0) & _finite(new.params) & (alpha_max <= h.alpha_limit)
-    seen = g0 if cfg.stop_return == "discounted" else jnp.sum(traj.reward)
+    seen = _seen(h.stop_return, g0, jnp.sum(traj.reward))
     rule, patience, mode = episode_rule(cfg, h)
     stop = stopping.update(rule, old.stop, jnp.where(ok, seen, 0.0), h.delta, patience, mode)
     reason = jnp.where(~ok, DIVERGED,
@@ -170,6 +170,14 @@ def decide(cfg: TrainConfig, old: object, new: object, traj: rollout.Trajectory,
     reason = reason.astype(jnp.int32)
     return jax.tree.map(lambda a, b: jnp.where(ok, a, b), new.replace(stop=stop, reason=reason),
                         old.replace(stop=stop, reason=reason))
+
+
+def _seen(stop_return, g0, total):
+    """The return of a training episode the rule sees: G_0 with stop_return discounted, else the
+    plain sum (stop_return a string constant, or its code in run.STOP_RETURNS, a program's datum)."""
+    if isinstance(stop_return, str):
+        return g0 if stop_return == "discounted" else total
+    return jnp.where(stop_return == run.STOP_RETURNS.index("discounted"), g0, total)
 
 
 def summary(cfg: TrainConfig, traj: rollout.Trajectory, g0: jax.Array, s: object,
