@@ -279,13 +279,12 @@ def train_program_config(cfg: TrainConfig, learner: str = "pg") -> TrainConfig:
 
 
 def eval_program_config(cfg: TrainConfig) -> TrainConfig:
-    """The configuration the periodic evaluation's program is keyed and traced by when the stopping
-    rule does not read it (stop_return other than "eval"; schedule.eval_program): program_config
-    with the fields no evaluation reads (the chunk, the stopping rule, the SAC settings) at their
-    defaults, so trainings that differ only in them share one evaluation program."""
-    base = program_config(cfg)
-    return dataclasses.replace(base, chunk=1, stop=stopping.StopRule(patience=1), stop_return="discounted",
-                               sac=SacConfig())
+    """The key of the periodic evaluation's program (schedule.eval_program): program_config with
+    what no evaluation reads at its default (the chunk, the SAC settings and, unless the stopping
+    rule reads the evaluations, stop_return "eval", the stopping rule), so trainings that differ
+    only in them share one evaluation program."""
+    base = dataclasses.replace(program_config(cfg), chunk=1, sac=SacConfig())
+    return base if cfg.stop_return == "eval" else dataclasses.replace(base, stop=stopping.StopRule(patience=1))
 
 
 def with_numbers(s, nums: dict | None):

@@ -54,11 +54,11 @@ def eval_program(cfg: run.TrainConfig, devices: int):
     len(EVAL_OUTPUTS))); with decide true (any evaluation after training episodes) the state has
     seen the evaluation through train.eval_decide (stop_return = "eval"); numbers = run.numbers(cfg),
     as for chunk_program. With the other readings the evaluation leaves the state as it is and reads
-    only the actors and their scalars, so its program (EvalOnly) is keyed by
-    run.eval_program_config: every training of the same evaluation (episode, plant, networks,
-    eval_runs), whatever its chunk, stopping rule or learner, shares it."""
+    only the actors and their scalars (EvalOnly). Both are keyed by run.eval_program_config: every
+    training of the same evaluation (episode, plant, networks, eval_runs; with stop_return eval
+    the stopping window and eval_every), whatever its chunk or learner, shares it."""
     if cfg.stop_return == "eval":
-        return _eval_program(run.program_config(cfg), devices)
+        return _eval_program(run.eval_program_config(cfg), devices)
     return _eval_only(run.eval_program_config(cfg), devices)
 
 
