@@ -20,9 +20,10 @@ from aerojax.sweep import interrupt
 
 PY = [sys.executable, "-m", "aerojax.sweep"]
 ENV = dict(os.environ, PYTHONUNBUFFERED="1")
-GRID = ["--algos", "baseline", "reinforce", "--lrs", "1e-4", "1e-3", "--seeds", "2", "--chunk", "50",
-        "--eval-every", "100", "--window", "100", "--patience", "100", "--no-repack", "--no-progress",
-        "--checkpoint-every", "50"]
+GRID = ["--algos", "baseline", "reinforce", "--lrs", "1e-4", "1e-3", "--seeds", "2", "--chunk", "25",
+        "--eval-every", "50", "--window", "50", "--patience", "50", "--no-repack", "--no-progress",
+        "--checkpoint-every", "25"]
+# 200 episodes in 8 chunks; with the default eval reading three runs stop early at episode 100
 
 
 def _start(out, i, port, extra=(), n=2, env=None):
@@ -56,7 +57,7 @@ def _same(a, b):
 
 
 def _single(out):
-    res = subprocess.run([*PY, *GRID, "--episodes", "400", "--devices", "2", "--out", str(out)], capture_output=True,
+    res = subprocess.run([*PY, *GRID, "--episodes", "200", "--devices", "2", "--out", str(out)], capture_output=True,
                          text=True, env=ENV, timeout=400)
     assert res.returncode == 0, res.stderr[-3000:]
     return out
@@ -64,14 +65,14 @@ def _single(out):
 
 @pytest.fixture(scope="session")
 def single():
-    """GRID for 400 episodes in one process with two devices, once per test run (tests/trainings.py; read only)."""
+    """GRID for 200 episodes in one process with two devices, once per test run (tests/trainings.py; read only)."""
     return once("distributed-single", _single)
 
 
 @pytest.mark.slow
 def test_two_processes_merge_to_the_single_process_result_bit_for_bit(single, tmp_path):
     out = tmp_path / "mp"
-    _both(out, ["--episodes", "400"])
+    _both(out, ["--episodes", "200"])
     _same(out, single)
     layout = json.loads((out / "config.json").read_text())["processes"]
     assert layout == {"num_processes": 2, "local_devices": 1, "parts": [[0, 1, 2, 3], [4, 5, 6, 7]]}
@@ -102,7 +103,7 @@ def test_repacked_two_process_sweep_merges_in_grid_order(single, tmp_path):
     out = tmp_path / "rp"
     grid = [a for a in GRID if a != "--no-repack"]
     port = launch.free_port()
-    procs = [subprocess.Popen([*PY, *grid, "--episodes", "400", "--out", str(out), "--devices", "1", "--coordinator",
+    procs = [subprocess.Popen([*PY, *grid, "--episodes", "200", "--out", str(out), "--devices", "1", "--coordinator",
                                f"127.0.0.1:{port}", "--num-processes", "2", "--process-id", str(i)],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV) for i in range(2)]
     for p in procs:
@@ -110,7 +111,7 @@ def test_repacked_two_process_sweep_merges_in_grid_order(single, tmp_path):
         assert p.returncode == 0, e[-3000:]
     assert json.loads((out / "config.json").read_text())["processes"]["parts"] == [[0, 1, 4, 5], [2, 3, 6, 7]]
     mine, ref = np.load(out / "returns.npy"), np.load(single / "returns.npy")
-    # measured: 8.9e-7 relative at most over the 400 episodes (float32 rounding, compounded)
+    # measured: 6.1e-7 relative at most over the 200 episodes (8.9e-7 over 400; float32 rounding, compounded)
     np.testing.assert_allclose(mine, ref, rtol=1e-5, atol=0)
     assert [r["seed"] for r in json.loads((out / "runs.json").read_text())] == [0, 1] * 4
     state = np.load(out / "state.npz")
@@ -123,7 +124,7 @@ def test_a_killed_sweep_resumes_to_the_same_result(single, tmp_path):
     port = launch.free_port()
     # process 1 kills itself right after its checkpoint of chunk 3 of 8 ($AEROJAX_TEST_SIGNAL: no polling) ...
     kill = {**ENV, interrupt.TEST_SIGNAL_ENV: "3:SIGKILL"}
-    procs = [_start(out, i, port, ["--episodes", "400"], env=kill if i == 1 else None) for i in range(2)]
+    procs = [_start(out, i, port, ["--episodes", "200"], env=kill if i == 1 else None) for i in range(2)]
     assert procs[1].wait(timeout=900) == -signal.SIGKILL, procs[1].communicate()[1][-2000:]
     procs[0].send_signal(signal.SIGKILL)  # ... and takes process 0 with it (it cannot go on without process 1)
     procs[0].wait(timeout=60)

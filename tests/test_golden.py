@@ -33,7 +33,8 @@ def test_fl_alone_on_the_papers_set_up():
 
 @pytest.mark.slow
 def test_three_training_episodes_of_both_algorithms():
-    cfg = run.TrainConfig(episodes=3, chunk=3, eval_every=0, stop_return="discounted",
+    # chunks of 10 (the results do not depend on the chunk: test_train), so test_train's program
+    cfg = run.TrainConfig(episodes=3, chunk=10, eval_every=0, stop_return="discounted",
                             stop=stopping.StopRule(window=10, patience=10, delta=5.0, delta_mode="absolute"))
     runs = grid.grid(["baseline", "reinforce"], [1e-4], 1)
     st, prog, _ = sweep.run(cfg, runs, devices=2, host=sweep.HostConfig(progress=False))

@@ -11,7 +11,7 @@ import time
 import jax
 import numpy as np
 import pytest
-from test_train import CFG  # 40 episodes of 20 s: the one-run programs here are test_train's too
+from test_train import CFG  # 40 episodes in chunks of 10: the one-run programs here are test_train's too
 from trainings import PG_FLAGS, once
 
 from aerojax import api, cli, grid, run, sweep, train

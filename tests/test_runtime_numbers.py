@@ -17,11 +17,12 @@ from jax.sharding import PartitionSpec as P
 from aerojax import env, grid, run, schedule, stopping, train
 from aerojax.learners import pg
 
-PG = run.TrainConfig(episodes=20, chunk=10, spec=env.EpisodeSpec(duration=10.0), stop_return="discounted",
-                     eval_every=10, eval_runs=2, stop=stopping.StopRule(window=5, patience=5, delta=1e9,
-                                                                         delta_mode="absolute"))
-"""A small policy-gradient training whose stopping rule fires at W + P (no window improves by 1e9)."""
-SAC = dataclasses.replace(run.preset("sac"), episodes=4, chunk=2, eval_every=2, eval_runs=2, spec=PG.spec,
+PG = run.TrainConfig(episodes=20, chunk=10, stop_return="discounted", eval_every=10, eval_runs=2,
+                     stop=stopping.StopRule(window=10, patience=5, delta=1e9, delta_mode="absolute"))
+"""A small policy-gradient training whose stopping rule fires at W + P (no window improves by 1e9);
+the shapes of test_train's CFG and tests/trainings.py's PG, so the shared programs are theirs."""
+SAC = dataclasses.replace(run.preset("sac"), episodes=4, chunk=2, eval_every=2, eval_runs=2,
+                          spec=env.EpisodeSpec(duration=10.0),
                           stop=stopping.StopRule(window=2, patience=2),
                           sac=run.SacConfig(sac_buffer=300, sac_warmup=50, sac_batch=32))
 
@@ -126,7 +127,7 @@ def test_configurations_that_differ_in_numbers_share_one_program_with_the_consta
     assert sizes[1] == sizes[0]  # the second configuration compiled nothing
     final = got[-1][0]
     assert set(np.asarray(final.reason)) == {train.EARLY_STOP}  # patience 3 of `other` fired (not PG's 5)
-    assert np.all(np.asarray(final.stop.stop_episode) == 5 + 3)
+    assert np.all(np.asarray(final.stop.stop_episode) == 10 + 3)
     # and the reference cadence 3 (not PG's 400) drew new references: the runs' returns differ from PG's
     assert not np.array_equal(got[0][1][:, 3:8], both[0][0][1][:, 3:8])
     reinforce = grid.grid(["reinforce"], [1e-3], 2)
@@ -137,11 +138,12 @@ def test_configurations_that_differ_in_numbers_share_one_program_with_the_consta
 
 @pytest.mark.slow
 def test_a_budget_ends_every_run_where_the_data_says():
-    """The budget is read from the data: 15 episodes stop every run at 15 (BUDGET) in the program
-    compiled for 20, and the learning rate has decayed to 0 by then."""
-    cfg = dataclasses.replace(PG, episodes=15, chunk=5, eval_every=0, stop=dataclasses.replace(PG.stop, patience=100))
+    """The budget is read from the data: 15 episodes stop every run at 15 (BUDGET), in the middle of
+    the second chunk of 10, in the program compiled for 20, and the learning rate has decayed to
+    0 by then."""
+    cfg = dataclasses.replace(PG, episodes=15, eval_every=0, stop=dataclasses.replace(PG.stop, patience=100))
     runs = grid.grid(["baseline"], [1e-3], 2)
-    got, _ = _chunks(cfg, runs, "pg", True, 3)
+    got, _ = _chunks(cfg, runs, "pg", True, 2)
     s = got[-1][0]
     assert np.all(np.asarray(s.reason) == train.BUDGET) and np.all(np.asarray(s.stop.stop_episode) == 15)
     count = np.asarray(jax.tree.leaves(s.opt_actor)[0])  # optax's update count of each run
@@ -183,7 +185,7 @@ def test_the_draw_and_the_evaluation_are_shared_by_what_they_read_and_give_the_w
     other = dataclasses.replace(PG, chunk=5, stop=stopping.StopRule(window=3, patience=3))
     assert schedule.eval_program(PG, 2) is schedule.eval_program(other, 2)
     assert schedule.eval_program(PG, 2) is schedule.eval_program(dataclasses.replace(SAC, stop_return="discounted",
-                                                                                     net=PG.net), 2)
+                                                                                     net=PG.net, spec=PG.spec), 2)
     assert schedule.eval_program(PG, 2) is not schedule.eval_program(dataclasses.replace(PG, eval_runs=3), 2)
     runs = grid.grid(["baseline"], [1e-3], 1, settings=[{"log_std_init": -0.5, "actor_out_gain": 0.1},
                                                         {"gamma": 0.9}])

@@ -9,8 +9,7 @@ from aerojax.learners import pg
 
 QUIET = sweep.HostConfig(progress=False)
 
-SHORT = env.EpisodeSpec(duration=20.0)
-CFG = run.TrainConfig(episodes=40, chunk=10, spec=SHORT, stop_return="discounted",
+CFG = run.TrainConfig(episodes=40, chunk=10, stop_return="discounted",
                         stop=stopping.StopRule(window=10, patience=10, delta=5.0, delta_mode="absolute"))
 RUNS = grid.grid(["baseline", "reinforce"], [1e-3, 1e-4], 1)
 
@@ -97,8 +96,8 @@ def test_the_chunk_compiles_once():
 @pytest.mark.slow
 def test_baseline_learns_to_cut_the_fl_steady_error():
     """300 episodes of REINFORCE-with-baseline at lr 1e-4 on the paper's task."""
-    cfg = run.TrainConfig(chunk=100)  # default horizon and stopping; three chunks only
-    st, prog, _ = sweep.run(cfg, grid.grid(["baseline"], [1e-4], 1), devices=1, host=QUIET, max_chunks=3)
+    cfg = run.TrainConfig(chunk=10)  # default horizon and stopping; 30 chunks only (test_cli's programs)
+    st, prog, _ = sweep.run(cfg, grid.grid(["baseline"], [1e-4], 1), devices=1, host=QUIET, max_chunks=30)
     ret = prog.history[0, :300, 0]
     assert ret[-50:].mean() > ret[:50].mean() + 20.0, (ret[:50].mean(), ret[-50:].mean())
     actor = jax.tree.map(lambda x: np.asarray(x)[0], st.params["actor"])
@@ -118,7 +117,8 @@ def test_the_periodic_evaluation_is_the_mean_policy_on_fixed_conditions():
     policy of the initial parameters on the eval_runs fixed initial states, G_0 discounted in
     float64 numpy, the plain sum, the steady RMSE at the control instants. Chunking does not
     change the evaluations."""
-    cfg = run.TrainConfig(**{**CFG.__dict__, "eval_every": 20, "eval_runs": 3, "stop": stopping.StopRule(40, 40)})
+    # W + P = 50 > 40: no run stops (CFG's window, so CFG's chunk program)
+    cfg = run.TrainConfig(**{**CFG.__dict__, "eval_every": 20, "eval_runs": 3, "stop": stopping.StopRule(10, 40)})
     _, a, summ = sweep.run(cfg, RUNS[:2], devices=2, host=QUIET)
     _, b, _ = sweep.run(run.TrainConfig(**{**cfg.__dict__, "chunk": 20}), RUNS[:2], devices=2, host=QUIET)
     np.testing.assert_array_equal(a.evals, b.evals)
