@@ -250,13 +250,18 @@ only in them (or in eval_every, read only by "eval") share every program (progra
 RUNTIME = tuple(RUNTIME_PATHS)
 
 
+CODES = {"delta_mode": stopping.MODES, "stop_return": STOP_RETURNS}  # string values: their codes' order
+
+
+def _value(cfg: TrainConfig, name: str, path: str):
+    """cfg's value of a HYPER or RUNTIME name; a string of CODES as its code (an int)."""
+    v = fields.get(cfg, path)
+    return CODES[name].index(v) if name in CODES else v
+
+
 def numbers(cfg: TrainConfig) -> dict:
-    """The RUNTIME values of cfg as the scalars a compiled program takes (name -> array): int32,
-    delta float32, delta_mode and stop_return their codes."""
-    nums = {k: fields.get(cfg, path) for k, path in RUNTIME_PATHS.items()}
-    nums["delta_mode"] = stopping.MODES.index(nums["delta_mode"])
-    nums["stop_return"] = STOP_RETURNS.index(nums["stop_return"])
-    return {k: np.asarray(v, np.float32 if k == "delta" else np.int32) for k, v in nums.items()}
+    """cfg's RUNTIME values, the scalars a program takes: int32 (CODES' names as codes), delta float32."""
+    return {k: np.asarray(_value(cfg, k, p), np.float32 if k == "delta" else np.int32) for k, p in RUNTIME_PATHS.items()}
 
 
 def program_config(cfg: TrainConfig) -> TrainConfig:
@@ -300,11 +305,11 @@ def without_numbers(s, before):
 
 
 def resolve(cfg: TrainConfig, h: Hyper | None = None) -> Hyper:
-    """Every scalar of a run: h's traced values, and cfg's constants where h has None (kappa and
-    w_baseline NaN without h: a configuration alone has no learning rate)."""
+    """Every scalar of a run: h's traced values, and cfg's constants where h has None (Python
+    numbers, CODES' names their codes; kappa and w_baseline NaN without h: no learning rate)."""
     h = Hyper(kappa=float("nan"), w_baseline=float("nan")) if h is None else h
     paths = {**HYPER_PATHS, **RUNTIME_PATHS}
-    return h.replace(**{k: fields.get(cfg, path) for k, path in paths.items() if getattr(h, k) is None})
+    return h.replace(**{k: _value(cfg, k, path) for k, path in paths.items() if getattr(h, k) is None})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -333,17 +338,14 @@ class Run:
         return Run(algo=algo, lr=float(lr), seed=int(seed), settings=tuple(items))
 
     @staticmethod
-    def from_dict(d: dict) -> "Run":
-        """From a config.json / runs.json record ({algo, lr, seed} and any HYPER names)."""
+    def from_dict(d: dict) -> "Run":  # from a config.json / runs.json record
         return Run.make(d["algo"], d["lr"], d["seed"], **{k: d[k] for k in HYPER if k in d})
 
-    def to_dict(self) -> dict:
-        """{algo, lr, NAME..., seed}: the record config.json holds."""
+    def to_dict(self) -> dict:  # {algo, lr, NAME..., seed}: the record config.json holds
         return {"algo": self.algo, "lr": self.lr, **dict(self.settings), "seed": self.seed}
 
     @property
-    def setting(self) -> dict[str, float]:
-        """The grid values of this run by name."""
+    def setting(self) -> dict[str, float]:  # the grid values of this run by name
         return dict(self.settings)
 
     def hyper(self, cfg: TrainConfig) -> dict[str, float]:
@@ -351,8 +353,7 @@ class Run:
         return {k: float(self.setting.get(k, fields.get(cfg, path))) for k, path in HYPER_PATHS.items()}
 
 
-def as_runs(runs) -> list[Run]:
-    """Runs from Run objects or their dicts."""
+def as_runs(runs) -> list[Run]:  # Runs from Run objects or their dicts
     return [r if isinstance(r, Run) else Run.from_dict(r) for r in runs]
 
 

@@ -103,18 +103,19 @@ def wasserstein1(sorted_a: jax.Array, sorted_b: jax.Array) -> jax.Array:
 
 def threshold(rule: StopRule, best: jax.Array, delta=None, mode=None) -> jax.Array:
     """The W1 distance an improvement must reach, given the best window's returns (see the module);
-    `delta` (a run's traced value) in place of rule.delta when given, and `mode` (a traced code,
-    MODES.index) in place of rule.delta_mode: every unit is computed and the mode's is selected,
-    the same float32 operations as the constant mode's."""
+    `delta` (a run's traced value) in place of rule.delta when given, and `mode` (MODES' code: an
+    int, or traced) in place of rule.delta_mode: traced, every unit is computed and the mode's is
+    selected, the same float32 operations as the constant mode's."""
     delta = rule.delta if delta is None else delta
-    if mode is not None:
+    if mode is not None and not isinstance(mode, int):
         absolute = jnp.asarray(delta, jnp.float32)
         relative, spread = delta * jnp.abs(jnp.mean(best)), delta * jnp.std(best)
         return jnp.where(mode == MODES.index("relative"), relative,
                          jnp.where(mode == MODES.index("spread"), spread, absolute))
-    if rule.delta_mode == "relative":
+    unit = rule.delta_mode if mode is None else MODES[mode]
+    if unit == "relative":
         return delta * jnp.abs(jnp.mean(best))
-    if rule.delta_mode == "spread":
+    if unit == "spread":
         return delta * jnp.std(best)
     return jnp.asarray(delta, jnp.float32)
 

@@ -9,7 +9,7 @@ import pathlib
 import numpy as np
 import pytest
 
-from aerojax import api, baselines, cli, deploy, env, evaluate, run, train
+from aerojax import api, baselines, cli, deploy, env, evaluate, run, stopping, train
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SHORT = {"episodes": 4, "chunk": 2, "eval_every": 0, "stop_return": "discounted"}
@@ -119,4 +119,8 @@ def test_the_run_description_round_trips_and_hyper_names_every_traced_scalar():
     h = run.resolve(run.TrainConfig(gamma=0.95), run.Hyper(kappa=1e-3, w_baseline=1.0, lam=2.0))
     assert (h.gamma, h.lam, h.delta) == (0.95, 2.0, run.TrainConfig().stop.delta)
     assert all(getattr(h, k) is not None for k in run.HYPER + run.RUNTIME)
+    # numbers, so a resolved Hyper is a program's argument (online learning passes one): a string
+    # of the configuration is its code
+    assert all(isinstance(getattr(h, k), (int, float)) for k in run.HYPER + run.RUNTIME)
+    assert (h.delta_mode, h.stop_return) == (stopping.MODES.index("relative"), run.STOP_RETURNS.index("eval"))
     assert (h.episodes, h.patience, h.ref_every) == (20_000, 2000, 400)

@@ -76,7 +76,8 @@ def test_replay_gradient_is_the_recomputed_gradient(x64, cfg):
     p = _params(cfg, jnp.float64)
     obs = jax.random.normal(jax.random.PRNGKey(1), (600, 4), jnp.float64)
     a = jax.random.normal(jax.random.PRNGKey(2), (600,), jnp.float64)
-    hidden = networks.actor_trace(cfg, p, obs)[2]
+    trace = jax.jit(lambda q: networks.actor_trace(cfg, q, obs)[2])  # each computation one program
+    hidden = trace(p)
 
     def loss(apply):
         def f(q):
@@ -84,13 +85,14 @@ def test_replay_gradient_is_the_recomputed_gradient(x64, cfg):
             return jnp.sum(jnp.sin(a) * (a - mu) ** 2 * jnp.exp(-log_std)) + log_std
         return f
 
-    g_ref = jax.grad(loss(lambda q: networks.actor_apply(cfg, q, obs)))(p)
-    g_rep = jax.grad(loss(lambda q: networks.actor_replay(cfg, q, obs, hidden)))(p)
+    replay = jax.jit(lambda q, h: jax.grad(loss(lambda r: networks.actor_replay(cfg, r, obs, h)))(q))
+    g_ref = jax.jit(jax.grad(loss(lambda q: networks.actor_apply(cfg, q, obs))))(p)
+    g_rep = replay(p, hidden)
     for x, y in zip(jax.tree.leaves(g_rep), jax.tree.leaves(g_ref), strict=True):
         np.testing.assert_allclose(x, y, rtol=1e-13, atol=1e-13 * float(jnp.max(jnp.abs(y))))
     # a stale record (activations of other parameters) gives another gradient: the record is used
-    stale = networks.actor_trace(cfg, jax.tree.map(lambda x: 1.1 * x, p), obs)[2]
-    g_stale = jax.grad(loss(lambda q: networks.actor_replay(cfg, q, obs, stale)))(p)
+    stale = trace(jax.tree.map(lambda x: 1.1 * x, p))
+    g_stale = replay(p, stale)
     assert not np.allclose(g_stale["layer_0"]["kernel"], g_ref["layer_0"]["kernel"], rtol=1e-3)
 
 

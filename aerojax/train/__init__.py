@@ -119,12 +119,7 @@ def episode_rule(cfg: TrainConfig, h: Hyper | None = None) -> tuple[stopping.Sto
     h = run.resolve(cfg, h)
     if cfg.stop_return == "eval":
         return stopping.StopRule(window=1, patience=1), h.episodes + 1, None
-    return cfg.stop, h.patience, _mode(h)
-
-
-def _mode(h: Hyper):
-    """delta's unit for stopping.update: None for a constant (cfg's string), else the traced code."""
-    return None if isinstance(h.delta_mode, str) else h.delta_mode
+    return cfg.stop, h.patience, h.delta_mode
 
 
 def eval_rule(cfg: TrainConfig) -> stopping.StopRule:
@@ -174,10 +169,11 @@ def decide(cfg: TrainConfig, old: object, new: object, traj: rollout.Trajectory,
 
 def _seen(stop_return, g0, total):
     """The return of a training episode the rule sees: G_0 with stop_return discounted, else the
-    plain sum (stop_return a string constant, or its code in run.STOP_RETURNS, a program's datum)."""
-    if isinstance(stop_return, str):
-        return g0 if stop_return == "discounted" else total
-    return jnp.where(stop_return == run.STOP_RETURNS.index("discounted"), g0, total)
+    plain sum (stop_return its code in run.STOP_RETURNS: an int constant, or a program's datum)."""
+    discounted = run.STOP_RETURNS.index("discounted")
+    if isinstance(stop_return, int):
+        return g0 if stop_return == discounted else total
+    return jnp.where(stop_return == discounted, g0, total)
 
 
 def summary(cfg: TrainConfig, traj: rollout.Trajectory, g0: jax.Array, s: object,
@@ -261,7 +257,7 @@ def eval_decide(cfg: TrainConfig, s: object, ev: jax.Array, nums: dict | None = 
     h = run.resolve(cfg, run.with_numbers(s, nums).hyper)
     g = ev[0]
     se = stopping.update(eval_rule(cfg), s.stop_eval, jnp.where(jnp.isfinite(g), g, 0.0), h.delta,
-                         eval_patience(cfg, h), _mode(h))
+                         eval_patience(cfg, h), h.delta_mode)
     se = jax.tree.map(lambda a, b: jnp.where(jnp.isfinite(g) & (s.reason == RUNNING), a, b), se, s.stop_eval)
     fire = se.stopped & (s.reason == RUNNING)
     stop = s.stop.replace(stopped=s.stop.stopped | fire, stop_episode=jnp.where(fire, s.stop.n, s.stop.stop_episode))
