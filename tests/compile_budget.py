@@ -7,7 +7,8 @@ time) and the tracing and lowering before it. Each program is charged to the tes
 call and teardown: a session fixture's training goes to the first test that asks for it) or, while
 a module is imported, to its file. Under pytest-xdist each worker sends its records to the
 controller in its workeroutput; the controller prints a few lines at the end (totals, the ten test
-files with the most compile seconds) and `--compile-report PATH` (or $AEROJAX_COMPILE_REPORT)
+files and the ten program names with the most compile seconds: jit's name of the function, so one
+name, e.g. the training's chunk, covers each of its shapes) and `--compile-report PATH` (or $AEROJAX_COMPILE_REPORT)
 writes every test's record as JSON.
 
 Not counted: what command-line subprocesses compile (python -m aerojax.train ..., the
@@ -39,6 +40,7 @@ class Budget:
     def __init__(self):
         self.current = "(outside tests)"
         self.records = defaultdict(lambda: dict.fromkeys(FIELDS, 0))
+        self.programs = defaultdict(lambda: [0, 0.0])  # (test, program name): [compilations, seconds]
         self.lock = threading.Lock()
         self.local = threading.local()  # a hit is reported before its compile event, in one thread
 
@@ -57,6 +59,10 @@ class Budget:
             else:
                 self.add("compiled", 1)
                 self.add("compile_s", secs)
+                with self.lock:
+                    program = self.programs[self.current, kwargs.get("fun_name", "?")]
+                    program[0] += 1
+                    program[1] += secs
         elif name == TRACE:
             self.add("trace_s", secs)
         elif name == LOWER:
@@ -104,11 +110,12 @@ def pytest_make_collect_report(collector):
 def pytest_sessionfinish(session):
     """This process's records: sent to the controller by a worker, kept by any other process."""
     config = session.config
-    records = dict(config.stash[KEY].records)
+    budget = config.stash[KEY]
+    gathered = {"records": dict(budget.records), "programs": [[*k, *v] for k, v in budget.programs.items()]}
     if hasattr(config, "workeroutput"):
-        config.workeroutput["compile_budget"] = json.dumps(records)
+        config.workeroutput["compile_budget"] = json.dumps(gathered)
     else:
-        config.stash[GATHERED].append(records)
+        config.stash[GATHERED].append(gathered)
 
 
 @pytest.hookimpl(optionalhook=True)
@@ -129,10 +136,14 @@ def _sum(records):
 def pytest_terminal_summary(terminalreporter, config):
     if hasattr(config, "workeroutput"):
         return
-    tests = {}
-    for records in config.stash[GATHERED]:
-        for nodeid, r in records.items():
+    tests, programs = {}, defaultdict(lambda: [0, 0.0, set()])  # name: compilations, seconds, tests
+    for gathered in config.stash[GATHERED]:
+        for nodeid, r in gathered["records"].items():
             tests[nodeid] = _sum([tests[nodeid], r]) if nodeid in tests else r
+        for nodeid, name, n, secs in gathered["programs"]:
+            programs[name][0] += n
+            programs[name][1] += secs
+            programs[name][2].add(nodeid)
     if not tests:
         return
     files = defaultdict(list)
@@ -147,8 +158,12 @@ def pytest_terminal_summary(terminalreporter, config):
                   f"tracing and lowering {total['trace_s'] + total['lower_s']:.1f} s")
     for f, r in sorted(files.items(), key=lambda kv: -kv[1]["compile_s"])[:10]:
         tw.write_line(f"{r['compile_s']:7.1f} s {r['compiled']:5d} compiled {r['hits']:4d} hits  {f}")
+    tw.write_line("the programs compiled the most seconds (by name: one name may be many programs):")
+    for name, (n, secs, where) in sorted(programs.items(), key=lambda kv: -kv[1][1])[:10]:
+        tw.write_line(f"{secs:7.1f} s {n:5d} compiled in {len(where):3d} tests  {name}")
+    programs = {name: {"compiled": n, "compile_s": secs, "tests": sorted(where)} for name, (n, secs, where) in programs.items()}
     path = config.getoption("compile_report")
     if path:
         with open(path, "w") as fh:
-            json.dump({"total": total, "files": files, "tests": tests}, fh, indent=1, sort_keys=True)
+            json.dump({"total": total, "files": files, "tests": tests, "programs": programs}, fh, indent=1, sort_keys=True)
         tw.write_line(f"compile report: {path}")

@@ -160,10 +160,31 @@ def sensitivity():
     return sensitivity
 
 
+def _same(a, b, path="doc"):
+    """a == b, floats to 1e-12 relative: numpy's vectorised float64 exp and log (the bootstrap's log
+    ratios) pick their SIMD code by processor and differ in the last bit between them (measured: one
+    value of sensitivity.json, 1.321045897943485 against ...847, on an AMD EPYC with AVX512-VP2INTERSECT);
+    every other difference, of a key, a length, a type or a value, is one."""
+    if isinstance(a, float) and isinstance(b, float):
+        assert math.isclose(a, b, rel_tol=1e-12, abs_tol=0.0), f"{path}: {a!r} != {b!r}"
+    elif isinstance(a, dict) and isinstance(b, dict):
+        assert a.keys() == b.keys(), f"{path}: keys {sorted(a.keys() ^ b.keys())}"
+        for k in a:
+            _same(a[k], b[k], f"{path}/{k}")
+    elif isinstance(a, list) and isinstance(b, list):
+        assert len(a) == len(b), f"{path}: {len(a)} != {len(b)} items"
+        for i, (x, y) in enumerate(zip(a, b)):
+            _same(x, y, f"{path}[{i}]")
+    else:
+        assert type(a) is type(b) and a == b, f"{path}: {a!r} != {b!r}"
+
+
 def test_the_committed_sensitivity_json_is_what_with_intervals_writes(sensitivity):
     doc = json.loads((RESULTS / "sensitivity.json").read_text())
     assert doc["intervals"]["method"] == "percentile bootstrap" and doc["intervals"]["seed"] == 0
-    assert json.loads(json.dumps(sensitivity.with_intervals(doc))) == doc  # recomputing changes nothing
+    _same(json.loads(json.dumps(sensitivity.with_intervals(doc))), doc)  # recomputing changes nothing
+    with pytest.raises(AssertionError, match="rmse"):  # a change beyond the last bits is one
+        _same(sensitivity.with_intervals({**doc, "runs": [{**r, "rmse": r["rmse"] * 1.001} for r in doc["runs"]]}), doc)
 
 
 def test_with_intervals_recomputes_from_the_per_seed_values(sensitivity):
@@ -198,7 +219,7 @@ def test_from_results_rewrites_only_the_intervals(tmp_path, sensitivity):
     old.pop("intervals")
     (tmp_path / "sensitivity.json").write_text(json.dumps(old))
     assert sensitivity.main(["--from-results", "--results", str(tmp_path)]) == 0
-    assert json.loads((tmp_path / "sensitivity.json").read_text()) == doc
+    _same(json.loads((tmp_path / "sensitivity.json").read_text()), doc)
 
 
 def test_section_7_flags_only_settings_whose_seeds_all_agree():
