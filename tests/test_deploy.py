@@ -18,19 +18,22 @@ from aerojax import run as run_mod
 CFG = run_mod.TrainConfig()
 
 
-@functools.partial(jax.jit, static_argnums=0)
-def _perturbed_actor(scale):
-    p = networks.init_params(jax.random.PRNGKey(2), CFG.net)["actor"]
-    keys = iter(jax.random.split(jax.random.PRNGKey(9), 16))
-    # a compensator well away from zero (the initial actor's output layer has gain 0.01)
-    return jax.tree.map(lambda x: x + scale * jax.random.normal(next(keys), x.shape) / np.sqrt(max(x.size, 1) ** 0.5), p)
-
-
 @functools.lru_cache(maxsize=None)
 def _actor(scale=0.6):
-    """The test actor: one compiled program (op by op it took about 5 s of small compilations per
-    process), drawn once per process; jax arrays, so no test can alter another's."""
-    return _perturbed_actor(scale)
+    """The test actor, drawn in NumPy (a jitted draw through the Flax init compiled 4.6 s, in each
+    test process): the layout of networks.init_params(key, CFG.net)["actor"], kernels of standard
+    deviation sqrt(2 / fan-in) (the hidden layers' orthogonal init has it) and every leaf moved by
+    `scale` N(0, 1) / size^(1/4), so the compensator is well away from zero (the initial actor's
+    output layer has gain 0.01); jax arrays, so no test can alter another's."""
+    rng = np.random.default_rng(2)
+    widths = (networks.n_inputs(CFG.net), *CFG.net.hidden, 1)
+    actor = {}
+    for i, (n_in, n_out) in enumerate(zip(widths[:-1], widths[1:])):
+        kernel = rng.normal(size=(n_in, n_out)) * np.sqrt(2.0 / n_in)
+        actor[f"layer_{i}"] = {"kernel": kernel, "bias": np.zeros(n_out)}
+    actor["log_std"] = np.asarray(CFG.net.log_std_init)
+    moved = jax.tree.map(lambda x: x + scale * rng.normal(size=x.shape) / np.sqrt(max(x.size, 1) ** 0.5), actor)
+    return jax.tree.map(lambda x: jnp.asarray(x, jnp.float32), moved)
 
 
 def _policy_file(tmp_path, actor, cfg=CFG, v_max=None, name="p.npz"):
