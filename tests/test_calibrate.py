@@ -6,6 +6,7 @@ import json
 import pytest
 
 from aerojax import api, calibrate, cli, grid, networks, run, sweep
+from trainings import PG, PG_FLAGS
 
 CFG = run.TrainConfig()
 
@@ -57,8 +58,8 @@ def test_the_measurement_times_real_programs(capsys):
 def test_the_flag_overrides_and_a_large_sweep_uses_the_cache(tmp_path, monkeypatch):
     cache = tmp_path / "group.json"
     monkeypatch.setenv("AEROJAX_GROUP_CACHE", str(cache))
-    key = calibrate.machine_key(run.TrainConfig(episodes=2, chunk=2, eval_every=0), 2)
-    cache.write_text(json.dumps({key: {"group": 3}}))
+    cfg = api.config(**PG)  # the shared trainings' shape: 3 and 2 runs per device are test_train's programs too
+    cache.write_text(json.dumps({calibrate.machine_key(cfg, 2): {"group": 3}}))
     seen = []
     real = sweep.run
 
@@ -67,10 +68,7 @@ def test_the_flag_overrides_and_a_large_sweep_uses_the_cache(tmp_path, monkeypat
         return real(cfg, runs, devices, out, **kw)
 
     monkeypatch.setattr(sweep, "run", spy)
-    cfg = api.config(episodes=2, chunk=2, eval_every=0, stop_return="discounted", stop__window=1, stop__patience=1)
     api.train(cfg, api.runs(["baseline"], [1e-4], 17), tmp_path / "a", devices=2, progress=False, label="sweep")
-    base = ["--episodes", "2", "--chunk", "2", "--eval-every", "0", "--stop-return", "discounted",
-            "--window", "1", "--patience", "1", "--no-progress", "--devices", "2", "--algos", "baseline",
-            "--lrs", "1e-4", "--seeds", "17"]
-    assert cli.sweep_main(base + ["--out", str(tmp_path / "b"), "--group", "5"]) == 0  # the flag
-    assert seen == [3, 5]
+    base = [*PG_FLAGS, "--no-progress", "--devices", "2", "--algos", "baseline", "--lrs", "1e-4", "--seeds", "17"]
+    assert cli.sweep_main(base + ["--out", str(tmp_path / "b"), "--group", "2"]) == 0  # the flag
+    assert seen == [3, 2]
