@@ -8,8 +8,8 @@ call and teardown: a session fixture's training goes to the first test that asks
 a module is imported, to its file. Under pytest-xdist each worker sends its records to the
 controller in its workeroutput; the controller prints a few lines at the end (totals, the ten test
 files and the ten program names with the most compile seconds: jit's name of the function, so one
-name, e.g. the training's chunk, covers each of its shapes) and `--compile-report PATH` (or $AEROJAX_COMPILE_REPORT)
-writes every test's record as JSON.
+name, e.g. the training's chunk `jit(call)`, covers each of its shapes) and `--compile-report PATH`
+(or $AEROJAX_COMPILE_REPORT) writes every test's and every program name's record as JSON.
 
 Not counted: what command-line subprocesses compile (python -m aerojax.train ..., the
 multi-process sweeps of test_distributed.py and test_reliability.py): they compile in child
@@ -161,9 +161,11 @@ def pytest_terminal_summary(terminalreporter, config):
     tw.write_line("the programs compiled the most seconds (by name: one name may be many programs):")
     for name, (n, secs, where) in sorted(programs.items(), key=lambda kv: -kv[1][1])[:10]:
         tw.write_line(f"{secs:7.1f} s {n:5d} compiled in {len(where):3d} tests  {name}")
-    programs = {name: {"compiled": n, "compile_s": secs, "tests": sorted(where)} for name, (n, secs, where) in programs.items()}
+    programs = {name: {"compiled": n, "compile_s": secs, "tests": sorted(where)}
+                for name, (n, secs, where) in programs.items()}
     path = config.getoption("compile_report")
     if path:
         with open(path, "w") as fh:
-            json.dump({"total": total, "files": files, "tests": tests, "programs": programs}, fh, indent=1, sort_keys=True)
+            json.dump({"total": total, "files": files, "tests": tests, "programs": programs}, fh, indent=1,
+                      sort_keys=True)
         tw.write_line(f"compile report: {path}")
